@@ -1,0 +1,1 @@
+"""One module per ``brdfx`` subcommand: ``configure(parser)`` and ``run(args) -> int``."""
