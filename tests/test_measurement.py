@@ -61,4 +61,4 @@ def test_unwritable_path_leaves_nothing(tmp_path):
 
 def test_flat_spectrum_maps_to_grey_rgb():
     m = Measurement(theta_i=[0.0], theta_r=[10.0], values=np.full((1, 31), 0.25), wavelengths_nm=DEFAULT_WAVELENGTHS_NM)
-    np.testing.assert_allclose(m.to_rgb().values, [[0.25, 0.25, 0.25]], rtol=1e-9)
+    np.testing.assert_allclose(m.to_rgb().values, [[0.25, 0.25, 0.25]], rtol=5e-4)  # sRGB matrix vs its rounded D65 white
