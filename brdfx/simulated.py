@@ -1,0 +1,366 @@
+"""Simulated stand-ins for the paper's four packaging prints (gold, gonio, cn, mag).
+
+The paper's GCMS measurements of its packaging prints (Section 2.2) were not published, so brdfx
+simulates physically plausible substitutes and labels them as simulated everywhere (provenance
+``source: "simulated"``, ``simulated: true``, the sample description says so). Every material is a
+noiseless, reciprocal, spectral BRDF in 1/sr (:func:`simulate_brdf`, any directions, 0 below the horizon)
+sampled by a virtual GCMS-like instrument (:func:`simulate`).
+
+Physics, per material (microfacet lobes are GGX / Trowbridge-Reitz with the height-correlated Smith
+masking-shadowing term, Walter et al. 2007, "Microfacet models for refraction through rough surfaces"):
+
+* ``gold`` -- a thin metallic cardboard: the unpolarised Fresnel reflectance of a conductor with the
+  complex index n + ik of gold tabulated by P. B. Johnson and R. W. Christy, "Optical constants of the
+  noble metals", Phys. Rev. B 6, 4370-4379 (1972) (the rows between 0.368 and 0.821 um are typed in
+  below; n and k are interpolated linearly in wavelength), on a rough lobe (alpha 0.13, in-plane peak
+  FWHM about 17°: packaging prints have lower, wider peaks than MERL metals) plus a wide haze lobe
+  (alpha 0.4, 15 % of the metal's reflection) and a small gold-tinted diffuse term (3 % of the normal
+  reflectance).
+* ``gonio`` -- an effect colour: a colourless clear coat (eta 1.5, alpha 0.05) over a binder holding
+  TiO2-coated mica flakes above a dark absorbing base. Light refracts into the binder (Snell), reflects
+  off flakes oriented around the surface normal (GGX spread alpha 0.3 of the flake normals) with the
+  thin-film (Airy) reflectance of a 420 nm TiO2 layer (Cauchy dispersion n = 2.30 + 0.045/lambda^2[um^2])
+  between binder (1.5) and mica (1.58), evaluated at the internal angle between the refracted light and
+  the flake normal (the internal half vector), and leaves through the coat again. The interference
+  order shifts with that angle, so the reflected spectrum changes with theta_i and theta_r (the paper's
+  goniochromatism, Fig. 1).
+* ``cn``, ``mag`` -- diffuse prints under a glossy varnish: the varnish's dielectric Fresnel (eta 1.5)
+  on a smooth-ish lobe (alpha 0.12), plus a Lambertian ink body seen through the varnish twice,
+  f_body = T(theta_l) T(theta_v) rho / (pi eta^2 (1 - rho r_i)), T = 1 - F, r_i the varnish's internal
+  diffuse reflectance (inter-reflections between body and varnish). The body albedo rho(lambda) is chosen
+  so that the varnished print's 45°/0° radiance factor (the peak excluded) equals the ColorChecker patch
+  "cyan" / "magenta" of colour-science's ``SDS_COLOURCHECKERS["ColorChecker N Ohta"]``.
+
+The virtual instrument (Appendix B): the GCMS reports radiance factors beta (relative to a perfect
+reflecting diffuser, so beta = pi f). It measures the sample (beta_material = pi f plus noise) and a
+Munsell N9 sheet, a Lambertian of reflectance 0.79 read at 45°/0° (beta_N9 = 0.79 plus noise), and
+Eq. 13, f = 0.79/pi * beta_material / beta_N9, turns the readings into the BRDF in 1/sr. Without noise
+the chain returns the physical BRDF exactly. The noise model (:data:`NOISE_MODEL`) is Gaussian in beta,
+sigma = sqrt((s_rel beta)^2 + s_floor^2), with s_rel = (0.002 + 0.006 g) s(lambda),
+g = 1/cos theta_i + 1/cos theta_r - 2 (0 at normal, 2 at 60°/60°: grows toward grazing),
+s_floor = 0.0005 s(lambda), and s(lambda) = sqrt(P(560 nm)/P(lambda)) for the tungsten-halogen lamp
+(Planck, 2856 K: less light in the blue, more noise); negative results are clipped to 0. It is seeded
+deterministically from SHA-256 of the material and plan names, so every call returns the same data;
+another plan is another (equally deterministic) measurement run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from functools import lru_cache
+
+import numpy as np
+
+from .abc_model import fresnel
+from .errors import BrdfxError
+from .geometry import half_vector_terms, inplane_directions
+from .measurement import DEFAULT_WAVELENGTHS_NM, Measurement
+
+MATERIALS = ("gold", "gonio", "cn", "mag")
+WAVELENGTH_RANGE_NM = (380.0, 780.0)
+N9_REFLECTANCE = 0.79
+N9_GEOMETRY_DEG = (45.0, 0.0)  # (theta_i, theta_r) at which the virtual instrument reads the white
+INSTRUMENT_NAME = "simulated GCMS-3B-like goniospectrophotometer"
+JOHNSON_CHRISTY_1972 = ("P. B. Johnson and R. W. Christy, Optical constants of the noble metals, "
+                        "Phys. Rev. B 6, 4370-4379 (1972)")
+
+# Johnson & Christy (1972), gold, room temperature: wavelength (um), n, k.
+_AU_NK = np.array([
+    [0.3679, 1.48, 1.895], [0.3815, 1.46, 1.933], [0.3974, 1.47, 1.952], [0.4133, 1.46, 1.958],
+    [0.4305, 1.45, 1.948], [0.4509, 1.38, 1.914], [0.4714, 1.31, 1.849], [0.4959, 1.04, 1.833],
+    [0.5209, 0.62, 2.081], [0.5486, 0.43, 2.455], [0.5821, 0.29, 2.863], [0.6168, 0.21, 3.272],
+    [0.6595, 0.14, 3.697], [0.7045, 0.13, 4.103], [0.7560, 0.14, 4.542], [0.8211, 0.16, 5.083],
+])
+
+# Material parameters (see the module docstring).
+GOLD_ALPHA, GOLD_HAZE_ALPHA, GOLD_HAZE_WEIGHT, GOLD_DIFFUSE = 0.13, 0.4, 0.15, 0.03
+COAT_ETA = 1.5
+GONIO_COAT_ALPHA, GONIO_FLAKE_ALPHA, GONIO_FLAKE_COVERAGE, GONIO_BASE_ALBEDO = 0.05, 0.3, 0.7, 0.03
+GONIO_FILM_NM, GONIO_MICA_INDEX = 420.0, 1.58
+PRINT_VARNISH_ALPHA = 0.12
+PRINT_PATCHES = {"cn": "cyan", "mag": "magenta"}
+
+NOISE_MODEL = (
+    "Gaussian in the radiance factor beta = pi f: sigma = sqrt((s_rel beta)^2 + s_floor^2), "
+    "s_rel = (0.002 + 0.006 (1/cos theta_i + 1/cos theta_r - 2)) s(lambda), s_floor = 0.0005 s(lambda), "
+    "s(lambda) = sqrt(P(560 nm)/P(lambda)) for a 2856 K Planck lamp; the Munsell N9 reading gets the same "
+    "model at 45/0; Eq. 13 applied; clipped at 0; numpy default_rng seeded with SHA-256(material/plan)")
+_NOISE_REL0, _NOISE_REL1, _NOISE_FLOOR = 0.002, 0.006, 0.0005
+
+_DESCRIPTIONS = {
+    "gold": "SIMULATED gold metallic cardboard: Au conductor Fresnel (Johnson & Christy 1972), rough GGX lobe + haze",
+    "gonio": "SIMULATED goniochromatic effect print: TiO2/mica thin-film flakes under a clear coat, dark base",
+    "cn": "SIMULATED cyan print: ColorChecker 'cyan' (Ohta) Lambertian body under a glossy varnish (eta 1.5)",
+    "mag": "SIMULATED magenta print: ColorChecker 'magenta' (Ohta) Lambertian body under a glossy varnish (eta 1.5)",
+}
+_SOURCES = {
+    "gold": f"brdfx physical simulation (not the paper's data); gold n, k from {JOHNSON_CHRISTY_1972}; "
+            "GGX + Smith (Walter et al. 2007)",
+    "gonio": "brdfx physical simulation (not the paper's data); Airy thin-film reflectance on GGX-oriented flakes, "
+             "Snell refraction through a clear coat",
+    "cn": "brdfx physical simulation (not the paper's data); body spectrum colour-science "
+          "SDS_COLOURCHECKERS['ColorChecker N Ohta']['cyan']",
+    "mag": "brdfx physical simulation (not the paper's data); body spectrum colour-science "
+           "SDS_COLOURCHECKERS['ColorChecker N Ohta']['magenta']",
+}
+
+
+# -- optics ----------------------------------------------------------------------------------------
+def gold_refractive_index(wavelengths_nm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(n, k) of gold at the wavelengths (nm), linear interpolation of Johnson & Christy (1972)."""
+    w_um = np.asarray(wavelengths_nm, dtype=np.float64) / 1000.0
+    return np.interp(w_um, _AU_NK[:, 0], _AU_NK[:, 1]), np.interp(w_um, _AU_NK[:, 0], _AU_NK[:, 2])
+
+
+def conductor_fresnel(cos_theta: np.ndarray, n: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Unpolarised Fresnel reflectance from air onto a medium of complex index n + ik (broadcasting).
+
+    With cos_t = sqrt(1 - sin^2(theta) / (n + ik)^2), r_s = (cos - N cos_t)/(cos + N cos_t),
+    r_p = (N cos - cos_t)/(N cos + cos_t), R = (|r_s|^2 + |r_p|^2) / 2. At normal incidence this is
+    ((n - 1)^2 + k^2) / ((n + 1)^2 + k^2); with k = 0 it is the dielectric Fresnel of Eq. 8.
+    """
+    c = np.clip(np.asarray(cos_theta, dtype=np.float64), 0.0, 1.0).astype(np.complex128)
+    N = np.asarray(n, dtype=np.float64) + 1j * np.asarray(k, dtype=np.float64)
+    cos_t = np.sqrt(1.0 - (1.0 - c * c) / (N * N))
+    rs = (c - N * cos_t) / (c + N * cos_t)
+    rp = (N * c - cos_t) / (N * c + cos_t)
+    return 0.5 * (np.abs(rs) ** 2 + np.abs(rp) ** 2)
+
+
+def thin_film_reflectance(cos_theta0: np.ndarray, wavelengths_nm: np.ndarray, n0: float,
+                          n1: np.ndarray, thickness_nm: float, n2: float) -> np.ndarray:
+    """Unpolarised Airy reflectance of a film (index n1, thickness d) between media n0 (incidence) and n2.
+
+    r = (r01 + r12 e^{2i delta}) / (1 + r01 r12 e^{2i delta}), delta = 2 pi n1 d cos(theta1) / lambda, with
+    the Fresnel amplitude coefficients r01, r12 of each polarisation at the Snell angles theta1, theta2;
+    R = (|r_s|^2 + |r_p|^2) / 2. ``cos_theta0`` [..., 1] broadcasts against ``wavelengths_nm`` [C]; n1 may
+    vary with wavelength. All indices real (non-absorbing film).
+    """
+    c0 = np.clip(np.asarray(cos_theta0, dtype=np.float64), 0.0, 1.0).astype(np.complex128)
+    n1 = np.asarray(n1, dtype=np.float64)
+    sin0_sq = 1.0 - c0 * c0
+    c1 = np.sqrt(1.0 - sin0_sq * (n0 / n1) ** 2)
+    c2 = np.sqrt(1.0 - sin0_sq * (n0 / n2) ** 2)
+    phase = np.exp(4j * np.pi * n1 * thickness_nm * c1 / np.asarray(wavelengths_nm, dtype=np.float64))
+
+    def airy(r01, r12):
+        r = (r01 + r12 * phase) / (1.0 + r01 * r12 * phase)
+        return np.abs(r) ** 2
+
+    rs = airy((n0 * c0 - n1 * c1) / (n0 * c0 + n1 * c1), (n1 * c1 - n2 * c2) / (n1 * c1 + n2 * c2))
+    rp = airy((n1 * c0 - n0 * c1) / (n1 * c0 + n0 * c1), (n2 * c1 - n1 * c2) / (n2 * c1 + n1 * c2))
+    return 0.5 * (rs + rp)
+
+
+def tio2_index(wavelengths_nm: np.ndarray) -> np.ndarray:
+    """Cauchy dispersion used for the flakes' TiO2 layer: n = 2.30 + 0.045 / lambda^2 (lambda in um)."""
+    w_um = np.asarray(wavelengths_nm, dtype=np.float64) / 1000.0
+    return 2.30 + 0.045 / w_um ** 2
+
+
+def ggx_lobe(l: np.ndarray, v: np.ndarray, alpha: float) -> tuple[np.ndarray, np.ndarray]:
+    """(D G2 / (4 n.l n.v), v.h) for the GGX distribution and height-correlated Smith G2 (Walter 2007).
+
+    D = alpha^2 / (pi (alpha^2 (n.h)^2 + 1 - (n.h)^2)^2), Lambda(c) = (sqrt(1 + alpha^2 tan^2) - 1)/2,
+    G2 = 1 / (1 + Lambda(n.l) + Lambda(n.v)). Symmetric in l and v. Directions must be above the horizon
+    (the caller masks the rest).
+    """
+    nl = np.maximum(l[..., 2], 1e-12)
+    nv = np.maximum(v[..., 2], 1e-12)
+    nh, one_minus_nh, vh = half_vector_terms(l, v)
+    a2 = alpha * alpha
+    D = a2 / (np.pi * (a2 * nh * nh + one_minus_nh * (1.0 + nh)) ** 2)
+
+    def lam(c):
+        return 0.5 * (np.sqrt(1.0 + a2 * (1.0 - c * c) / (c * c)) - 1.0)
+
+    G2 = 1.0 / (1.0 + lam(nl) + lam(nv))
+    return D * G2 / (4.0 * nl * nv), vh
+
+
+def _refract_in(w: np.ndarray, eta: float) -> np.ndarray:
+    """Direction inside a flat layer of index eta (pointing away from the surface) for an outside direction w."""
+    t = w[..., :2] / eta
+    return np.concatenate([t, np.sqrt(np.maximum(1.0 - np.sum(t * t, axis=-1, keepdims=True), 0.0))], axis=-1)
+
+
+@lru_cache(maxsize=1)
+def _internal_diffuse_reflectance(eta: float) -> float:
+    """r_i: hemispherical (cosine-weighted) reflectance of the coat seen from inside, 1 - (1 - r_e)/eta^2."""
+    mu = (np.arange(4000) + 0.5) / 4000  # midpoint rule in mu = cos theta
+    r_e = 2.0 * np.mean(fresnel(mu, eta) * mu)
+    return 1.0 - (1.0 - r_e) / eta ** 2
+
+
+def _coat_transmission(cos_theta: np.ndarray) -> np.ndarray:
+    return 1.0 - fresnel(cos_theta, COAT_ETA)
+
+
+# -- materials -------------------------------------------------------------------------------------
+def _gold(l: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    n, k = gold_refractive_index(w)
+    sharp, vh = ggx_lobe(l, v, GOLD_ALPHA)
+    haze, _ = ggx_lobe(l, v, GOLD_HAZE_ALPHA)
+    lobe = (1.0 - GOLD_HAZE_WEIGHT) * sharp + GOLD_HAZE_WEIGHT * haze
+    F = conductor_fresnel(vh[:, None], n, k)
+    diffuse = GOLD_DIFFUSE * conductor_fresnel(np.ones(1), n, k) / np.pi
+    return F * lobe[:, None] + diffuse
+
+
+def _gonio(l: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    coat, vh = ggx_lobe(l, v, GONIO_COAT_ALPHA)
+    specular = (fresnel(vh, COAT_ETA) * coat)[:, None]
+    li, vi = _refract_in(l, COAT_ETA), _refract_in(v, COAT_ETA)
+    flakes, cos_flake = ggx_lobe(li, vi, GONIO_FLAKE_ALPHA)
+    film = thin_film_reflectance(cos_flake[:, None], w, COAT_ETA, tio2_index(w), GONIO_FILM_NM, GONIO_MICA_INDEX)
+    inside = GONIO_FLAKE_COVERAGE * film * flakes[:, None] + GONIO_BASE_ALBEDO / np.pi
+    through = _coat_transmission(l[:, 2]) * _coat_transmission(v[:, 2]) / COAT_ETA ** 2
+    return specular + through[:, None] * inside
+
+
+@lru_cache(maxsize=16)
+def _print_body_albedo(name: str, wavelengths: tuple[float, ...]) -> np.ndarray:
+    """Ink albedo rho(lambda) under the varnish whose 45°/0° radiance factor equals the ColorChecker patch."""
+    import colour
+
+    patch = colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"][PRINT_PATCHES[name]]
+    R = np.asarray(patch[np.asarray(wavelengths)], dtype=np.float64)
+    t = _coat_transmission(np.cos(np.radians(N9_GEOMETRY_DEG[0]))) * _coat_transmission(1.0)
+    e2, r_i = COAT_ETA ** 2, _internal_diffuse_reflectance(COAT_ETA)
+    rho = R * e2 / (t + R * e2 * r_i)  # inverts R = t rho / (eta^2 (1 - rho r_i))
+    return np.clip(rho, 0.0, 0.999)
+
+
+def _print(name: str, l: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    varnish, vh = ggx_lobe(l, v, PRINT_VARNISH_ALPHA)
+    rho = _print_body_albedo(name, tuple(float(x) for x in w))
+    body = rho / (np.pi * COAT_ETA ** 2 * (1.0 - rho * _internal_diffuse_reflectance(COAT_ETA)))
+    through = _coat_transmission(l[:, 2]) * _coat_transmission(v[:, 2])
+    return (fresnel(vh, COAT_ETA) * varnish)[:, None] + through[:, None] * body
+
+
+_MODELS = {
+    "gold": _gold,
+    "gonio": _gonio,
+    "cn": lambda l, v, w: _print("cn", l, v, w),
+    "mag": lambda l, v, w: _print("mag", l, v, w),
+}
+
+
+def _check_name(name: str) -> None:
+    if name not in _MODELS:
+        raise BrdfxError(f"unknown simulated material {name!r} (known: {', '.join(MATERIALS)})")
+
+
+def simulate_brdf(name: str, l: np.ndarray, v: np.ndarray,
+                  wavelengths_nm: np.ndarray = DEFAULT_WAVELENGTHS_NM) -> np.ndarray:
+    """The noiseless physical BRDF f [N, C] in 1/sr of a simulated material.
+
+    ``l`` (toward the light) and ``v`` (toward the detector) are unit directions [N, 3] in the shading
+    frame (n = +z); ``wavelengths_nm`` [C] lie within 380-780 nm. f = 0 where l or v is at or below the
+    horizon. Reciprocal: f(l, v) = f(v, l).
+    """
+    _check_name(name)
+    l = np.atleast_2d(np.asarray(l, dtype=np.float64))
+    v = np.atleast_2d(np.asarray(v, dtype=np.float64))
+    w = np.atleast_1d(np.asarray(wavelengths_nm, dtype=np.float64))
+    if l.shape != v.shape or l.shape[-1] != 3:
+        raise BrdfxError(f"simulated {name}: l and v must both be [N, 3] arrays")
+    if w.min() < WAVELENGTH_RANGE_NM[0] or w.max() > WAVELENGTH_RANGE_NM[1]:
+        raise BrdfxError(f"simulated {name}: wavelengths must lie within 380-780 nm")
+    above = (l[:, 2] > 0) & (v[:, 2] > 0)
+    f = np.zeros((len(l), len(w)))
+    if above.any():
+        f[above] = _MODELS[name](l[above], v[above], w)
+    return f
+
+
+# -- the virtual instrument ------------------------------------------------------------------------
+def _lamp_noise_scale(wavelengths_nm: np.ndarray) -> np.ndarray:
+    """s(lambda) = sqrt(P(560)/P(lambda)) for a 2856 K Planck radiator (the tungsten-halogen lamp)."""
+    c2 = 1.4388e7  # second radiation constant, nm K
+
+    def planck(w):
+        return w ** -5.0 / np.expm1(c2 / (w * 2856.0))
+
+    return np.sqrt(planck(560.0) / planck(np.asarray(wavelengths_nm, dtype=np.float64)))
+
+
+def _noise_sigma(theta_i: np.ndarray, theta_r: np.ndarray, beta: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    g = 1.0 / np.cos(np.radians(theta_i)) + 1.0 / np.cos(np.radians(theta_r)) - 2.0
+    rel = (_NOISE_REL0 + _NOISE_REL1 * g)[:, None] * scale
+    return np.sqrt((rel * beta) ** 2 + (_NOISE_FLOOR * scale) ** 2)
+
+
+def _seed(name: str, plan_name: str) -> int:
+    return int.from_bytes(hashlib.sha256(f"brdfx.simulated/{name}/{plan_name}".encode()).digest()[:8], "little")
+
+
+def _readonly(m: Measurement) -> Measurement:
+    for arr in (m.theta_i, m.theta_r, m.values, m.wavelengths_nm):
+        arr.flags.writeable = False
+    return m
+
+
+@lru_cache(maxsize=64)
+def simulate(name: str, plan: str = "DS1", *, noise: bool = True) -> Measurement:
+    """A simulated GCMS measurement of ``name`` on ``plan``'s pairs: spectral (31 λ, 400-700 nm), 1/sr.
+
+    The instrument reads radiance factors of the sample (beta = pi f + noise) and of a Munsell N9 white
+    at 45°/0° (0.79 + noise) and applies Eq. 13, f = 0.79/pi * beta_material / beta_N9. ``noise=False``
+    returns the physical BRDF (:func:`simulate_brdf`) exactly. Cached: the same (name, plan, noise) gives
+    the same read-only Measurement.
+    """
+    from . import __version__
+    from .plans import get_plan
+
+    _check_name(name)
+    p = get_plan(plan)
+    w = DEFAULT_WAVELENGTHS_NM
+    l, v = inplane_directions(p.theta_i, p.theta_r)
+    beta = np.pi * simulate_brdf(name, l, v, w)
+    beta_white = np.full(len(w), N9_REFLECTANCE)
+    if noise:
+        rng = np.random.default_rng(_seed(name, p.name))
+        scale = _lamp_noise_scale(w)
+        ti_w, tr_w = (np.array([a]) for a in N9_GEOMETRY_DEG)
+        beta_white = beta_white + _noise_sigma(ti_w, tr_w, beta_white[None, :], scale)[0] * rng.standard_normal(len(w))
+        beta = beta + _noise_sigma(p.theta_i, p.theta_r, beta, scale) * rng.standard_normal(beta.shape)
+    f = np.maximum(N9_REFLECTANCE / np.pi * beta / beta_white, 0.0)  # Eq. 13
+    provenance = {
+        "source": "simulated",
+        "simulated": True,
+        "sample": {"id": name, "description": f"{_DESCRIPTIONS[name]} (a stand-in for the paper's unpublished "
+                                              f"'{name}' packaging print, not a real measurement)"},
+        "instrument": {
+            "name": INSTRUMENT_NAME,
+            "model": "brdfx.simulated virtual instrument",
+            "noise_model": NOISE_MODEL if noise else "none (noise=False)",
+            "light_source": "tungsten halogen (2856 K Planck radiator, CIE A)",
+            "reference_white": f"Munsell N9 (simulated), reflectance {N9_REFLECTANCE}, read at 45/0",
+        },
+        "plan": p.name,
+        "processing": ["physical BRDF evaluated on the plan's in-plane pairs, 400-700 nm at 10 nm",
+                       "radiance factors beta = pi f read " + ("with" if noise else "without") + " instrument noise",
+                       "Eq. 13: f = 0.79/pi * beta_material/beta_N9"],
+        "citation": _SOURCES[name],
+        "notes": "Simulated data: the paper's packaging-print measurements were not published.",
+        "software": {"name": "brdfx", "version": __version__},
+    }
+    reference_white = {
+        "name": "Munsell N9 (simulated)",
+        "reflectance": N9_REFLECTANCE,
+        "equation": "Eq. 13: f = 0.79/pi * beta_material/beta_N9",
+        "theta_i_deg": [N9_GEOMETRY_DEG[0]],
+        "theta_r_deg": [N9_GEOMETRY_DEG[1]],
+        "values": [beta_white.tolist()],
+    }
+    return _readonly(Measurement(theta_i=p.theta_i.copy(), theta_r=p.theta_r.copy(), values=f, wavelengths_nm=w.copy(),
+                                 name=name, provenance=provenance, reference_white=reference_white))
+
+
+def catalogue() -> list:
+    """The four simulated materials as :class:`brdfx.catalogue.MaterialInfo` entries."""
+    from .catalogue import MaterialInfo
+
+    return [MaterialInfo(n, "measurement", _DESCRIPTIONS[n], _SOURCES[n]) for n in MATERIALS]
