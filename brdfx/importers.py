@@ -23,7 +23,6 @@ the line and column where there is one.
 
 from __future__ import annotations
 
-import csv
 import os
 import re
 from dataclasses import dataclass
@@ -122,14 +121,18 @@ def _read_text(path: Path) -> str:
 
 @dataclass
 class _CsvTable:
-    """A CSV file split into metadata, header and rows of strings, with the file's line numbers."""
+    """A CSV file split into metadata, header and data lines, with the file's line numbers.
+
+    Fields are separated by commas, without quoting; ``#`` lines are comments, and ``# key: value``
+    lines before the header are metadata.
+    """
 
     path: Path
     metadata: dict[str, str]
     header: list[str]
     header_line: int
-    rows: list[list[str]]
-    lines: np.ndarray  # file line number of each row
+    rows: list[str]  # the data lines as text
+    lines: np.ndarray  # file line number of each data line
 
     @classmethod
     def parse(cls, path: Path, text: str) -> "_CsvTable":
@@ -146,14 +149,10 @@ class _CsvTable:
                     key, value = stripped[1:].split(":", 1)
                     metadata[key.strip().lower()] = value.strip()
                 continue
-            fields = [f.strip() for f in next(csv.reader([stripped]))]
             if header is None:
-                header, header_line = fields, number
+                header, header_line = [f.strip() for f in stripped.split(",")], number
                 continue
-            if len(fields) != len(header):
-                raise BrdfxError(f"{path}: line {number}: {len(fields)} fields, the header (line {header_line}) "
-                                 f"has {len(header)}")
-            rows.append(fields)
+            rows.append(stripped)
             lines.append(number)
         if header is None:
             raise BrdfxError(f"{path}: no header line (only comments)")
@@ -161,22 +160,35 @@ class _CsvTable:
             raise BrdfxError(f"{path}: a header but no data rows")
         return cls(path, metadata, header, header_line, rows, np.asarray(lines))
 
+    def column(self, index: int) -> list[str]:
+        """One column's fields as stripped text."""
+        return [row.split(",")[index].strip() for row in self.rows]
+
     def numbers(self, first_column: int) -> np.ndarray:
-        """The columns from ``first_column`` on as float64 [rows, columns]; errors name line and column."""
-        cells = [row[first_column:] for row in self.rows]
+        """The columns from ``first_column`` on as float64 [rows, columns] (numpy's C parser); a ragged row or
+        a cell that is not a number is reported with its line and column."""
+        cells = [row.split(",", first_column)[-1] for row in self.rows] if first_column else self.rows
+        width = len(self.header) - first_column
         try:
-            return np.array(cells, dtype=np.float64)
+            data = np.loadtxt(cells, delimiter=",", dtype=np.float64, comments=None, ndmin=2)
+            if data.shape == (len(cells), width):
+                return data
         except ValueError:
             pass
-        for row, number in zip(cells, self.lines):
-            for offset, cell in enumerate(row):
+        data = np.empty((len(cells), width))
+        for r, (row, number) in enumerate(zip(cells, self.lines)):
+            fields = row.split(",")
+            if len(fields) != width:
+                raise BrdfxError(f"{self.path}: line {number}: {len(fields) + first_column} fields, the header "
+                                 f"(line {self.header_line}) has {len(self.header)}")
+            for c, cell in enumerate(fields):
                 try:
-                    float(cell)
+                    data[r, c] = float(cell)
                 except ValueError:
-                    column = self.header[first_column + offset]
-                    what = "empty" if cell == "" else f"{cell!r} is not a number"
+                    what = "empty" if not cell.strip() else f"{cell.strip()!r} is not a number"
+                    column = self.header[first_column + c]
                     raise BrdfxError(f"{self.path}: line {number}: column {column!r}: {what}") from None
-        raise AssertionError("unreachable: numpy refused a table that float() accepts")
+        return data  # cells numpy refuses but Python's float() reads, such as 1_000
 
     def check_header(self, expected: tuple[str, ...], layout: str) -> None:
         got = tuple(h.lower() for h in self.header[:len(expected)])
@@ -276,7 +288,7 @@ def _gcms_from_table(table: _CsvTable) -> Measurement:
     if waves[0] > lo + 1e-9 or waves[-1] < hi - 1e-9 or np.min(np.abs(waves - lo)) > 1e-9:
         raise BrdfxError(f"{path}: line {table.header_line}: wavelengths {waves[0]:g}-{waves[-1]:g} nm do not "
                          f"cover {lo:g}-{hi:g} nm at 10 nm")
-    samples = np.array([row[0] for row in table.rows])
+    samples = np.array(table.column(0))
     if np.any(samples == ""):
         raise BrdfxError(f"{path}: line {table.lines[np.argmax(samples == '')]}: column 'sample' is empty")
     is_white = np.char.upper(samples) == REFERENCE_WHITE_ID

@@ -75,7 +75,15 @@ def test_gcms_crops_to_60_degrees_and_400_700_nm_and_applies_eq13(tmp_path):
     assert np.asarray(rw["values"]).shape == (625, 31) and len(rw["theta_i_deg"]) == 625
     np.testing.assert_allclose(np.asarray(rw["values"])[:, 0], beta_white(np.asarray(rw["theta_i_deg"]),
                                np.asarray(rw["theta_r_deg"]), 400.0), rtol=1e-15)
-    assert Measurement.load(m.save(tmp_path / "gold.meas")) == m  # the provenance validates against the schema
+
+
+def test_gcms_import_round_trips_through_meas_with_schema_valid_provenance(tmp_path):
+    pairs = grid(np.arange(-70.0, 71.0, 10.0), np.arange(-70.0, 71.0, 10.0))
+    path = tmp_path / "small.csv"
+    path.write_text(gcms_text(pairs, pairs))
+    m = read_measurement(path)
+    assert len(m) == 13 * 13
+    assert Measurement.load(m.save(tmp_path / "small.meas")) == m
 
 
 def test_gcms_reference_white_rules_same_geometry_interpolated_and_mean(tmp_path):
@@ -146,14 +154,18 @@ def best_time(fn, repeat=3):
 
 
 def test_import_is_fast(tmp_path):
+    """Within a few times numpy's own C parser on the same numbers (the machine is shared, so the
+    absolute bound is loose; unloaded, a 909 x 31 file imports in about 0.01 s)."""
     text, _, _ = plain_text()
     path = tmp_path / "ds1.csv"
     path.write_text(text)
-    assert best_time(lambda: read_measurement(path)) < 0.1  # 909 x 31 (measured ~0.01 s)
+    ours = best_time(lambda: read_measurement(path))
+    numpy_parser = best_time(lambda: np.loadtxt(path, delimiter=",", skiprows=1))
+    assert ours < max(3.0 * numpy_parser, 0.03) and ours < 1.0
     pairs = grid(FULL_ANGLES, FULL_ANGLES)
     gpath = tmp_path / "g.csv"
-    gpath.write_text(gcms_text(pairs, pairs))
-    assert best_time(lambda: read_measurement(gpath)) < 0.3  # 2 x 1089 rows x 35 bands
+    gpath.write_text(gcms_text(pairs, pairs))  # 2 x 1089 rows x 35 bands
+    assert best_time(lambda: read_measurement(gpath)) < max(3.0 * 2.4 * numpy_parser, 0.1)
 
 
 # -- bad input -------------------------------------------------------------------------------------
