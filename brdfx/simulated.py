@@ -16,19 +16,23 @@ masking-shadowing term, Walter et al. 2007, "Microfacet models for refraction th
   FWHM about 17°: packaging prints have lower, wider peaks than MERL metals) plus a wide haze lobe
   (alpha 0.4, 15 % of the metal's reflection) and a small gold-tinted diffuse term (3 % of the normal
   reflectance).
-* ``gonio`` -- an effect colour: a colourless clear coat (eta 1.5, alpha 0.05) over a binder holding
-  TiO2-coated mica flakes above a dark absorbing base. Light refracts into the binder (Snell), reflects
-  off flakes oriented around the surface normal (GGX spread alpha 0.3 of the flake normals) with the
-  thin-film (Airy) reflectance of a 420 nm TiO2 layer (Cauchy dispersion n = 2.30 + 0.045/lambda^2[um^2])
-  between binder (1.5) and mica (1.58), evaluated at the internal angle between the refracted light and
-  the flake normal (the internal half vector), and leaves through the coat again. The interference
-  order shifts with that angle, so the reflected spectrum changes with theta_i and theta_r (the paper's
-  goniochromatism, Fig. 1).
+* ``gonio`` -- an effect colour: a colourless clear coat (eta 1.5, alpha 0.05) over a binder (1.5)
+  holding interference flakes above a dark absorbing base (albedo 0.03; it swallows the light the flakes
+  transmit, which keeps the interference colour saturated). Each flake is a 200 nm SiO2 platelet (1.46)
+  coated on both faces with 80 nm of TiO2 (Cauchy dispersion n = 2.30 + 0.045/lambda^2, lambda in um,
+  about 2.45 at 550 nm), a Colorstream-like pigment. Light refracts into the binder (Snell), reflects off
+  flakes oriented around the surface normal (GGX spread alpha 0.3 of the flake normals; a flake reflects
+  l' into v' when its normal is their half vector h') with the stack's thin-film reflectance
+  (:func:`multilayer_reflectance`) at the internal angle between l' and h', and leaves through the coat:
+  f = F_coat D G / (4 n.l n.v) + T(theta_l) T(theta_v) / eta^2 * (0.7 R_stack D' G' / (4 n.l' n.v') + 0.03/pi)
+  (a smooth coat maps the internal BRDF to the outside one with the two Fresnel transmittances and
+  1/eta^2). The interference shifts with that internal angle: green near the mirror at small angles,
+  red-purple at wide ones (the paper's goniochromatism, Fig. 1).
 * ``cn``, ``mag`` -- diffuse prints under a glossy varnish: the varnish's dielectric Fresnel (eta 1.5)
   on a smooth-ish lobe (alpha 0.12), plus a Lambertian ink body seen through the varnish twice,
   f_body = T(theta_l) T(theta_v) rho / (pi eta^2 (1 - rho r_i)), T = 1 - F, r_i the varnish's internal
   diffuse reflectance (inter-reflections between body and varnish). The body albedo rho(lambda) is chosen
-  so that the varnished print's 45°/0° radiance factor (the peak excluded) equals the ColorChecker patch
+  so that the varnished print's 45°/0° radiance factor (gloss included) equals the ColorChecker patch
   "cyan" / "magenta" of colour-science's ``SDS_COLOURCHECKERS["ColorChecker N Ohta"]``.
 
 The virtual instrument (Appendix B): the GCMS reports radiance factors beta (relative to a perfect
@@ -76,7 +80,7 @@ _AU_NK = np.array([
 GOLD_ALPHA, GOLD_HAZE_ALPHA, GOLD_HAZE_WEIGHT, GOLD_DIFFUSE = 0.13, 0.4, 0.15, 0.03
 COAT_ETA = 1.5
 GONIO_COAT_ALPHA, GONIO_FLAKE_ALPHA, GONIO_FLAKE_COVERAGE, GONIO_BASE_ALBEDO = 0.05, 0.3, 0.7, 0.03
-GONIO_FILM_NM, GONIO_MICA_INDEX = 420.0, 1.58
+GONIO_TIO2_NM, GONIO_SIO2_NM, GONIO_SIO2_INDEX = 80.0, 200.0, 1.46
 PRINT_VARNISH_ALPHA = 0.12
 PRINT_PATCHES = {"cn": "cyan", "mag": "magenta"}
 
@@ -89,14 +93,14 @@ _NOISE_REL0, _NOISE_REL1, _NOISE_FLOOR = 0.002, 0.006, 0.0005
 
 _DESCRIPTIONS = {
     "gold": "SIMULATED gold metallic cardboard: Au conductor Fresnel (Johnson & Christy 1972), rough GGX lobe + haze",
-    "gonio": "SIMULATED goniochromatic effect print: TiO2/mica thin-film flakes under a clear coat, dark base",
+    "gonio": "SIMULATED goniochromatic effect print: TiO2/SiO2/TiO2 interference flakes under a clear coat, dark base",
     "cn": "SIMULATED cyan print: ColorChecker 'cyan' (Ohta) Lambertian body under a glossy varnish (eta 1.5)",
     "mag": "SIMULATED magenta print: ColorChecker 'magenta' (Ohta) Lambertian body under a glossy varnish (eta 1.5)",
 }
 _SOURCES = {
     "gold": f"brdfx physical simulation (not the paper's data); gold n, k from {JOHNSON_CHRISTY_1972}; "
             "GGX + Smith (Walter et al. 2007)",
-    "gonio": "brdfx physical simulation (not the paper's data); Airy thin-film reflectance on GGX-oriented flakes, "
+    "gonio": "brdfx physical simulation (not the paper's data); thin-film stack reflectance (Macleod) on GGX-oriented flakes, "
              "Snell refraction through a clear coat",
     "cn": "brdfx physical simulation (not the paper's data); body spectrum colour-science "
           "SDS_COLOURCHECKERS['ColorChecker N Ohta']['cyan']",
@@ -127,29 +131,39 @@ def conductor_fresnel(cos_theta: np.ndarray, n: np.ndarray, k: np.ndarray) -> np
     return 0.5 * (np.abs(rs) ** 2 + np.abs(rp) ** 2)
 
 
-def thin_film_reflectance(cos_theta0: np.ndarray, wavelengths_nm: np.ndarray, n0: float,
-                          n1: np.ndarray, thickness_nm: float, n2: float) -> np.ndarray:
-    """Unpolarised Airy reflectance of a film (index n1, thickness d) between media n0 (incidence) and n2.
+def multilayer_reflectance(cos_theta0: np.ndarray, wavelengths_nm: np.ndarray, n0: float,
+                           layers: list[tuple[np.ndarray | float, float]], n_substrate: float) -> np.ndarray:
+    """Unpolarised reflectance of a stack of non-absorbing thin films (characteristic-matrix method).
 
-    r = (r01 + r12 e^{2i delta}) / (1 + r01 r12 e^{2i delta}), delta = 2 pi n1 d cos(theta1) / lambda, with
-    the Fresnel amplitude coefficients r01, r12 of each polarisation at the Snell angles theta1, theta2;
-    R = (|r_s|^2 + |r_p|^2) / 2. ``cos_theta0`` [..., 1] broadcasts against ``wavelengths_nm`` [C]; n1 may
-    vary with wavelength. All indices real (non-absorbing film).
+    Light arrives from a medium of index ``n0`` at cos(theta0) = ``cos_theta0`` [..., 1] (broadcasting
+    against ``wavelengths_nm`` [C]); ``layers`` lists (index, thickness in nm) from the top (an index may
+    vary with wavelength); then the substrate ``n_substrate``. Each layer j contributes the matrix
+    [[cos d_j, i sin d_j / y_j], [i y_j sin d_j, cos d_j]], d_j = 2 pi n_j t_j cos(theta_j) / lambda, with
+    the tilted admittances y = n cos(theta) (s) and n / cos(theta) (p) and Snell angles
+    n_j sin(theta_j) = n0 sin(theta0); [B, C] = prod(M_j) [1, y_sub], r = (y0 B - C)/(y0 B + C),
+    R = (|r_s|^2 + |r_p|^2) / 2 (Macleod, "Thin-Film Optical Filters", ch. 2). One layer gives the Airy
+    formula; no layers gives the Fresnel reflectance of the n0 | n_substrate interface.
     """
     c0 = np.clip(np.asarray(cos_theta0, dtype=np.float64), 0.0, 1.0).astype(np.complex128)
-    n1 = np.asarray(n1, dtype=np.float64)
-    sin0_sq = 1.0 - c0 * c0
-    c1 = np.sqrt(1.0 - sin0_sq * (n0 / n1) ** 2)
-    c2 = np.sqrt(1.0 - sin0_sq * (n0 / n2) ** 2)
-    phase = np.exp(4j * np.pi * n1 * thickness_nm * c1 / np.asarray(wavelengths_nm, dtype=np.float64))
+    w = np.asarray(wavelengths_nm, dtype=np.float64)
+    n0_sin0_sq = (1.0 - c0 * c0) * n0 * n0
+    R = 0.0
+    for pol in ("s", "p"):
+        def admittance(n):
+            cos_t = np.sqrt(1.0 - n0_sin0_sq / (np.asarray(n, dtype=np.float64) ** 2))
+            return (n * cos_t if pol == "s" else n / cos_t), cos_t
 
-    def airy(r01, r12):
-        r = (r01 + r12 * phase) / (1.0 + r01 * r12 * phase)
-        return np.abs(r) ** 2
-
-    rs = airy((n0 * c0 - n1 * c1) / (n0 * c0 + n1 * c1), (n1 * c1 - n2 * c2) / (n1 * c1 + n2 * c2))
-    rp = airy((n1 * c0 - n0 * c1) / (n1 * c0 + n0 * c1), (n2 * c1 - n1 * c2) / (n2 * c1 + n1 * c2))
-    return 0.5 * (rs + rp)
+        y0, _ = admittance(n0)
+        y_sub, _ = admittance(n_substrate)
+        m11, m12, m21, m22 = 1.0 + 0j, 0j, 0j, 1.0 + 0j
+        for n, thickness in layers:
+            y, cos_t = admittance(n)
+            d = 2.0 * np.pi * np.asarray(n, dtype=np.float64) * thickness * cos_t / w
+            a11, a12, a21 = np.cos(d), 1j * np.sin(d) / y, 1j * y * np.sin(d)
+            m11, m12, m21, m22 = m11 * a11 + m12 * a21, m11 * a12 + m12 * a11, m21 * a11 + m22 * a21, m21 * a12 + m22 * a11
+        B, C = m11 + m12 * y_sub, m21 + m22 * y_sub
+        R = R + 0.5 * np.abs((y0 * B - C) / (y0 * B + C)) ** 2
+    return R
 
 
 def tio2_index(wavelengths_nm: np.ndarray) -> np.ndarray:
@@ -212,7 +226,9 @@ def _gonio(l: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
     specular = (fresnel(vh, COAT_ETA) * coat)[:, None]
     li, vi = _refract_in(l, COAT_ETA), _refract_in(v, COAT_ETA)
     flakes, cos_flake = ggx_lobe(li, vi, GONIO_FLAKE_ALPHA)
-    film = thin_film_reflectance(cos_flake[:, None], w, COAT_ETA, tio2_index(w), GONIO_FILM_NM, GONIO_MICA_INDEX)
+    tio2 = tio2_index(w)
+    stack = [(tio2, GONIO_TIO2_NM), (GONIO_SIO2_INDEX, GONIO_SIO2_NM), (tio2, GONIO_TIO2_NM)]
+    film = multilayer_reflectance(cos_flake[:, None], w, COAT_ETA, stack, COAT_ETA)
     inside = GONIO_FLAKE_COVERAGE * film * flakes[:, None] + GONIO_BASE_ALBEDO / np.pi
     through = _coat_transmission(l[:, 2]) * _coat_transmission(v[:, 2]) / COAT_ETA ** 2
     return specular + through[:, None] * inside
@@ -220,12 +236,15 @@ def _gonio(l: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 @lru_cache(maxsize=16)
 def _print_body_albedo(name: str, wavelengths: tuple[float, ...]) -> np.ndarray:
-    """Ink albedo rho(lambda) under the varnish whose 45°/0° radiance factor equals the ColorChecker patch."""
+    """Ink albedo rho(lambda) such that the varnished print's 45°/0° radiance factor (varnish gloss included)
+    equals the ColorChecker patch."""
     import colour
 
     patch = colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"][PRINT_PATCHES[name]]
-    R = np.asarray(patch[np.asarray(wavelengths)], dtype=np.float64)
-    t = _coat_transmission(np.cos(np.radians(N9_GEOMETRY_DEG[0]))) * _coat_transmission(1.0)
+    l, v = inplane_directions(*N9_GEOMETRY_DEG)
+    varnish, vh = ggx_lobe(l[None], v[None], PRINT_VARNISH_ALPHA)
+    R = np.asarray(patch[np.asarray(wavelengths)], dtype=np.float64) - np.pi * fresnel(vh, COAT_ETA) * varnish
+    t = _coat_transmission(l[2]) * _coat_transmission(v[2])
     e2, r_i = COAT_ETA ** 2, _internal_diffuse_reflectance(COAT_ETA)
     rho = R * e2 / (t + R * e2 * r_i)  # inverts R = t rho / (eta^2 (1 - rho r_i))
     return np.clip(rho, 0.0, 0.999)
