@@ -1,0 +1,97 @@
+"""Evaluating artifacts with onnxruntime: ``brdfx.load(path)`` returns a :class:`Model`.
+
+The session is built from the checked bytes of the artifact's graph (never from a path), with graph
+optimisation level ALL on the CPU provider. Inputs are converted to float32 and checked against the
+signature; spectral models refuse wavelengths outside the range they are defined on (the graph itself
+would clamp to the nearest tabulated wavelength).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .artifact import Artifact, _session, load_artifact, run_session
+from .errors import BrdfxError
+
+
+class Model:
+    """An artifact with an onnxruntime session: ``evaluate``, ``evaluate_directions``, ``evaluate_inplane``."""
+
+    def __init__(self, artifact: Artifact, threads: int | None = None):
+        self.artifact = artifact
+        self.session = _session(artifact.onnx_bytes, threads)
+        self.input_names = [i.name for i in self.session.get_inputs()]
+        expected = [t["name"] for t in artifact.document["signature"]["inputs"]]
+        if self.input_names != expected:
+            raise BrdfxError(f"{artifact.path}: the graph's inputs {self.input_names} differ from the "
+                             f"signature's {expected}", exit_code=1)
+
+    def __repr__(self) -> str:
+        return f"Model({self.artifact.name!r}, kind={self.artifact.kind}, signature={self.artifact.signature})"
+
+    def evaluate(self, **inputs: np.ndarray) -> np.ndarray:
+        """f (float32 [N, C]) for the signature's named inputs."""
+        missing = set(self.input_names) - set(inputs)
+        extra = set(inputs) - set(self.input_names)
+        if missing or extra:
+            raise BrdfxError(f"{self.artifact.name}: inputs must be exactly {', '.join(self.input_names)}")
+        feed = {k: np.asarray(inputs[k], dtype=np.float32) for k in self.input_names}
+        n = {len(v) if v.ndim else -1 for v in feed.values()}
+        if len(n) != 1:
+            raise BrdfxError(f"{self.artifact.name}: inputs have different lengths")
+        for spec in self.artifact.document["signature"]["inputs"]:
+            shape = feed[spec["name"]].shape
+            if len(shape) != len(spec["shape"]) or tuple(shape[1:]) != tuple(spec["shape"][1:]):
+                raise BrdfxError(f"{self.artifact.name}: input {spec['name']} has shape {list(shape)}, "
+                                 f"expected {spec['shape']}")
+        if "wavelength_nm" in feed:
+            self._check_wavelengths(feed["wavelength_nm"])
+        return run_session(self.session, feed)
+
+    def _check_wavelengths(self, wavelength_nm: np.ndarray) -> None:
+        span = self.artifact.wavelength_range_nm
+        if span is None:
+            return
+        lo, hi = span
+        outside = (wavelength_nm < np.float32(lo)) | (wavelength_nm > np.float32(hi)) | ~np.isfinite(wavelength_nm)
+        if outside.any():
+            bad = float(wavelength_nm[np.argmax(outside)])
+            raise BrdfxError(f"{self.artifact.name}: wavelength {bad:g} nm is outside the model's "
+                             f"{lo:g}-{hi:g} nm")
+
+    def evaluate_directions(self, wi: np.ndarray, wo: np.ndarray, wavelength_nm=None) -> np.ndarray:
+        """f [N, C] for unit directions [N, 3] (direction signature only)."""
+        if self.artifact.signature != "direction":
+            raise BrdfxError(f"{self.artifact.name}: an {self.artifact.signature} model takes angles, not directions "
+                             f"(use evaluate_inplane)")
+        wi = np.atleast_2d(np.asarray(wi, dtype=np.float64))
+        wo = np.atleast_2d(np.asarray(wo, dtype=np.float64))
+        wi, wo = np.broadcast_arrays(wi, wo)
+        inputs = {"wi": wi, "wo": wo}
+        if "wavelength_nm" in self.input_names:
+            if wavelength_nm is None:
+                raise BrdfxError(f"{self.artifact.name}: a spectral model needs wavelength_nm")
+            inputs["wavelength_nm"] = np.broadcast_to(np.asarray(wavelength_nm, dtype=np.float64), (len(wi),))
+        elif wavelength_nm is not None:
+            raise BrdfxError(f"{self.artifact.name}: an RGB model takes no wavelength")
+        return self.evaluate(**inputs)
+
+    def evaluate_inplane(self, theta_i_deg, theta_r_deg, wavelength_nm=None) -> np.ndarray:
+        """f [N, C] at signed in-plane angles in degrees (both signatures)."""
+        ti, tr = np.broadcast_arrays(np.atleast_1d(np.asarray(theta_i_deg, dtype=np.float64)),
+                                     np.atleast_1d(np.asarray(theta_r_deg, dtype=np.float64)))
+        if self.artifact.signature == "direction":
+            from .geometry import inplane_directions
+
+            return self.evaluate_directions(*inplane_directions(ti, tr), wavelength_nm=wavelength_nm)
+        if wavelength_nm is None:
+            raise BrdfxError(f"{self.artifact.name}: an in-plane model needs wavelength_nm")
+        wl = np.broadcast_to(np.asarray(wavelength_nm, dtype=np.float64), ti.shape)
+        return self.evaluate(theta_i_deg=ti, theta_r_deg=tr, wavelength_nm=wl)
+
+
+def load(path: str | os.PathLike, threads: int | None = None) -> Model:
+    """Load and check the artifact at ``path`` and open an onnxruntime session on its graph."""
+    return Model(load_artifact(path), threads)
