@@ -164,3 +164,13 @@ def test_catalogue_says_simulated():
     assert all(e.kind == "measurement" and "SIMULATED" in e.description and "simulation" in e.source
                for e in entries)
     assert "Johnson" in entries[0].source
+
+
+def test_simulate_is_fast():
+    import time
+
+    simulated.simulate("gold", "DS2")  # numpy's first-use imports happen outside the timing
+    simulated.simulate.cache_clear()
+    t = time.perf_counter()
+    simulated.simulate("gold")
+    assert time.perf_counter() - t < 0.2
