@@ -86,6 +86,30 @@ def test_gcms_import_round_trips_through_meas_with_schema_valid_provenance(tmp_p
     assert Measurement.load(m.save(tmp_path / "small.meas")) == m
 
 
+def test_gcms_export_of_the_simulated_gold_reads_back_as_the_simulation(tmp_path):
+    """The virtual instrument's readings (beta = pi f beta_N9 / 0.79, N9 read once at 45°/0°) written in the
+    instrument's full shape (390-730 nm, grazing rows to crop) import to the simulated BRDF itself."""
+    from brdfx.simulated import simulate
+
+    m = simulate("gold")
+    rw = m.reference_white
+    beta_n9 = np.asarray(rw["values"][0])
+    pad = lambda x: np.concatenate([[x[0]], x, [x[-1]] * 3])  # 390 and 710-730 nm: bands to crop
+    rows = [f"gold,{a:g},{b:g}," + ",".join(repr(float(x)) for x in pad(np.pi * f * beta_n9 / 0.79))
+            for a, b, f in zip(m.theta_i, m.theta_r, m.values)]
+    rows += [f"gold,{a:g},{b:g}," + ",".join(["1.5"] * 35) for a, b in ((70, 70), (-80, 80), (0, 75))]
+    rows.append(f"N9,{rw['theta_i_deg'][0]:g},{rw['theta_r_deg'][0]:g}," + ",".join(repr(float(x)) for x in pad(beta_n9)))
+    path = tmp_path / "gold-gcms.csv"
+    path.write_text(META + "sample,theta_i,theta_r," + ",".join(f"{w:g}" for w in GCMS_WAVES) + "\n"
+                    + "\n".join(rows) + "\n")
+    back = read_measurement(path)
+    assert np.array_equal(back.theta_i, m.theta_i) and np.array_equal(back.theta_r, m.theta_r)
+    np.testing.assert_allclose(back.values, m.values, rtol=1e-12, atol=1e-300)
+    assert "(909 of 912 material rows, 1 of 1 N9 rows)" in back.provenance["processing"][0]
+    assert "same geometry for 1 pairs, interpolated at the same theta_i for 36, mean of all N9 rows for 872" \
+        in back.provenance["processing"][2]
+
+
 def test_gcms_reference_white_rules_same_geometry_interpolated_and_mean(tmp_path):
     material = grid(np.arange(-60.0, 61.0, 5.0), np.arange(-60.0, 61.0, 5.0))
     white = grid(np.arange(-60.0, 61.0, 10.0), np.arange(-60.0, 61.0, 10.0))  # N9 on a coarser grid
