@@ -100,8 +100,8 @@ _DESCRIPTIONS = {
 _SOURCES = {
     "gold": f"brdfx physical simulation (not the paper's data); gold n, k from {JOHNSON_CHRISTY_1972}; "
             "GGX + Smith (Walter et al. 2007)",
-    "gonio": "brdfx physical simulation (not the paper's data); thin-film stack reflectance (Macleod) on GGX-oriented flakes, "
-             "Snell refraction through a clear coat",
+    "gonio": "brdfx physical simulation (not the paper's data); thin-film stack reflectance (Macleod) on "
+             "GGX-oriented flakes, Snell refraction through a clear coat",
     "cn": "brdfx physical simulation (not the paper's data); body spectrum colour-science "
           "SDS_COLOURCHECKERS['ColorChecker N Ohta']['cyan']",
     "mag": "brdfx physical simulation (not the paper's data); body spectrum colour-science "
@@ -160,7 +160,8 @@ def multilayer_reflectance(cos_theta0: np.ndarray, wavelengths_nm: np.ndarray, n
             y, cos_t = admittance(n)
             d = 2.0 * np.pi * np.asarray(n, dtype=np.float64) * thickness * cos_t / w
             a11, a12, a21 = np.cos(d), 1j * np.sin(d) / y, 1j * y * np.sin(d)
-            m11, m12, m21, m22 = m11 * a11 + m12 * a21, m11 * a12 + m12 * a11, m21 * a11 + m22 * a21, m21 * a12 + m22 * a11
+            m11, m12 = m11 * a11 + m12 * a21, m11 * a12 + m12 * a11  # a22 = a11
+            m21, m22 = m21 * a11 + m22 * a21, m21 * a12 + m22 * a11
         B, C = m11 + m12 * y_sub, m21 + m22 * y_sub
         R = R + 0.5 * np.abs((y0 * B - C) / (y0 * B + C)) ** 2
     return R
@@ -321,19 +322,25 @@ def _readonly(m: Measurement) -> Measurement:
     return m
 
 
-@lru_cache(maxsize=64)
 def simulate(name: str, plan: str = "DS1", *, noise: bool = True) -> Measurement:
     """A simulated GCMS measurement of ``name`` on ``plan``'s pairs: spectral (31 λ, 400-700 nm), 1/sr.
 
     The instrument reads radiance factors of the sample (beta = pi f + noise) and of a Munsell N9 white
     at 45°/0° (0.79 + noise) and applies Eq. 13, f = 0.79/pi * beta_material / beta_N9. ``noise=False``
-    returns the physical BRDF (:func:`simulate_brdf`) exactly. Cached: the same (name, plan, noise) gives
-    the same read-only Measurement.
+    returns the physical BRDF (:func:`simulate_brdf`) exactly. Cached (``simulate.cache_clear()``): the
+    same (name, plan, noise) gives the same read-only Measurement.
     """
+    if not isinstance(name, str) or not isinstance(plan, str):
+        raise BrdfxError("simulate: the material and the plan are given by name (a plan name or a plan file path)")
+    _check_name(name)
+    return _simulate(name, plan, bool(noise))
+
+
+@lru_cache(maxsize=64)
+def _simulate(name: str, plan: str, noise: bool) -> Measurement:
     from . import __version__
     from .plans import get_plan
 
-    _check_name(name)
     p = get_plan(plan)
     w = DEFAULT_WAVELENGTHS_NM
     l, v = inplane_directions(p.theta_i, p.theta_r)
@@ -376,6 +383,9 @@ def simulate(name: str, plan: str = "DS1", *, noise: bool = True) -> Measurement
     }
     return _readonly(Measurement(theta_i=p.theta_i.copy(), theta_r=p.theta_r.copy(), values=f, wavelengths_nm=w.copy(),
                                  name=name, provenance=provenance, reference_white=reference_white))
+
+
+simulate.cache_clear = _simulate.cache_clear
 
 
 def catalogue() -> list:

@@ -35,11 +35,20 @@ def test_measurement_shape_units_and_labels(name):
         m.values[0, 0] = 1.0  # the cached measurement is read-only
 
 
+def test_round_trips_through_a_file(tmp_path):
+    m = simulated.simulate("gonio", "DS4")
+    assert Measurement.load(m.save(tmp_path / "gonio.meas")) == m
+
+
 def test_unknown_name_lists_the_four():
     with pytest.raises(BrdfxError, match="gold, gonio, cn, mag"):
         simulated.simulate("silver")
     with pytest.raises(BrdfxError, match="gold, gonio, cn, mag"):
         simulated.simulate_brdf("silver", [[0, 0, 1]], [[0, 0, 1]])
+    with pytest.raises(BrdfxError, match="unknown plan"):
+        simulated.simulate("gold", "DS9")
+    with pytest.raises(BrdfxError, match="by name"):
+        simulated.simulate("gold", ["DS1"])
 
 
 def test_conductor_fresnel_against_independent_formulas():
@@ -136,8 +145,8 @@ def test_noise_is_deterministic_and_grows_toward_grazing():
     g = 1 / np.cos(np.radians(a.theta_i)) + 1 / np.cos(np.radians(a.theta_r)) - 2
     assert rel[g > 1.5].mean() > 2 * rel[g < 0.1].mean()
     assert 0 < rel[g < 0.1].mean() < 0.02
-    assert not np.array_equal(simulated.simulate("cn").values[:, 0] / simulated.simulate("cn", noise=False).values[:, 0],
-                              a.values[:, 0] / clean.values[:, 0])  # another material, another noise draw
+    cn_noise = simulated.simulate("cn").values[:, 0] / simulated.simulate("cn", noise=False).values[:, 0]
+    assert not np.allclose(cn_noise, a.values[:, 0] / clean.values[:, 0])  # another material, another draw
 
 
 def test_noiseless_chain_is_the_physical_model_and_reciprocal():
