@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import merl_binary
 from .errors import BrdfxError
 from .measurement import Measurement
 
@@ -55,8 +56,6 @@ def read_measurement(path: str | os.PathLike) -> Measurement:
     path = Path(path)
     if not path.is_file():
         raise BrdfxError(f"{path}: no such file" if not path.exists() else f"{path}: not a file")
-    from . import merl_binary
-
     if path.suffix.lower() == ".meas":
         return Measurement.load(path)
     if path.suffix.lower() == ".binary" or _starts_with_merl_header(path):
@@ -65,7 +64,7 @@ def read_measurement(path: str | os.PathLike) -> Measurement:
     if text.lstrip().startswith("{"):
         return Measurement.load(path)
     table = _CsvTable.parse(path, text)
-    first = table.header[0].lower() if table.header else ""
+    first = table.header[0].lower()
     if first == "sample":
         return _gcms_from_table(table)
     if first == "theta_i":
@@ -90,14 +89,12 @@ def read_plain_csv(path: str | os.PathLike) -> Measurement:
 # -- text and table parsing ----------------------------------------------------------------------
 
 def _starts_with_merl_header(path: Path) -> bool:
-    from .merl_binary import SHAPE
-
     try:
         with path.open("rb") as fh:
             head = fh.read(12)
     except OSError as exc:
         raise BrdfxError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    return len(head) == 12 and tuple(np.frombuffer(head, "<i4")) == SHAPE
+    return len(head) == 12 and tuple(np.frombuffer(head, "<i4")) == merl_binary.SHAPE
 
 
 def _read_text(path: Path) -> str:
