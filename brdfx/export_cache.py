@@ -1,0 +1,91 @@
+"""The artifacts ``brdfx export`` and ``brdfx render`` make from a material name, cached on disk.
+
+A built-in material (``gold``, ``merl/<n>``, ...) or a measurement file is fitted with the ABC model
+(:func:`brdfx.fitting.fit_abc`, Eq. 4 on a plan's pairs; RGB by Eq. 2, or per band for the spectral ABC);
+a published set (``loew2012/<n>``) is used as it is. The resulting artifact
+(:func:`brdfx.artifact.write_abc_artifact`) is kept under ``$BRDFX_CACHE`` (default
+``~/.cache/brdfx``) in ``artifacts/<key>.brdfx``, keyed by material, model kind, plan and brdfx version
+(and the content hash of a file), so a second export skips the fit. A cached artifact that no longer
+loads is rebuilt. The measurement's provenance is carried into the artifact unchanged.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import sys
+from pathlib import Path
+
+from .errors import BrdfxError
+
+DEFAULT_PLAN = "DS1"
+
+
+def cache_root() -> Path:
+    """``$BRDFX_CACHE`` or ``~/.cache/brdfx``."""
+    return Path(os.environ.get("BRDFX_CACHE") or Path.home() / ".cache" / "brdfx")
+
+
+def material_stem(material: str) -> str:
+    """A file-name stem for a material argument: ``merl/blue-acrylic`` -> ``blue-acrylic``."""
+    base = Path(material).stem if Path(material).suffix else material.rsplit("/", 1)[-1]
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "material"
+
+
+def _key(material: str, kind: str, plan: str) -> str:
+    from . import __version__
+
+    parts = [material_stem(material), kind, plan, f"brdfx{__version__}"]
+    path = Path(material)
+    if path.is_file():
+        parts.append(hashlib.sha256(path.read_bytes()).hexdigest()[:16])
+    elif "/" in material:
+        parts.insert(0, material.split("/", 1)[0])
+    return "-".join(parts)
+
+
+def is_published(material: str) -> bool:
+    return material.startswith("loew2012/")
+
+
+def material_artifact(material: str, *, spectral: bool = False, plan: str = DEFAULT_PLAN):
+    """The (cached) ABC artifact of ``material``: RGB (kind ``abc``) or per band (``spectral-abc``)."""
+    from .artifact import load_artifact
+
+    kind = "spectral-abc" if spectral else "abc"
+    path = cache_root() / "artifacts" / f"{_key(material, kind, plan)}.brdfx"
+    if path.is_dir():
+        try:
+            return load_artifact(path)
+        except BrdfxError:
+            print(f"brdfx: cached {path} does not load; rebuilding it", file=sys.stderr)
+    _build(material, path, spectral=spectral, plan=plan)
+    return load_artifact(path)
+
+
+def _build(material: str, path: Path, *, spectral: bool, plan: str) -> None:
+    from .artifact import write_abc_artifact
+    from .catalogue import load_measurement, load_parameters
+
+    stem = material_stem(material)
+    if is_published(material):
+        if spectral:
+            raise BrdfxError(f"{material}: a published RGB parameter set has no spectral data")
+        from .published import CITATION
+
+        params = load_parameters(material)
+        write_abc_artifact(params, path, name=stem, metrics={},
+                           provenance={"source": "published", "citation": CITATION})
+        return
+    from .fitting import fit_abc
+
+    measurement = load_measurement(material)
+    if spectral and not measurement.is_spectral:
+        raise BrdfxError(f"{material}: has no spectral data (RGB measurement); a spectral export needs a spectral "
+                         f"measurement (gold, gonio, cn, mag, or a spectral file)")
+    what = "spectral ABC (per band)" if spectral else "ABC (RGB, Eq. 2)"
+    print(f"brdfx: fitting the {what} model to {material} on {plan} (cached in {path.parent})", file=sys.stderr)
+    fit = fit_abc(measurement, plan, spectral=spectral)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_abc_artifact(fit.parameters, path, name=stem, metrics=fit.metrics, provenance=measurement.provenance)

@@ -1,0 +1,142 @@
+"""Converters: a brdfx artifact -> the files a renderer reads, one module per format behind one dispatcher.
+
+``FORMATS`` maps a format name to its module; a module exposes ``REQUIRES`` (formats it points at, which
+are written too, so every reference resolves) and ``write(job, staging) -> list[str]`` (the relative
+names it wrote). A new format is one new module and one line here.
+
+* ``artifact``: the ABC artifact directory (JSON + ONNX, :mod:`brdfx.artifact`) and, when there is one,
+  the spectral artifact.
+* ``mtlx``: MaterialX, a custom ``ND_abc_bsdf`` node (GLSL implementation, nodegraph fallback) and a
+  fitted OpenPBR fallback.
+* ``exr``: spectral OpenEXR tables (Fichet et al., JCGT 2021 layout): in-plane and isotropic.
+* ``usd``: a UsdShade material with a fitted UsdPreviewSurface and the MaterialX network.
+
+:func:`export` writes into a temporary folder beside the target and moves the finished files in; it
+never replaces an existing file unless ``force`` is set (nothing is written when it refuses).
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+from brdfx.errors import BrdfxError
+
+FORMATS: dict[str, str] = {
+    "artifact": "brdfx.converters.artifact",
+    "mtlx": "brdfx.converters.mtlx",
+    "exr": "brdfx.converters.exr",
+    "usd": "brdfx.converters.usd",
+}
+"""Format name -> converter module, in writing order (a format comes after those it points at)."""
+
+ALL = "all"
+
+
+def converter(name: str):
+    """The converter module of format ``name``."""
+    if name not in FORMATS:
+        raise BrdfxError(f"unknown format {name!r} (choose from {', '.join([*FORMATS, ALL])})")
+    return importlib.import_module(FORMATS[name])
+
+
+def parse_formats(values: Iterable[str]) -> list[str]:
+    """Format names from ``--format`` values (comma-separated or repeated); ``all`` stays ``all``."""
+    names = [n.strip() for v in values for n in str(v).split(",") if n.strip()]
+    if not names:
+        raise BrdfxError("no format given (choose from " + ", ".join([*FORMATS, ALL]) + ")")
+    for n in names:
+        if n != ALL:
+            converter(n)
+    return names
+
+
+def plan_formats(requested: list[str], job) -> list[str]:
+    """The formats to write, requirements included, in :data:`FORMATS` order.
+
+    ``all`` means every format the source supports (EXR only with a spectral model, noted on stderr);
+    a format asked for by name that the source cannot supply is an error.
+    """
+    wanted: set[str] = set()
+    if ALL in requested:
+        wanted.update(n for n in FORMATS if n != "exr" or job.spectral is not None)
+        if job.spectral is None:
+            print(f"brdfx export: {job.name} has no spectral model; skipping exr", file=sys.stderr)
+    wanted.update(n for n in requested if n != ALL)
+    if "exr" in wanted:
+        job.require_spectral()
+    todo = list(wanted)
+    while todo:
+        for req in converter(todo.pop()).REQUIRES:
+            if req not in wanted and (req != "exr" or job.spectral is not None):
+                wanted.add(req)
+                todo.append(req)
+    return [n for n in FORMATS if n in wanted]
+
+
+def _listing(root: Path, name: str) -> list[str]:
+    p = root / name
+    if p.is_dir():
+        return sorted(str(f.relative_to(root)) for f in p.rglob("*") if f.is_file())
+    return [name]
+
+
+def _install(staging: Path, out_dir: Path, entries: list[str], force: bool) -> None:
+    """Move the staged top-level ``entries`` into ``out_dir``; refuse (moving nothing) on a clash."""
+    clashes = [e for e in entries if (out_dir / e).exists() or (out_dir / e).is_symlink()]
+    if clashes and not force:
+        raise BrdfxError(f"{out_dir / clashes[0]}: already exists (use --force to overwrite; nothing was written)")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    trash = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
+    try:
+        for e in entries:
+            target = out_dir / e
+            if target.is_dir() and not target.is_symlink():
+                os.rename(target, trash / e)
+            os.replace(staging / e, target)
+    finally:
+        shutil.rmtree(trash, ignore_errors=True)
+
+
+def export(source: str | os.PathLike, formats: Iterable[str], out_dir: str | os.PathLike | None = None,
+           force: bool = False, *, report: Callable[[str], None] | None = None, **options) -> list[Path]:
+    """Export a material name, measurement file or artifact directory; returns the files written.
+
+    ``options``: ``usdz`` (also package the stage as ``.usdz``), ``preview_scene`` (a sphere, lights
+    and a camera in the stage). ``report`` receives one line per fitted preview lobe (its Eq. 5 error).
+    """
+    from .source import resolve
+
+    requested = parse_formats(formats)
+    job = resolve(str(source), options)
+    todo = plan_formats(requested, job)
+    out_dir = Path(out_dir) if out_dir is not None else Path("out") / job.stem
+    if out_dir.exists() and not out_dir.is_dir():
+        raise BrdfxError(f"{out_dir}: exists and is not a folder")
+    parent = out_dir.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=parent))
+    except OSError as exc:
+        raise BrdfxError(f"{out_dir}: cannot write ({exc.strerror or exc})") from None
+    try:
+        entries: list[str] = []
+        for name in todo:
+            entries += [e for e in converter(name).write(job, staging) if e not in entries]
+        top = list(dict.fromkeys(e.split("/", 1)[0] for e in entries))
+        written = [f for e in top for f in _listing(staging, e)]
+        _install(staging, out_dir, top, force)
+    except OSError as exc:
+        raise BrdfxError(f"{out_dir}: cannot write ({exc.strerror or exc})") from None
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    if report is not None:
+        for fit in job.fits.values():
+            report(f"{fit.model} lobe fitted to the ABC lobe: roughness {fit.roughness:.3f}, relative RMSE (Eq. 5) "
+                   f"{fit.rrmse_glossy:.3f} glossy, {fit.rrmse_all:.3f} over -60..60 deg in-plane")
+    return [out_dir / f for f in written]

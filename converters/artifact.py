@@ -1,0 +1,27 @@
+"""The ``artifact`` format: the brdfx artifact folders themselves (``artifact.json`` + ``model.onnx``).
+
+The RGB ABC artifact is written as ``<stem>.brdfx`` and a spectral model as ``<stem>-spectral.brdfx``
+(both made by :func:`brdfx.artifact.write_abc_artifact`, or copied from the artifact being converted),
+so the other formats can point at them by relative paths.
+"""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+REQUIRES: tuple[str, ...] = ()
+
+
+def write(job, staging: Path) -> list[str]:
+    """Copy the job's artifact folders into ``staging``; records ``onnx`` / ``spectral_onnx`` in ``job.files``."""
+    written = []
+    for role, art, folder in (("onnx", job.rgb, f"{job.stem}.brdfx"),
+                              ("spectral_onnx", job.spectral, f"{job.stem}-spectral.brdfx")):
+        if art is None:
+            continue
+        shutil.copytree(art.path, staging / folder)
+        job.files[role] = f"{folder}/{art.onnx_path.name}"
+        job.files[role.replace("onnx", "artifact")] = folder
+        written += sorted(f"{folder}/{p.name}" for p in (staging / folder).iterdir())
+    return written

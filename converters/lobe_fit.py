@@ -1,0 +1,156 @@
+"""Fit the lobes renderers understand (UsdPreviewSurface, OpenPBR) to an ABC lobe, in-plane.
+
+Renderers without a custom ABC node get a GGX microfacet lobe over a Lambertian base. Its parameters
+are chosen by least squares on the relative error against the ABC model (Eq. 3) over the in-plane
+range the measurements cover (theta_i, theta_r in -60..60 deg, 2 deg steps, convention of
+:mod:`brdfx.geometry`), and the fit error is reported as the paper's relative RMSE (Eq. 5), in the
+glossy region (|theta_r - theta_i| <= 7 deg) and over the whole range.
+
+The preview BRDF both models share (alpha = roughness^2, as UsdPreviewSurface and OpenPBR define it):
+
+    f = d / pi + F(v.h) D(n.h) G1(n.l) G1(n.v) / (4 (n.l)(n.v))
+    D = alpha^2 / (pi ((n.h)^2 (alpha^2 - 1) + 1)^2),  G1(x) = 2x / (x + sqrt(alpha^2 + (1 - alpha^2) x^2))
+
+* ``usd_preview``: UsdPreviewSurface's specular workflow, Schlick F = F0 + (1 - F0)(1 - v.h)^5 with
+  F0 = specularColor, d = diffuseColor.
+* ``open_pbr``: OpenPBR's dielectric specular, F = specular_weight * specular_color * F_eta(v.h) with the
+  Fresnel of the ABC model's own eta (specular_ior = eta), d = base_color. OpenPBR's energy-conserving
+  layering (the base scaled by 1 - E_spec) is not modelled, so the reported error is that of the fitted
+  lobe, not of a particular renderer's full OpenPBR implementation.
+
+For each roughness the colours enter linearly, so they are solved per channel by non-negative least
+squares; the roughness is a bounded 1-D search.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from brdfx.abc_model import ABCParameters, evaluate, fresnel
+from brdfx.geometry import half_vector_terms, inplane_directions
+from brdfx.metrics import glossy_rrmse_by_incidence, relative_rmse
+
+MODELS = ("usd_preview", "open_pbr")
+FIT_RANGE_DEG = 60.0
+
+
+@dataclass(frozen=True)
+class LobeFit:
+    """Fitted preview-lobe parameters (linear RGB) and their relative RMSE (Eq. 5) against the ABC lobe."""
+
+    model: str
+    diffuse: np.ndarray
+    specular: np.ndarray
+    roughness: float
+    ior: float
+    rrmse_glossy: float
+    rrmse_all: float
+
+    @property
+    def specular_weight(self) -> float:
+        """OpenPBR: the specular colour split as weight * colour with max(colour) = 1."""
+        return float(max(np.max(self.specular), 1e-12))
+
+    @property
+    def specular_color(self) -> np.ndarray:
+        return self.specular / self.specular_weight
+
+    def to_dict(self) -> dict:
+        return {"model": self.model, "diffuse": [float(x) for x in self.diffuse],
+                "specular": [float(x) for x in self.specular], "roughness": self.roughness, "ior": self.ior,
+                "rrmse_glossy": self.rrmse_glossy, "rrmse_all": self.rrmse_all}
+
+
+FIT_STEP_DEG = 2.0
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """Cosines of in-plane direction pairs, computed once per fit."""
+
+    nl: np.ndarray
+    nv: np.ndarray
+    nh: np.ndarray
+    vh: np.ndarray
+
+    @classmethod
+    def of(cls, l: np.ndarray, v: np.ndarray) -> "_Geometry":
+        nh, _, vh = half_vector_terms(l, v)
+        return cls(l[:, 2], v[:, 2], nh, vh)
+
+    @property
+    def above(self) -> np.ndarray:
+        return (self.nl > 0) & (self.nv > 0)
+
+
+def preview_specular(roughness: float, g: _Geometry) -> np.ndarray:
+    """D G1 G1 / (4 (n.l)(n.v)) of the GGX lobe [N] (without Fresnel); 0 below the horizon."""
+    alpha2 = max(roughness, 1e-3) ** 4
+    D = alpha2 / (np.pi * (g.nh * g.nh * (alpha2 - 1.0) + 1.0) ** 2)
+
+    def g1(x: np.ndarray) -> np.ndarray:
+        return 2.0 * x / (x + np.sqrt(alpha2 + (1.0 - alpha2) * x * x))
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m = D * g1(g.nl) * g1(g.nv) / (4.0 * g.nl * g.nv)
+    return np.where(g.above, m, 0.0)
+
+
+def _basis(model: str, eta: float, roughness: float, g: _Geometry):
+    """(diffuse column, specular column, constant column) of the linear-in-colour preview model."""
+    m = preview_specular(roughness, g)
+    diffuse = np.where(g.above, 1.0 / np.pi, 0.0)
+    if model == "usd_preview":
+        w = (1.0 - np.clip(g.vh, 0.0, 1.0)) ** 5
+        return diffuse, m * (1.0 - w), m * w
+    return diffuse, m * fresnel(g.vh, eta), np.zeros_like(m)
+
+
+def evaluate_preview(fit: LobeFit, l: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The fitted preview BRDF [N, 3] (1/sr) at unit directions l, v [N, 3]."""
+    d, s, c = _basis(fit.model, fit.ior, fit.roughness, _Geometry.of(l, v))
+    return d[:, None] * fit.diffuse + s[:, None] * fit.specular + c[:, None]
+
+
+def _solve(model: str, eta: float, roughness: float, g: _Geometry, ref: np.ndarray, w: np.ndarray):
+    """Per-channel non-negative least squares of the weighted residual; (coef [2, C], cost)."""
+    from scipy.optimize import nnls
+
+    d, s, c = _basis(model, eta, roughness, g)
+    coef = np.zeros((2, ref.shape[1]))
+    cost = 0.0
+    for ch in range(ref.shape[1]):
+        coef[:, ch], r = nnls(np.stack([d, s], axis=1) * w[:, ch, None], (ref[:, ch] - c) * w[:, ch])
+        cost += r * r
+    return coef, cost
+
+
+def fit_preview_lobe(params: ABCParameters, model: str = "usd_preview") -> LobeFit:
+    """Fit ``model`` (``usd_preview`` or ``open_pbr``) to the RGB ABC ``params`` in-plane (see module doc)."""
+    from scipy.optimize import minimize_scalar
+
+    if model not in MODELS:
+        raise ValueError(f"unknown preview model {model!r}")
+    a = np.arange(-FIT_RANGE_DEG, FIT_RANGE_DEG + FIT_STEP_DEG / 2, FIT_STEP_DEG)
+    ti, tr = (x.reshape(-1) for x in np.meshgrid(a, a, indexing="ij"))
+    l, v = inplane_directions(ti, tr)
+    g = _Geometry.of(l, v)
+    ref = evaluate(params, l, v)
+    w = 1.0 / np.maximum(ref, 1e-6 * ref.max())  # relative error, as Eq. 5 measures it
+    eta = float(params.eta)
+
+    def cost(r: float) -> float:
+        return _solve(model, eta, r, g, ref, w)[1]
+
+    grid = np.linspace(0.02, 1.0, 25)
+    best = grid[int(np.argmin([cost(r) for r in grid]))]
+    res = minimize_scalar(cost, bounds=(max(0.01, best - 0.04), min(1.0, best + 0.04)), method="bounded",
+                          options={"xatol": 1e-3})
+    r = float(res.x)
+    coef, _ = _solve(model, eta, r, g, ref, w)
+    fit = LobeFit(model, coef[0], coef[1], r, eta, 0.0, 0.0)
+    pred = evaluate_preview(fit, l, v)
+    glossy = glossy_rrmse_by_incidence(ti, tr, pred, ref)["overall"]
+    return LobeFit(model, coef[0], coef[1], r, eta, float(glossy), relative_rmse(pred, ref))

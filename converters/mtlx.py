@@ -1,0 +1,103 @@
+"""MaterialX (``.mtlx``): the ABC model as a custom ``ND_abc_bsdf`` node, plus an OpenPBR fallback.
+
+The written document holds, self-contained:
+
+* the ``ND_abc_bsdf`` nodedef, its ``genglsl`` implementation (``mx_abc_bsdf.glsl``, written beside the
+  document and found relative to it) and the ``NG_abc_bsdf`` nodegraph every other target (OSL, MDL,
+  MSL, ...) falls back to (all from ``converters/mtlx/abc_bsdf_defs.mtlx``);
+* ``M_<name>_abc``: a ``surfacematerial`` whose ``surface`` shader scatters with an ``abc_bsdf`` node
+  carrying the artifact's ABC parameters (Eq. 3; the convention constant k as an input);
+* ``M_<name>_openpbr``: an ``open_pbr_surface`` fallback fitted to the ABC lobe in-plane
+  (:mod:`brdfx.converters.lobe_fit`, error reported as Eq. 5 relative RMSE).
+
+The materials carry ``brdfx_artifact`` / ``brdfx_artifact_id`` attributes naming the ONNX artifact by a
+relative path.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from brdfx.abc_model import CONVENTIONS, ABCParameters
+
+from .lobe_fit import LobeFit, fit_preview_lobe
+
+DEFS_FILE = "abc_bsdf_defs.mtlx"
+GLSL_FILE = "mx_abc_bsdf.glsl"
+REQUIRES = ("artifact",)
+
+
+def defs_path() -> Path:
+    """The packaged ``ND_abc_bsdf`` definitions (nodedef, genglsl implementation, nodegraph)."""
+    return Path(str(resources.files("brdfx.converters").joinpath(f"mtlx/{DEFS_FILE}")))
+
+
+def glsl_source() -> str:
+    """The genglsl implementation of ``ND_abc_bsdf``."""
+    return resources.files("brdfx.converters").joinpath(f"glsl/{GLSL_FILE}").read_text(encoding="utf-8")
+
+
+def _color(v: np.ndarray):
+    import MaterialX as mx
+
+    return mx.Color3(*(float(x) for x in v))
+
+
+def material_document(params: ABCParameters, name: str, *, artifact_ref: str | None = None,
+                      artifact_id: str | None = None, openpbr_fit: LobeFit | None = None):
+    """A MaterialX document with the ABC material and its fitted OpenPBR fallback; (doc, fit)."""
+    import MaterialX as mx
+
+    stem = mx.createValidName(name)
+    doc = mx.createDocument()
+    mx.readFromXmlFile(doc, str(defs_path()))
+    fit = openpbr_fit or fit_preview_lobe(params, "open_pbr")
+
+    abc = doc.addNode("abc_bsdf", f"abc_{stem}", "BSDF")
+    abc.setInputValue("kd", _color(params.kd))
+    abc.setInputValue("A", _color(params.A))
+    abc.setInputValue("B", float(params.B))
+    abc.setInputValue("C", float(params.C))
+    abc.setInputValue("eta", float(params.eta))
+    abc.setInputValue("k", float(CONVENTIONS[params.convention]))
+    surface = doc.addNode("surface", f"SR_{stem}_abc", "surfaceshader")
+    surface.setConnectedNode("bsdf", abc)
+    m_abc = doc.addMaterialNode(f"M_{stem}_abc", surface)
+
+    pbr = doc.addNode("open_pbr_surface", f"SR_{stem}_openpbr", "surfaceshader")
+    pbr.setInputValue("base_weight", 1.0)
+    pbr.setInputValue("base_color", _color(np.clip(fit.diffuse, 0.0, 1.0)))
+    pbr.setInputValue("base_metalness", 0.0)
+    pbr.setInputValue("specular_weight", fit.specular_weight)
+    pbr.setInputValue("specular_color", _color(fit.specular_color))
+    pbr.setInputValue("specular_roughness", float(fit.roughness))
+    pbr.setInputValue("specular_ior", float(fit.ior))
+    m_pbr = doc.addMaterialNode(f"M_{stem}_openpbr", pbr)
+    m_pbr.setDocString(f"OpenPBR fallback fitted to the ABC lobe in-plane: relative RMSE (Eq. 5) "
+                       f"{fit.rrmse_glossy:.3f} glossy, {fit.rrmse_all:.3f} over -60..60 deg")
+    m_abc.setDocString(f"ABC BRDF (Eq. 3, {params.convention} convention) of {name}")
+    for m in (m_abc, m_pbr):
+        if artifact_ref:
+            m.setAttribute("brdfx_artifact", artifact_ref)
+        if artifact_id:
+            m.setAttribute("brdfx_artifact_id", artifact_id)
+    return doc, fit
+
+
+def write(job, staging: Path) -> list[str]:
+    """Write ``<stem>.mtlx`` and ``mx_abc_bsdf.glsl`` into ``staging``; returns their relative names."""
+    import MaterialX as mx
+
+    params = job.rgb_parameters("MaterialX")
+    artifact_ref = job.files.get("onnx") or job.files.get("spectral_onnx")
+    doc, fit = material_document(params, job.stem, artifact_ref=artifact_ref,
+                                 artifact_id=job.artifact_id)
+    job.fits["open_pbr"] = fit
+    mtlx_name = f"{job.stem}.mtlx"
+    (staging / mtlx_name).write_text(mx.writeToXmlString(doc), encoding="utf-8")
+    (staging / GLSL_FILE).write_text(glsl_source(), encoding="utf-8")
+    job.files["mtlx"] = mtlx_name
+    return [mtlx_name, GLSL_FILE]

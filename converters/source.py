@@ -1,0 +1,99 @@
+"""What an export converts: the artifacts behind a material name, measurement file or artifact folder.
+
+An :class:`ExportJob` holds the RGB ABC artifact (for USD, MaterialX, the preview lobes) and the
+spectral one (for EXR), the relative names of the files written so far (so the USD stage can point
+at its sidecars), and the preview-lobe fits (reported by ``brdfx export``).
+
+A spectral ABC converts to RGB exactly: with the lobe shape (B, C, eta) shared by all bands, f is
+linear in kd_lambda and A_lambda, so Eq. 2 applied to kd and A gives the RGB ABC of the Eq. 2 RGB of f.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from brdfx.errors import BrdfxError
+
+
+@dataclass
+class ExportJob:
+    name: str
+    stem: str
+    rgb: object | None  # brdfx.artifact.Artifact of kind "abc"
+    spectral: object | None  # brdfx.artifact.Artifact of kind "spectral-abc" or "mlp"
+    options: dict = field(default_factory=dict)
+    files: dict[str, str] = field(default_factory=dict)
+    fits: dict = field(default_factory=dict)
+
+    @property
+    def primary(self):
+        return self.rgb if self.rgb is not None else self.spectral
+
+    @property
+    def artifact_id(self) -> str:
+        return self.primary.id
+
+    @property
+    def provenance(self) -> dict:
+        return self.primary.provenance
+
+    def require_spectral(self) -> None:
+        if self.spectral is None:
+            raise BrdfxError(f"{self.name}: has no spectral data, and EXR export needs a spectral model (use gold, "
+                             f"gonio, cn, mag, a spectral measurement file or a spectral artifact)")
+
+    def rgb_parameters(self, what: str):
+        """RGB ABC parameters for ``what`` (a format name), from the RGB or spectral ABC artifact."""
+        if self.rgb is not None:
+            return self.rgb.abc_parameters()
+        if self.spectral is not None and self.spectral.kind == "spectral-abc":
+            return spectral_to_rgb_parameters(self.spectral.abc_parameters())
+        raise BrdfxError(f"{self.name}: {what} export needs an ABC artifact (this is a {self.primary.kind} artifact)")
+
+
+def spectral_to_rgb_parameters(params):
+    """The RGB ABC (Eq. 2 applied to kd and A) of a spectral ABC; exact, see the module doc."""
+    from brdfx.abc_model import ABCParameters
+    from brdfx.colorimetry import spectral_to_linear_srgb
+
+    return ABCParameters(kd=spectral_to_linear_srgb(params.kd, params.wavelengths_nm),
+                         A=spectral_to_linear_srgb(params.A, params.wavelengths_nm),
+                         B=params.B, C=params.C, eta=params.eta, convention=params.convention)
+
+
+def _is_artifact_dir(path: Path) -> bool:
+    from brdfx.artifact import DOCUMENT_FILE
+
+    return path.is_dir() and (path / DOCUMENT_FILE).exists()
+
+
+def resolve(source: str, options: dict | None = None) -> ExportJob:
+    """The job for an artifact folder, or for a material name / measurement file (fitted and cached)."""
+    from brdfx import export_cache
+
+    options = dict(options or {})
+    path = Path(source)
+    if path.is_dir():
+        from brdfx.artifact import load_artifact
+
+        art = load_artifact(path)  # raises a one-line error when it fails validation
+        stem = export_cache.material_stem(art.name)
+        if art.kind == "abc":
+            return ExportJob(source, stem, art, None, options)
+        return ExportJob(source, stem, None, art, options)
+    stem = export_cache.material_stem(source)
+    rgb = export_cache.material_artifact(source)
+    spectral = None
+    if not export_cache.is_published(source):
+        from brdfx.catalogue import SIMULATED
+
+        if source in SIMULATED or path.is_file() and _file_is_spectral(path):
+            spectral = export_cache.material_artifact(source, spectral=True)
+    return ExportJob(source, stem, rgb, spectral, options)
+
+
+def _file_is_spectral(path: Path) -> bool:
+    from brdfx.catalogue import load_measurement
+
+    return load_measurement(str(path)).is_spectral

@@ -1,0 +1,22 @@
+// Evaluates converters/glsl/mx_abc_bsdf.glsl (included unchanged) on directions read from stdin.
+// Input: "kd_r kd_g kd_b A_r A_g A_b B C eta k", then lines "Lx Ly Lz Vx Vy Vz" (n = +z).
+// Output per line: mx_abc_eval f (3 values, 1/sr) and the reflection closure's response (3 values).
+#include <cstdio>
+#include "glsl.hpp"
+#include "mx_abc_bsdf.glsl"
+
+int main() {
+    float p[10];
+    for (float& x : p) if (std::scanf("%f", &x) != 1) return 2;
+    vec3 kd(p[0], p[1], p[2]), A(p[3], p[4], p[5]), N(0.f, 0.f, 1.f);
+    float l[3], v[3];
+    while (std::scanf("%f %f %f %f %f %f", &l[0], &l[1], &l[2], &v[0], &v[1], &v[2]) == 6) {
+        vec3 L(l[0], l[1], l[2]), V(v[0], v[1], v[2]);
+        vec3 f = mx_abc_eval(N, L, V, kd, A, p[6], p[7], p[8], p[9]);
+        ClosureData cd{CLOSURE_TYPE_REFLECTION, L, V, N, vec3(0.f), 1.f};
+        BSDFData out{vec3(0.f), vec3(1.f)};
+        mx_abc_bsdf(cd, kd, A, p[6], p[7], p[8], p[9], N, out);
+        std::printf("%.9g %.9g %.9g %.9g %.9g %.9g\n", f.x, f.y, f.z, out.response.x, out.response.y, out.response.z);
+    }
+    return 0;
+}

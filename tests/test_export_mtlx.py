@@ -1,0 +1,164 @@
+"""MaterialX export: the document validates, GLSL/OSL/MDL generate, the GLSL compiles, and the GLSL ABC
+closure (compiled unchanged with a C++ harness) agrees with brdfx.abc_model.evaluate."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import MaterialX as mx
+from MaterialX import PyMaterialXGenGlsl as mx_glsl
+from MaterialX import PyMaterialXGenMdl as mx_mdl
+from MaterialX import PyMaterialXGenOsl as mx_osl
+from MaterialX import PyMaterialXGenShader as mx_gen
+
+from brdfx.abc_model import ABCParameters, evaluate
+from brdfx.converters import lobe_fit
+from brdfx.converters.mtlx import GLSL_FILE, glsl_source, material_document
+from brdfx.published import loew2012_parameters
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIM = Path(__file__).resolve().parent / "glsl_shim"
+GOLD_LIKE = ABCParameters(kd=[0.0767, 0.0521, 0.0146], A=[4.45, 3.15, 1.53], B=131.2, C=1.78, eta=129.8)
+
+
+@pytest.fixture(scope="module")
+def written(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("mtlx")
+    doc, _ = material_document(loew2012_parameters("gold-metallic-paint"), "gold-metallic-paint",
+                               artifact_ref="gold.brdfx/model.onnx", artifact_id="test-id")
+    mx.writeToXmlFile(doc, str(out / "gold.mtlx"))
+    (out / GLSL_FILE).write_text(glsl_source())
+    return out / "gold.mtlx"
+
+
+@pytest.fixture(scope="module")
+def loaded(written):
+    doc = mx.createDocument()
+    mx.readFromXmlFile(doc, str(written))
+    stdlib = mx.createDocument()
+    mx.loadLibraries(mx.getDefaultDataLibraryFolders(), mx.getDefaultDataSearchPath(), stdlib)
+    doc.importLibrary(stdlib)
+    return doc
+
+
+def test_document_validates_and_holds_both_materials(loaded):
+    ok, message = loaded.validate()
+    assert ok, message
+    names = sorted(m.getName() for m in loaded.getMaterialNodes())
+    assert names == ["M_gold_metallic_paint_abc", "M_gold_metallic_paint_openpbr"]
+    abc = loaded.getNode("abc_gold_metallic_paint")
+    assert abc.getCategory() == "abc_bsdf"
+    assert abc.getInputValue("k") == pytest.approx(1 / np.pi)
+    assert [i.getName() for i in loaded.getNodeDef("ND_abc_bsdf").getInputs()] == ["kd", "A", "B", "C", "eta", "k",
+                                                                                      "normal"]
+    mat = loaded.getNode("M_gold_metallic_paint_abc")
+    assert mat.getAttribute("brdfx_artifact") == "gold.brdfx/model.onnx"
+
+
+def _generate(doc, generator, search_dir: Path) -> dict[str, tuple[str, str]]:
+    gen = generator.create()
+    ctx = mx_gen.GenContext(gen)
+    paths = mx.getDefaultDataSearchPath()
+    paths.append(mx.FilePath(str(search_dir)))
+    ctx.registerSourceCodeSearchPath(paths)
+    out = {}
+    for el in mx_gen.findRenderableElements(doc):
+        shader = gen.generate(el.getName(), el, ctx)
+        vertex = shader.getSourceCode(mx_gen.VERTEX_STAGE) if shader.hasStage(mx_gen.VERTEX_STAGE) else ""
+        out[el.getName()] = (vertex, shader.getSourceCode(mx_gen.PIXEL_STAGE))
+    return out
+
+
+@pytest.mark.parametrize("generator", [mx_osl.OslShaderGenerator, mx_mdl.MdlShaderGenerator],
+                         ids=["osl", "mdl"])
+def test_osl_and_mdl_generate_through_the_nodegraph_fallback(loaded, written, generator):
+    code = _generate(loaded, generator, written.parent)
+    assert set(code) == {"M_gold_metallic_paint_abc", "M_gold_metallic_paint_openpbr"}
+    abc = code["M_gold_metallic_paint_abc"][1]
+    assert "mx_abc_eval" not in abc  # other targets use NG_abc_bsdf, built from standard pbrlib nodes
+    assert "dielectric" in abc
+
+
+@pytest.mark.skipif(shutil.which("glslangValidator") is None, reason="glslangValidator (glslang-tools) not installed")
+def test_generated_glsl_compiles_with_glslang(loaded, written, tmp_path):
+    code = _generate(loaded, mx_glsl.GlslShaderGenerator, written.parent)
+    assert "mx_abc_eval(" in code["M_gold_metallic_paint_abc"][1]
+    for name, (vertex, pixel) in code.items():
+        for stage, src in (("vert", vertex), ("frag", pixel)):
+            f = tmp_path / f"{name}.{stage}"
+            f.write_text(src)
+            r = subprocess.run(["glslangValidator", str(f)], capture_output=True, text=True)
+            assert r.returncode == 0, f"{name}.{stage}: {r.stdout[-2000:]}"
+
+
+@pytest.fixture(scope="module")
+def harness(tmp_path_factory) -> Path:
+    if shutil.which("g++") is None:
+        pytest.skip("g++ not installed")
+    exe = tmp_path_factory.mktemp("harness") / "abc_harness"
+    r = subprocess.run(["g++", "-std=c++17", "-O1", "-Wall", "-Werror", f"-I{SHIM}", f"-I{ROOT / 'converters/glsl'}",
+                        str(SHIM / "harness.cpp"), "-o", str(exe)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return exe
+
+
+def _run_harness(exe: Path, p: ABCParameters, l: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from brdfx.abc_model import CONVENTIONS
+
+    head = " ".join(f"{x:.9g}" for x in [*p.kd, *p.A, p.B, p.C, p.eta, CONVENTIONS[p.convention]])
+    rows = "\n".join(" ".join(f"{x:.9g}" for x in row) for row in np.concatenate([l, v], axis=1))
+    r = subprocess.run([str(exe)], input=head + "\n" + rows + "\n", capture_output=True, text=True, check=True)
+    out = np.loadtxt(r.stdout.splitlines(), ndmin=2)
+    return out[:, :3], out[:, 3:]
+
+
+def _directions(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Random directions over the whole hemisphere pair plus in-plane pairs at and near the mirror."""
+    rng = np.random.default_rng(seed)
+
+    def hemi(k):
+        w = rng.normal(size=(k, 3))
+        w[:, 2] = np.abs(w[:, 2]) + 0.02
+        return w / np.linalg.norm(w, axis=1, keepdims=True)
+
+    from brdfx.geometry import inplane_directions
+
+    ti = rng.uniform(-80, 80, n // 2)
+    li, vi = inplane_directions(ti, ti + rng.normal(0, 1.0, n // 2))
+    return np.concatenate([hemi(n - n // 2), li]), np.concatenate([hemi(n - n // 2), vi])
+
+
+@pytest.mark.parametrize("params", [GOLD_LIKE, loew2012_parameters("gold-metallic-paint"),
+                                    loew2012_parameters("blue-acrylic"), loew2012_parameters("chrome")],
+                         ids=["chitnis2024", "loew-gold", "loew-acrylic", "loew-chrome"])
+def test_glsl_abc_agrees_with_numpy_model(harness, params):
+    l, v = _directions(3000, seed=7)
+    f_glsl, response = _run_harness(harness, params, l, v)
+    l32, v32 = l.astype(np.float32).astype(np.float64), v.astype(np.float32).astype(np.float64)
+    f_ref = evaluate(params, l32 / np.linalg.norm(l32, axis=1, keepdims=True),
+                     v32 / np.linalg.norm(v32, axis=1, keepdims=True))
+    np.testing.assert_allclose(f_glsl, f_ref, rtol=2e-3, atol=1e-6)
+    assert np.median(np.abs(f_glsl - f_ref) / np.maximum(f_ref, 1e-6)) < 1e-5  # float precision, not a formula slip
+    np.testing.assert_allclose(response, f_ref * np.maximum(l32[:, 2:3], 0.0), rtol=2e-3, atol=1e-6)
+
+
+def test_harness_detects_a_wrong_convention(harness):
+    """The comparison can fail: the same parameters under the other convention differ by pi on the lobe."""
+    p = loew2012_parameters("chrome")
+    l, v = _directions(200, seed=3)
+    f_glsl, _ = _run_harness(harness, p, l, v)
+    wrong = evaluate(ABCParameters(p.kd, p.A, p.B, p.C, p.eta, convention="chitnis2024"), l, v)
+    assert not np.allclose(f_glsl, wrong, rtol=1e-2)
+
+
+def test_openpbr_fallback_fit_error_is_reported(loaded):
+    fit = lobe_fit.fit_preview_lobe(GOLD_LIKE, "open_pbr")
+    assert 0.0 < fit.roughness < 1.0
+    assert fit.rrmse_glossy < 0.3, fit
+    mat = loaded.getNode("M_gold_metallic_paint_openpbr")
+    assert "relative RMSE (Eq. 5)" in mat.getDocString()
