@@ -152,12 +152,23 @@ class Measurement:
             raise BrdfxError(f"{source}: not a brdfx measurement document")
         from .schemas_registry import check_document
 
-        check_document(doc, "measurement", source)
-        return cls(
-            theta_i=doc["theta_i_deg"], theta_r=doc["theta_r_deg"], values=doc["values"],
-            wavelengths_nm=doc["wavelengths_nm"], name=doc["name"], provenance=doc["provenance"],
-            reference_white=doc.get("reference_white"), raw=doc.get("raw"), units=doc["units"],
-        )
+        check_document(_structure_view(doc), "measurement", source)
+        arrays = {}
+        for key in ("theta_i_deg", "theta_r_deg", "values"):
+            try:
+                arrays[key] = np.array(doc[key], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise BrdfxError(f"{source}: {key} must be a rectangular array of numbers") from None
+        if arrays["values"].ndim != 2:
+            raise BrdfxError(f"{source}: values must be a [samples][channels] array")
+        try:
+            return cls(
+                theta_i=arrays["theta_i_deg"], theta_r=arrays["theta_r_deg"], values=arrays["values"],
+                wavelengths_nm=doc["wavelengths_nm"], name=doc["name"], provenance=doc["provenance"],
+                reference_white=doc.get("reference_white"), raw=doc.get("raw"), units=doc["units"],
+            )
+        except BrdfxError as exc:
+            raise BrdfxError(f"{source}: {exc}") from None
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the ``.meas`` JSON document atomically."""
@@ -177,3 +188,26 @@ class Measurement:
         except json.JSONDecodeError as exc:
             raise BrdfxError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
         return cls.from_document(doc, str(path))
+
+
+def _structure_view(doc: dict) -> dict:
+    """``doc`` with its per-sample arrays cut to one row for the JSON Schema check.
+
+    jsonschema walks every number (seconds for 909 x 31 values); the schema checks the document's
+    structure and types on the first row, and numpy checks every value (finite, non-negative, angle
+    range, rectangular) when the Measurement is built.
+    """
+    view = dict(doc)
+    for key in ("theta_i_deg", "theta_r_deg", "values"):
+        if isinstance(view.get(key), list):
+            view[key] = view[key][:1]
+    white = view.get("reference_white")
+    if isinstance(white, dict):
+        white = dict(white)
+        for key in ("theta_i_deg", "theta_r_deg", "values"):
+            if isinstance(white.get(key), list):
+                white[key] = white[key][:1]
+        view["reference_white"] = white
+    if isinstance(view.get("raw"), dict):
+        view["raw"] = {}
+    return view

@@ -49,6 +49,16 @@ def test_load_refuses_bad_documents(tmp_path):
     p.write_text(json.dumps(doc))
     with pytest.raises(BrdfxError, match="measurement schema"):
         Measurement.load(p)
+    doc = spectral().to_document()
+    doc["values"][3][7] = "big"  # beyond the rows the schema sees: numpy checks every value
+    p.write_text(json.dumps(doc))
+    with pytest.raises(BrdfxError, match="rectangular array of numbers"):
+        Measurement.load(p)
+    doc = spectral().to_document()
+    doc["values"][4] = doc["values"][4][:-1]
+    p.write_text(json.dumps(doc))
+    with pytest.raises(BrdfxError, match="rectangular"):
+        Measurement.load(p)
     with pytest.raises(BrdfxError, match="no such file"):
         Measurement.load(tmp_path / "missing.meas")
 
