@@ -83,6 +83,8 @@ def _check_resumable(state: JournalState, fresh: dict, path: Path) -> None:
 def _read(instrument: Instrument, journal: Journal, resampler: BandResampler, record: dict) -> dict:
     counts = instrument.spectrometer.read_counts()
     record = {**record, "time": _now(), "pixels": counts.tolist(), "bands": resampler(counts).tolist()}
+    if counts.max() >= getattr(instrument.spectrometer, "full_scale", np.inf):
+        record["saturated"] = True
     journal.append(record)
     return record
 
@@ -190,6 +192,10 @@ def measurement_from_journal(state: JournalState, *, name: str, finished: str) -
     }
     if h["operator"]:
         provenance["operator"] = h["operator"]
+    saturated = [r for r in [state.dark, state.white, *state.samples] if r.get("saturated")]
+    if saturated:
+        provenance["notes"] = (f"{len(saturated)} readings reached the detector's full scale (saturated); "
+                               f"repeat with a shorter integration time")
     reference_white = {
         "name": "Munsell N9" + (" (simulated)" if h["simulated"] else ""),
         "reflectance": N9_REFLECTANCE,

@@ -62,13 +62,15 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
             instrument = Instrument(goniometer=gsp, spectrometer=gsp, simulated=True)
         elif kind == "sim-ooi":
             from .ooi import OOISpectrometer
-            from .ooi_sim import SimulatedStage, VirtualBench, VirtualOOISpectrometer
+            from .ooi_sim import SimulatedStage, VirtualOOISpectrometer
+            from .virtual_optics import VirtualBench
 
             material, _, model = rest.partition(":")
-            bench = VirtualBench(_material(spec, material), seed=seed, delay_scale=delay_scale)
+            bench = VirtualBench(_material(spec, material), seed=seed)
             device = VirtualOOISpectrometer(model or "usb4000", bench, faults=fault_plan, delay_scale=delay_scale)
             spectrometer = OOISpectrometer.open(VirtualUSBBackend([device]), label=spec)
-            instrument = Instrument(goniometer=SimulatedStage(bench), spectrometer=spectrometer, simulated=True)
+            instrument = Instrument(goniometer=SimulatedStage(bench, delay_scale), spectrometer=spectrometer,
+                                    simulated=True)
         elif kind == "ooi":
             from .ooi import OOISpectrometer, OperatorStage
 

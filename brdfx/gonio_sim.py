@@ -140,7 +140,7 @@ class VirtualGoniospectrophotometer(VirtualDevice):
             payload = gsp.SPECTRUM_HEADER.pack(self.readings_delivered, self.integration_us, PIXELS) \
                 + self.detector.read(self.bench, self.integration_us, self.noise).astype("<u4").tobytes()
             frame = gsp.encode(gsp.Frame(request.command, request.sequence, gsp.OK, payload))
-            self.deliver_reading(gsp.EP_IN, frame, self.integration_us * 1e-6 + READOUT_S)
+            self.deliver_reading([(gsp.EP_IN, frame)], self.integration_us * 1e-6 + READOUT_S)
 
     def _status(self, request: gsp.Frame) -> None:
         if self._expect(request, 0):

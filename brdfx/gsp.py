@@ -165,6 +165,7 @@ class GspInstrument:
             "integration_time_us": self.integration_time_us,
             "light_source": "tungsten halogen (2856 K)",
             "reference_white": f"Munsell N9 tile in the sample holder, reflectance {N9_REFLECTANCE}",
+            "goniometer": "motorised two-arm in-plane goniometer (GSP/1 MOVE)",
         }
 
     def close(self) -> None:

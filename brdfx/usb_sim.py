@@ -118,6 +118,7 @@ class VirtualDevice:
     device_class = 0xFF
     max_packet0 = 64
     speed = 3  # libusb: 1 low, 2 full, 3 high
+    has_serial_string = True  # iSerialNumber = 3, else 0 (no serial string descriptor)
     endpoints: tuple[EndpointSpec, ...] = ()
 
     def __init__(self, manufacturer: str, product: str, serial_number: str, *, faults: Faults | None = None,
@@ -144,8 +145,9 @@ class VirtualDevice:
         """Firmware: queue ``data`` on an IN endpoint, readable ``delay_s`` (scaled) from now."""
         self._in[endpoint].append(_Pending(data, time.monotonic() + delay_s * self.delay_scale))
 
-    def deliver_reading(self, endpoint: int, data: bytes, delay_s: float) -> None:
-        """Firmware: queue a spectrum reading, or apply the fault requested for this reading."""
+    def deliver_reading(self, parts: list[tuple[int, bytes]], delay_s: float) -> None:
+        """Firmware: queue a spectrum reading (data per IN endpoint), or apply the fault requested for
+        this reading instead."""
         fault = next((k for k, n in self._reading_faults.items() if n == self.readings_delivered), None)
         if fault is not None and fault != "disconnect":
             del self._reading_faults[fault]  # one-shot; a disconnected device stays gone
@@ -155,12 +157,13 @@ class VirtualDevice:
         if fault == "timeout":
             return
         if fault == "stall":
-            self.halted.add(endpoint)
+            self.halted.add(parts[0][0])
             return
         if fault == "garbage":
-            data = self._rng.randbytes(len(data))
+            parts = [(ep, self._rng.randbytes(len(data))) for ep, data in parts]
         self.readings_delivered += 1
-        self.respond(endpoint, data, delay_s)
+        for endpoint, data in parts:
+            self.respond(endpoint, data, delay_s)
 
     def sleep(self, seconds: float) -> None:
         """Firmware: block for ``seconds`` of instrument time (scaled by ``delay_scale``)."""
@@ -172,7 +175,8 @@ class VirtualDevice:
         return SimpleNamespace(
             bLength=18, bDescriptorType=DESC_DEVICE, bcdUSB=self.bcd_usb, bDeviceClass=self.device_class,
             bDeviceSubClass=0, bDeviceProtocol=0, bMaxPacketSize0=self.max_packet0, idVendor=self.vendor_id,
-            idProduct=self.product_id, bcdDevice=self.bcd_device, iManufacturer=1, iProduct=2, iSerialNumber=3,
+            idProduct=self.product_id, bcdDevice=self.bcd_device, iManufacturer=1, iProduct=2,
+            iSerialNumber=3 if self.has_serial_string else 0,
             bNumConfigurations=1, address=self.address, bus=self.bus, port_number=1, port_numbers=(1,),
             speed=self.speed)
 
@@ -201,7 +205,7 @@ class VirtualDevice:
             d = self.device_descriptor()
             return bytes([18, DESC_DEVICE, d.bcdUSB & 0xFF, d.bcdUSB >> 8, d.bDeviceClass, 0, 0,
                           d.bMaxPacketSize0, d.idVendor & 0xFF, d.idVendor >> 8, d.idProduct & 0xFF,
-                          d.idProduct >> 8, d.bcdDevice & 0xFF, d.bcdDevice >> 8, 1, 2, 3, 1])
+                          d.idProduct >> 8, d.bcdDevice & 0xFF, d.bcdDevice >> 8, 1, 2, d.iSerialNumber, 1])
         if kind == DESC_CONFIG and index == 0:
             c, i = self.configuration_descriptor(), self.interface_descriptor()
             out = bytes([9, DESC_CONFIG, c.wTotalLength & 0xFF, c.wTotalLength >> 8, 1, 1, 0, 0x80, 50,
@@ -213,7 +217,7 @@ class VirtualDevice:
         if kind == DESC_STRING:
             if index == 0:
                 return bytes([4, DESC_STRING, LANGID_EN_US & 0xFF, LANGID_EN_US >> 8])
-            if index in self.strings and langid == LANGID_EN_US:
+            if index in self.strings and langid == LANGID_EN_US and (index != 3 or self.has_serial_string):
                 text = self.strings[index].encode("utf-16-le")
                 return bytes([2 + len(text), DESC_STRING]) + text
         raise usb_error(errno.EPIPE)  # a stalled control request, as hardware answers unknown descriptors

@@ -3,8 +3,9 @@
 :class:`VirtualBench` is the physical state of a goniometer bench -- arm angles, the target in the
 beam (the sample, a Munsell N9 reference tile, or nothing with the shutter closed) -- and gives the
 radiance factor the detector sees, geometry-corrected as the GCMS reports it (Section 2.2):
-beta = pi f for the sample (:func:`brdfx.simulated.simulate_brdf`, the noiseless physics), 0.79 for the
-N9 tile (a Lambertian of that reflectance, Eq. 13's white), 0 in the dark.
+beta = pi f for the sample (:func:`brdfx.simulated.simulate_brdf`, the noiseless physics, defined on
+380-780 nm; pixels beyond see its end values), 0.79 for the N9 tile (a Lambertian of that
+reflectance, Eq. 13's white), 0 in the dark.
 
 :class:`Detector` turns beta into counts per pixel:
 
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import inplane_directions
-from .simulated import MATERIALS, N9_REFLECTANCE, simulate_brdf
+from .simulated import MATERIALS, N9_REFLECTANCE, WAVELENGTH_RANGE_NM, simulate_brdf
 
 TARGETS = ("sample", "white", "dark")
 _TARGET_CODES = {name: k for k, name in enumerate(TARGETS)}
@@ -70,7 +71,7 @@ class VirtualBench:
         if self.target == "white":
             return np.full(len(w), N9_REFLECTANCE)
         l, v = inplane_directions(np.array([self.theta_i_mdeg / 1000.0]), np.array([self.theta_r_mdeg / 1000.0]))
-        return np.pi * simulate_brdf(self.material, l, v, w)[0]
+        return np.pi * simulate_brdf(self.material, l, v, np.clip(w, *WAVELENGTH_RANGE_NM))[0]
 
     def state_key(self) -> list[int]:
         """Integers identifying the state, for seeding the noise."""

@@ -65,4 +65,6 @@ def run(args: argparse.Namespace) -> int:
           f"{len(m.channels)} bands {m.wavelengths_nm[0]:g}-{m.wavelengths_nm[-1]:g} nm")
     print(f"  BRDF {m.values.min():.4g}-{m.values.max():.4g} 1/sr; brightest at theta_i={m.theta_i[peak]:g}°, "
           f"theta_r={m.theta_r[peak]:g}°" + (f"; plot {plot}" if plot else ""))
+    if "notes" in m.provenance:
+        print(f"  warning: {m.provenance['notes']}", file=sys.stderr)
     return 0
