@@ -389,9 +389,9 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     ``plan``: None (all samples), a plan name (DS1-DS4, a plan CSV) or a :class:`~brdfx.plans.Plan`.
     ``spectral``: fit the bands of a spectral measurement (kd, A per band; B, C, eta shared) instead of
     its Eq. 2 RGB. The metrics are evaluated on the fitted samples; when the plan drops samples, also on
-    every sample of ``measurement`` (``metrics["all_samples"]``).
+    every sample of ``measurement`` (``metrics["all_samples"]``). ``time_s`` counts the fit itself
+    (geometry, starts, optimisation, metrics), not the Eq. 2 conversion or the plan selection.
     """
-    t0 = time.perf_counter()
     if convention not in CONVENTIONS:
         raise BrdfxError(f"unknown ABC convention {convention!r} (known: {', '.join(CONVENTIONS)})")
     if spectral and not measurement.is_spectral:
@@ -399,6 +399,7 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     full = measurement if spectral else measurement.to_rgb()
     plan_obj = _resolve_plan(plan)
     data = plan_obj.select(full) if plan_obj is not None else full
+    t0 = time.perf_counter()                 # fit time: geometry, starts, optimisation, metrics
     prob = _InplaneProblem(data.theta_i, data.theta_r, data.values, convention)
     if prob.n_effective_residuals <= prob.p:
         raise BrdfxError(f"measurement {measurement.name!r}: {prob.n_effective_residuals // prob.nc} samples with "
