@@ -8,17 +8,19 @@ One float32 graph per parameter set, dynamic batch ``N``, opset :data:`brdfx.art
   are tabulated per wavelength and linearly interpolated; outside the table the graph clamps to the
   nearest tabulated wavelength (:mod:`brdfx.runtime` refuses such wavelengths before they get here).
 
-The graph evaluates exactly the formula of :func:`brdfx.abc_model.evaluate`, rearranged so float32
-keeps 1e-4 relative accuracy up to B ~ 1e7 and so that few operators touch the batch:
+The graph evaluates the formula of :func:`brdfx.abc_model.evaluate` (same half-vector terms, v.h =
+v.H/|H|), rearranged so that float32 keeps 1e-4 relative accuracy up to B ~ 1e7 and few operators
+touch the batch (see ``benchmarks/bench_onnx.py``):
 
-* with H = l + v (unit l, v), |H|^2 = s, 1 - n.h = (Hx^2 + Hy^2) / (s + |H| Hz), free of the
-  cancellation of 1 - Hz/|H| at the specular peak (see :func:`brdfx.geometry.half_vector_terms`);
-* v.h = |H|/2, so c^2 = s/4;
-* Fresnel (Eq. 8) with e = eta^2 - 1, g = sqrt(e + c^2), p = g + c, g - c = e/p:
-  F = e^2 (2c^4 + (e - 2)c^2 + 1) / (p^2 (c g - c^2 + 1))^2 (the 1/2 and 1 + (a/b)^2 of Eq. 8 folded in);
-* G/((n.l)(n.v)) (Eq. 9) = 4 min(1/(4m), Hz/s) / M with m, M = min, max(n.l, n.v);
-* f = mask * kd/pi + lobe * k A, one MatMul of [mask, lobe] [N, 2] with a constant [2, C]
-  (k the convention constant of :data:`brdfx.abc_model.CONVENTIONS`), so f = 0 below the horizon.
+* the batch runs along the last axis: two Gemms give the rows Hx, Hy, Hz (H = l + v), vx, vy, vz,
+  n.l, n.v [1, N] (onnxruntime broadcasts a [1, N] row against a constant ~50x faster than [N, 1]);
+* 1 - n.h = (Hx^2 + Hy^2) / (|H|^2 + |H| Hz), free of the cancellation of 1 - Hz/|H| at the
+  specular peak (as :func:`brdfx.geometry.half_vector_terms`); S = exp(-C log(1 + B (1 - n.h)));
+* Fresnel (Eq. 8) in d = 2 v.h and e = eta^2 - 1, with g - c = (eta^2 - 1)/(g + c) so nothing cancels:
+  F = 32 e^2 (d^2 (d^2 + 2(e - 2)) + 8) / ((q + d)^2 (d q + 4 - d^2))^2, q = sqrt(4e + d^2);
+* G/((n.l)(n.v)) (Eq. 9) = 2 min(1/(2m), Hz/(v.H)) / M with m, M = min, max(n.l, n.v);
+* f = [mask, lobe]^T [[kd/pi], [k' A]] (one Gemm; k' holds the convention constant k of
+  :data:`brdfx.abc_model.CONVENTIONS` and the folded constants), so f = 0 below the horizon.
 """
 
 from __future__ import annotations
@@ -57,38 +59,43 @@ class _Graph:
 
 
 def _lobe(g: _Graph, wi: str, wo: str, params: ABCParameters) -> tuple[str, str]:
-    """(mask, lobe) [N, 1]: mask = 1 where n.l > 0 and n.v > 0, lobe = F G S / (A (n.l)(n.v)) there, else 0."""
+    """(mask, lobe) rows [1, N]: mask = 1 where n.l > 0 and n.v > 0, else 0; lobe = F G S / (A (n.l)(n.v)) / scale
+    there, else 0 (``scale`` = :func:`_lobe_scale`).
+
+    The batch runs along the last axis ([1, N] rows) so that every broadcast against a constant takes
+    onnxruntime's contiguous fast path (a [N, 1] layout is ~50x slower there).
+    """
     e = float(params.eta) ** 2 - 1.0
-    H = g.op("Add", wi, wo)
-    H2 = g.op("Mul", H, H)
-    # [wi | wo | H^2] [N, 9] @ W [9, 4] -> n.l, n.v, Hx^2 + Hy^2, |H|^2 (selections and sums exact in float32)
-    W = np.zeros((9, 4))
-    W[2, 0] = W[5, 1] = 1.0
-    W[6, 2] = W[7, 2] = 1.0
-    W[6, 3] = W[7, 3] = W[8, 3] = 1.0
-    cols = g.op("MatMul", g.op("Concat", wi, wo, H2, axis=1), g.const(W, "select"))
-    nl, nv, hxy2, s = g.op("Split", cols, outputs=4, axis=1, num_outputs=4)
-    hz = g.op("Add", nl, nv)
+    # rows [8, N] = Sl @ wi^T + Sv @ wo^T: Hx, Hy, Hz (H = l + v), vx, vy, vz, n.l, n.v (exact in float32)
+    sel_l, sel_v = np.zeros((8, 3)), np.zeros((8, 3))
+    sel_l[:3] = sel_v[:3] = sel_v[3:6] = np.eye(3)
+    sel_l[6, 2] = sel_v[7, 2] = 1.0
+    rows = g.op("Gemm", g.const(sel_l, "select_wi"), wi, g.op("Gemm", g.const(sel_v, "select_wo"), wo, transB=1),
+                transB=1)
+    hx, hy, hz, vx, vy, vz, nl, nv = g.op("Split", rows, outputs=8, axis=0, num_outputs=8)
+    hxy2 = g.op("Add", g.op("Mul", hx, hx), g.op("Mul", hy, hy))
+    s = g.op("Add", hxy2, g.op("Mul", hz, hz))
+    v_dot_H = g.op("Add", g.op("Add", g.op("Mul", vx, hx), g.op("Mul", vy, hy)), g.op("Mul", vz, hz))  # v.H
+    b_hxy2 = g.op("Mul", hxy2, g.const(params.B, "B"))
     r = g.op("Sqrt", s)
-    one_minus_nh = g.op("Div", hxy2, g.op("Add", s, g.op("Mul", r, hz)))
-    # S / A (Eq. 10): (1 + B (1 - n.h))^-C
-    spec = g.op("Pow", g.op("Add", g.op("Mul", one_minus_nh, g.const(params.B, "B")), g.const(1.0, "one")),
-                g.const(-params.C, "minus_C"))
-    # Fresnel (Eq. 8) without the cancellation in g - c
-    c2 = g.op("Mul", s, g.const(0.25, "quarter"))
-    c = g.op("Mul", r, g.const(0.5, "half"))
-    gg = g.op("Sqrt", g.op("Add", c2, g.const(e, "e")))
-    p = g.op("Add", gg, c)
-    w = g.op("Add", g.op("Mul", c, gg), g.op("Sub", g.const(1.0, "one"), c2))
-    poly = g.op("Add", g.op("Mul", g.op("Add", g.op("Mul", c2, g.const(2.0, "two")), g.const(e - 2.0, "e_minus_2")),
-                            c2), g.const(1.0, "one"))
+    # S / A (Eq. 10) = (1 + B (1 - n.h))^-C with 1 - n.h = (Hx^2 + Hy^2) / (|H|^2 + |H| Hz); exp/log beats Pow
+    t = g.op("Add", g.op("Div", b_hxy2, g.op("Add", s, g.op("Mul", r, hz))), g.const(1.0, "one"))
+    spec = g.op("Exp", g.op("Mul", g.op("Log", t), g.const(-params.C, "minus_C")))
+    # Fresnel (Eq. 8) in d = 2 v.h: with q = sqrt(4e + d^2) (= 2g), p = q + d (= 2p),
+    # w = d q + 4 - d^2 (= 4 (c g - c^2 + 1)), poly = d^2 (d^2 + 2(e - 2)) + 8 (= 8 (2c^4 + (e-2)c^2 + 1)):
+    # F = 32 e^2 poly / (p^2 w)^2
+    d = g.op("Div", g.op("Mul", v_dot_H, g.const(2.0, "two")), r)
+    d2 = g.op("Mul", d, d)
+    q = g.op("Sqrt", g.op("Add", d2, g.const(4.0 * e, "four_e")))
+    p = g.op("Add", q, d)
+    w = g.op("Add", g.op("Mul", d, q), g.op("Sub", g.const(4.0, "four"), d2))
+    poly = g.op("Add", g.op("Mul", g.op("Add", d2, g.const(2.0 * (e - 2.0), "two_e_minus_4")), d2), g.const(8.0, "eight"))
     den = g.op("Mul", g.op("Mul", p, p), w)
-    fresnel_over_e2 = g.op("Div", poly, g.op("Mul", den, den))
-    # G / ((n.l)(n.v)) (Eq. 9) = 4 min(1/(4m), Hz/|H|^2) / M; the 4 is in _lobe_scale
+    # G / ((n.l)(n.v)) (Eq. 9) = min(1/m, 2 n.h / v.h) / M = 2 min(1/(2m), Hz / v.H) / M,  m, M = min, max(n.l, n.v)
     m = g.op("Min", nl, nv)
     M = g.op("Max", nl, nv)
-    geo = g.op("Div", g.op("Min", g.op("Div", g.const(0.25, "quarter"), m), g.op("Div", hz, s)), M)
-    lobe = g.op("Mul", g.op("Mul", fresnel_over_e2, geo), spec)
+    geo = g.op("Min", g.op("Div", g.const(0.5, "half"), m), g.op("Div", hz, v_dot_H))
+    lobe = g.op("Div", g.op("Mul", g.op("Mul", poly, geo), spec), g.op("Mul", g.op("Mul", den, den), M))
     above = g.op("Greater", m, g.const(0.0, "zero"))
     lobe = g.op("Where", above, lobe, g.const(0.0, "zero"))
     mask = g.op("Cast", above, to=FLOAT)
@@ -96,9 +103,9 @@ def _lobe(g: _Graph, wi: str, wo: str, params: ABCParameters) -> tuple[str, str]
 
 
 def _lobe_scale(params: ABCParameters) -> float:
-    """The constant multiplying ``lobe`` * A: k (convention) * e^2 (Fresnel numerator) * 4 (from G)."""
+    """The constant folded out of ``lobe``: k (convention) * 32 e^2 (Fresnel) * 2 (G)."""
     e = float(params.eta) ** 2 - 1.0
-    return CONVENTIONS[params.convention] * e * e * 4.0
+    return CONVENTIONS[params.convention] * 32.0 * e * e * 2.0
 
 
 def _model(g: _Graph, inputs: list, output: onnx.ValueInfoProto, doc: str) -> onnx.ModelProto:
@@ -119,10 +126,9 @@ def build_abc_rgb(params: ABCParameters) -> onnx.ModelProto:
     """The direction-signature graph of an RGB (any C, no wavelengths) ABC parameter set: f [N, C]."""
     g = _Graph()
     mask, lobe = _lobe(g, "wi", "wo", params)
-    scale = _lobe_scale(params)
-    # [mask, lobe] @ [[kd/pi], [scale * A]]
-    table = np.stack([params.kd / np.pi, scale * params.A])
-    g.op("MatMul", g.op("Concat", mask, lobe, axis=1), g.const(table, "kd_A"), out="f")
+    # f = [mask, lobe]^T @ [[kd/pi], [scale * A]]  -> [N, C]
+    table = np.stack([params.kd / np.pi, _lobe_scale(params) * params.A])
+    g.op("Gemm", g.op("Concat", mask, lobe, axis=0), g.const(table, "kd_A"), transA=1, out="f")
     out = helper.make_tensor_value_info("f", FLOAT, ["N", params.n_channels])
     return _model(g, _direction_inputs(), out,
                   f"ABC BRDF (Eq. 3), convention {params.convention}, f in 1/sr, channels {','.join(params.channels)}")
@@ -138,20 +144,20 @@ def build_abc_spectral(params: ABCParameters) -> onnx.ModelProto:
     wl = np.asarray(params.wavelengths_nm, dtype=np.float64)
     g = _Graph()
     mask, lobe = _lobe(g, "wi", "wo", params)
-    scale = _lobe_scale(params)
-    values = np.stack([params.kd / np.pi, scale * params.A], axis=1)  # [L, 2]
-    lam = g.op("Unsqueeze", "wavelength_nm", g.const([1], "axis", dtype=np.int64))
-    base = g.const(values[:1], "table_0")
+    values = np.stack([params.kd / np.pi, _lobe_scale(params) * params.A])  # [2, L]
+    lam = g.op("Unsqueeze", "wavelength_nm", g.const([0], "axis0", dtype=np.int64))  # [1, N]
+    base = g.const(values[:, :1], "table_0")
     if len(wl) > 1:
         widths = np.diff(wl)
-        slopes = np.diff(values, axis=0) / widths[:, None]  # [L-1, 2]
-        d = g.op("Sub", lam, g.const(wl[None, :-1], "knots"))
-        d = g.op("Min", g.op("Max", d, g.const(0.0, "zero")), g.const(widths[None, :], "widths"))
-        table = g.op("Add", g.op("MatMul", d, g.const(slopes, "slopes")), base)
+        slopes = np.diff(values, axis=1) / widths  # [2, L-1]
+        d = g.op("Sub", lam, g.const(wl[:-1, None], "knots"))  # [L-1, N]
+        d = g.op("Min", g.op("Max", d, g.const(0.0, "zero")), g.const(widths[:, None], "widths"))
+        table = g.op("Add", g.op("MatMul", g.const(slopes, "slopes"), d), base)  # [2, N]
     else:
         table = base
-    weights = g.op("Concat", mask, lobe, axis=1)
-    g.op("ReduceSum", g.op("Mul", weights, table), g.const([1], "axis", dtype=np.int64), keepdims=1, out="f")
+    weighted = g.op("Mul", g.op("Concat", mask, lobe, axis=0), table)
+    g.op("Transpose", g.op("ReduceSum", weighted, g.const([0], "axis0", dtype=np.int64), keepdims=1),
+         perm=[1, 0], out="f")
     inputs = _direction_inputs() + [helper.make_tensor_value_info("wavelength_nm", FLOAT, ["N"])]
     out = helper.make_tensor_value_info("f", FLOAT, ["N", 1])
     return _model(g, inputs, out,
