@@ -1,0 +1,195 @@
+"""``brdfx acquire`` end to end through pyusb and the virtual instruments: Eq. 13, provenance, journal and
+resume, one-line errors."""
+
+from __future__ import annotations
+
+import io
+import json
+import re
+
+import numpy as np
+import pytest
+
+from brdfx import simulated
+from brdfx.acquisition import RunInterrupted, run_acquisition
+from brdfx.cli import main
+from brdfx.gonio_sim import VirtualGoniospectrophotometer
+from brdfx.geometry import inplane_directions
+from brdfx.gsp import GspInstrument
+from brdfx.instrument import Instrument
+from brdfx.journal import read_journal
+from brdfx.measurement import Measurement
+from brdfx.ooi import OOISpectrometer, OperatorStage
+from brdfx.ooi_sim import VirtualOOISpectrometer
+from brdfx.plans import get_plan
+from brdfx.usb_sim import VirtualUSBBackend
+from brdfx.virtual_optics import VirtualBench
+
+
+def _acquire(tmp_path, *extra, device="sim:gold", plan="DS4", out="gold.meas"):
+    return main(["acquire", "--device", device, "--plan", plan, "-o", str(tmp_path / out), "--delay-scale", "0",
+                 *extra])
+
+
+def _without_times(doc: dict) -> dict:
+    doc = json.loads(json.dumps(doc))
+    for key in ("started", "finished"):
+        doc["provenance"].pop(key)
+    return doc
+
+
+def test_eq13_recovers_the_physics_exactly_without_noise(tmp_path):
+    device = VirtualGoniospectrophotometer("gonio", noise=False, delay_scale=0)
+    gsp = GspInstrument.open(VirtualUSBBackend([device]))
+    m = run_acquisition(Instrument(gsp, gsp, simulated=True), get_plan("DS3"), tmp_path / "g.meas", device="t",
+                        progress=False).measurement
+    # independent reference: the detector-response-weighted mean of the physical BRDF over each band's pixels
+    px = gsp.wavelengths_nm
+    response = device.detector._response
+    l, v = inplane_directions(m.theta_i, m.theta_r)
+    f_px = simulated.simulate_brdf("gonio", l, v, px)
+    expected = np.empty_like(m.values)
+    for k, w in enumerate(m.wavelengths_nm):
+        inside = (px >= w - 5) & (px < w + 5)
+        expected[:, k] = (f_px[:, inside] * response[inside]).sum(axis=1) / response[inside].sum()
+    # counts are integers: Eq. 13's only error is rounding, at most 1 count in sample - dark (band means)
+    white_net = np.array(m.raw["white"]) - np.array(m.raw["dark"])
+    assert np.all(np.abs(m.values - expected) <= 0.79 / np.pi * 1.0 / white_net + 1e-4 * expected)
+    assert m.values.shape == (len(get_plan("DS3")), 31)
+
+
+def test_acquire_ds4_measures_the_material_with_provenance_and_plot(tmp_path, capsys):
+    assert _acquire(tmp_path, "--sample-id", "GOLD-42", "--operator", "Ada") == 0
+    out = capsys.readouterr().out
+    assert "6 readings (plan DS4" in out and "GSP1-GOLD-0001" in out
+    m = Measurement.load(tmp_path / "gold.meas")  # schema-validated
+    plan = get_plan("DS4")
+    assert np.array_equal(m.theta_i, plan.theta_i) and np.array_equal(m.theta_r, plan.theta_r)
+    l, v = inplane_directions(m.theta_i, m.theta_r)
+    truth = simulated.simulate_brdf("gold", l, v, m.wavelengths_nm)
+    rel = np.abs(m.values - truth) / truth
+    assert np.median(rel) < 0.01 and rel.max() < 0.1
+    p = m.provenance
+    assert (p["source"], p["simulated"], p["plan"], p["operator"], p["sample"]["id"]) == \
+        ("acquired", True, "DS4", "Ada", "GOLD-42")
+    inst = p["instrument"]
+    assert (inst["vendor_id"], inst["product_id"], inst["serial_number"], inst["bcd_device"]) == \
+        (0x1209, 0xB4DF, "GSP1-GOLD-0001", "1.03")
+    assert inst["driver"] == "brdfx.gsp" and inst["integration_time_us"] == 100_000
+    assert p["started"] <= p["finished"]
+    assert m.reference_white["reflectance"] == 0.79 and m.reference_white["theta_i_deg"] == [45.0]
+    # Eq. 13 from the raw counts kept in the file
+    raw = m.raw
+    f = 0.79 / np.pi * (np.array(raw["sample"]) - raw["dark"]) / (np.array(raw["white"]) - raw["dark"])
+    assert np.allclose(m.values, np.maximum(f, 0), rtol=1e-12)
+    png = (tmp_path / "gold.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
+    journal = read_journal(tmp_path / "gold.meas.journal")
+    assert journal.complete and len(journal.samples) == 6 and journal.header["serial_number"] == "GSP1-GOLD-0001"
+
+
+@pytest.mark.parametrize("k", [1, 4])
+def test_disconnect_then_resume_equals_an_uninterrupted_run(tmp_path, capsys, k):
+    assert _acquire(tmp_path, "--seed", "5", "--sample-id", "S", out="ref.meas") == 0
+    assert _acquire(tmp_path, "--seed", "5", "--sample-id", "S", "--fault", f"disconnect@{k}") == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "device disconnected" in err and f"after {k} of 8 readings" in err and "--resume" in err
+    state = read_journal(tmp_path / "gold.meas.journal")
+    assert not state.complete and (state.dark is not None) + (state.white is not None) + len(state.samples) == k
+    assert not (tmp_path / "gold.meas").exists()
+    assert _acquire(tmp_path, "--seed", "5") == 2  # an interrupted journal is never overwritten
+    assert "continue it with --resume" in capsys.readouterr().err
+    assert _acquire(tmp_path, "--seed", "5", "--sample-id", "S", "--resume") == 0
+    assert "{} taken now".format(8 - k) in capsys.readouterr().out
+    done = Measurement.load(tmp_path / "gold.meas")
+    ref = Measurement.load(tmp_path / "ref.meas")
+    assert _without_times(done.to_document()) == _without_times(ref.to_document())
+    state = read_journal(tmp_path / "gold.meas.journal")
+    assert [r["index"] for r in state.samples] == list(range(6))  # nothing lost, nothing twice
+
+
+def test_resume_refuses_another_device_or_plan(tmp_path, capsys):
+    assert _acquire(tmp_path, "--fault", "timeout@3") == 2
+    assert "timed out" in capsys.readouterr().err
+    assert _acquire(tmp_path, "--resume", device="sim:gonio") == 2
+    assert "cannot resume with a different device serial (GSP1-GOLD-0001 in the journal, GSP1-GONIO-0002 now)" \
+        in capsys.readouterr().err
+    assert _acquire(tmp_path, "--resume", plan="DS3") == 2
+    assert "cannot resume with a different plan" in capsys.readouterr().err
+    assert _acquire(tmp_path, "--resume", out="other.meas") == 2
+    assert "no journal to resume" in capsys.readouterr().err
+
+
+class BenchOperator:
+    """Plays the operator at the prompts: does what the last prompt asks on the bench, answers Enter,
+    and types q (stop, like Ctrl-C) at prompt number ``quit_at``."""
+
+    def __init__(self, bench: VirtualBench, quit_at: int | None = None):
+        self.bench, self.quit_at, self.prompts, self.answered = bench, quit_at, io.StringIO(), 0
+
+    def readline(self) -> str:
+        prompt = self.prompts.getvalue().rsplit("(q to stop): ", 2)[-2]
+        if self.answered == self.quit_at:
+            return "q\n"
+        self.answered += 1
+        angles = re.findall(r"theta_[ir] = (-?[\d.]+)°", prompt)
+        if angles:
+            self.bench.move(*(round(float(a) * 1000) for a in angles))
+        else:
+            self.bench.target = "dark" if "shutter" in prompt and "close" in prompt else \
+                "white" if "Munsell N9" in prompt else "sample"
+        return "\n"
+
+
+def test_ctrl_c_at_the_operator_prompt_keeps_the_journal_and_resumes(tmp_path):
+    plan = get_plan("DS4")
+    bench = VirtualBench("cn")
+    ooi = OOISpectrometer.open(VirtualUSBBackend([VirtualOOISpectrometer("usb4000", bench, delay_scale=0)]))
+
+    def instrument(operator: BenchOperator) -> Instrument:
+        return Instrument(OperatorStage(operator, operator.prompts), ooi, simulated=True)
+
+    # prompts: dark, white position, white tile, sample, two positions; q at the third position
+    with pytest.raises(RunInterrupted) as info:
+        run_acquisition(instrument(BenchOperator(bench, quit_at=6)), plan, tmp_path / "cn.meas", device="t",
+                        progress=False)
+    assert info.value.exit_code == 130 and info.value.done == 4
+    result = run_acquisition(instrument(BenchOperator(bench)), plan, tmp_path / "cn.meas", device="t",
+                             resume=True, progress=False)
+    m = result.measurement
+    assert result.readings_taken == 4 and len(m) == 6
+    assert m.provenance["instrument"]["goniometer"].startswith("manual")
+    l, v = inplane_directions(m.theta_i, m.theta_r)
+    truth = simulated.simulate_brdf("cn", l, v, m.wavelengths_nm)
+    assert np.median(np.abs(m.values - truth) / truth) < 0.05  # the USB4000's noisier 16-bit counts
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--fault", "busy"], "device busy"),
+    (["--fault", "access"], 'permission denied opening the USB device; add a udev rule, e.g. echo '
+                            '\'SUBSYSTEM=="usb", ATTR{idVendor}=="1209", MODE="0666"\''),
+    (["--fault", "garbage@3"], "firmware answered garbage to READ_SPECTRUM"),
+    (["--fault", "stall@3"], None),  # recovered: the run completes
+])
+def test_device_errors_are_one_line_exit_2(tmp_path, capsys, args, message):
+    code = _acquire(tmp_path, *args)
+    err = capsys.readouterr().err.strip()
+    if message is None:
+        assert code == 0
+        return
+    assert code == 2 and message in err.splitlines()[-1] and "Traceback" not in err
+
+
+def test_devices_and_info(tmp_path, capsys):
+    assert main(["devices"]) == 0
+    out = capsys.readouterr().out
+    assert "sim:gold" in out and "GSP1-GOLD-0001" in out
+    assert _acquire(tmp_path, "--sample-id", "G7") == 0
+    capsys.readouterr()
+    assert main(["info", str(tmp_path / "gold.meas")]) == 0
+    out = capsys.readouterr().out
+    assert "serial_number: GSP1-GOLD-0001" in out and "vendor_id: 0x1209" in out and "id: G7" in out
+    assert main(["info", str(tmp_path / "gold.meas"), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["instrument"]["firmware"] == "1.3"
+    assert main(["acquire", "--device", "ooi", "--plan", "DS4", "-o", str(tmp_path / "x.meas")]) == 2
+    assert "ooi" in capsys.readouterr().err
