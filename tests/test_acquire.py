@@ -193,3 +193,20 @@ def test_devices_and_info(tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["instrument"]["firmware"] == "1.3"
     assert main(["acquire", "--device", "ooi", "--plan", "DS4", "-o", str(tmp_path / "x.meas")]) == 2
     assert "ooi" in capsys.readouterr().err
+
+
+def test_end_to_end_acquire_fit_export_usd_shows_the_instrument_serial(tmp_path, capsys):
+    from pxr import Usd
+
+    assert main(["acquire", "--device", "sim:gonio", "--plan", "DS4", "-o", str(tmp_path / "gonio.meas"),
+                 "--delay-scale", "0"]) == 0
+    measured = Measurement.load(tmp_path / "gonio.meas")
+    assert main(["fit", str(tmp_path / "gonio.meas"), "--plan", "DS4", "-o", str(tmp_path / "fit")]) == 0
+    artifact = tmp_path / "fit" / "gonio.brdfx"
+    assert json.loads((artifact / "artifact.json").read_text())["provenance"] == measured.provenance
+    assert main(["export", str(artifact), "--format", "usd", "-o", str(tmp_path / "usd")]) == 0
+    capsys.readouterr()
+    stage = Usd.Stage.Open(str(tmp_path / "usd" / "gonio.usda"))
+    info = stage.GetDefaultPrim().GetAssetInfo()["brdfx"]["provenance"]
+    assert info["instrument"]["serial_number"] == "GSP1-GONIO-0002" and info["source"] == "acquired"
+    assert info["instrument"]["vendor_id"] == 0x1209 and info["plan"] == "DS4"
