@@ -5,8 +5,8 @@ A built-in material (``gold``, ``merl/<n>``, ...) or a measurement file is fitte
 a published set (``loew2012/<n>``) is used as it is. The resulting artifact
 (:func:`brdfx.artifact.write_abc_artifact`) is kept under ``$BRDFX_CACHE`` (default
 ``~/.cache/brdfx``) in ``artifacts/<key>.brdfx``, keyed by material, model kind, plan and brdfx version
-(and the content hash of a file), so a second export skips the fit. A cached artifact that no longer
-loads is rebuilt. The measurement's provenance is carried into the artifact unchanged.
+(and the content hash of a file), so a second export skips the fit. A cached artifact is checked by the
+SHA-256 of its graph (the full validation ran when it was written); a damaged one is rebuilt. The measurement's provenance is carried into the artifact unchanged.
 """
 
 from __future__ import annotations
@@ -56,12 +56,27 @@ def material_artifact(material: str, *, spectral: bool = False, plan: str = DEFA
     kind = "spectral-abc" if spectral else "abc"
     path = cache_root() / "artifacts" / f"{_key(material, kind, plan)}.brdfx"
     if path.is_dir():
-        try:
-            return load_artifact(path)
-        except BrdfxError:
-            print(f"brdfx: cached {path} does not load; rebuilding it", file=sys.stderr)
+        cached = _load_cached(path)
+        if cached is not None:
+            return cached
+        print(f"brdfx: cached {path} does not load; rebuilding it", file=sys.stderr)
     _build(material, path, spectral=spectral, plan=plan)
     return load_artifact(path)
+
+
+def _load_cached(path: Path):
+    """A cached artifact, checked by the SHA-256 of its graph (it was fully validated when it was written);
+    None when it is damaged."""
+    from .artifact import Artifact, MODEL_FILE, read_document, sha256
+
+    try:
+        doc = read_document(path)
+        data = (path / MODEL_FILE).read_bytes()
+        if doc["onnx"]["file"] != MODEL_FILE or sha256(data) != doc["onnx"]["sha256"]:
+            return None
+        return Artifact(path=path, document=doc, onnx_bytes=data)
+    except (BrdfxError, OSError, KeyError, TypeError):
+        return None
 
 
 def _build(material: str, path: Path, *, spectral: bool, plan: str) -> None:
@@ -89,3 +104,45 @@ def _build(material: str, path: Path, *, spectral: bool, plan: str) -> None:
     fit = fit_abc(measurement, plan, spectral=spectral)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_abc_artifact(fit.parameters, path, name=stem, metrics=fit.metrics, provenance=measurement.provenance)
+
+
+def memo(kind: str, key: str, compute) -> dict:
+    """A JSON-able result of ``compute()`` kept under ``derived/`` (keyed by ``kind``, ``key``, brdfx version).
+
+    Used for what a warm export would otherwise recompute or import heavy libraries for: preview-lobe
+    fits of an artifact (keyed by its id) and the Eq. 2 matrix of a wavelength grid.
+    """
+    import json
+
+    from . import __version__
+    from .fileio import atomic_write_text
+
+    digest = hashlib.sha256(f"{kind}\n{key}\n{__version__}".encode()).hexdigest()[:24]
+    path = cache_root() / "derived" / f"{kind}-{digest}.json"
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        pass
+    value = compute()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(path, json.dumps(value))
+    except (OSError, BrdfxError):
+        pass  # an unwritable cache only costs time
+    return value
+
+
+def srgb_matrix(wavelengths_nm) -> "np.ndarray":
+    """[L, 3] with linear sRGB = f @ M for spectra f on ``wavelengths_nm`` (cached).
+
+    Eq. 2 followed by XYZ -> sRGB is linear in f, so M is :func:`brdfx.colorimetry.spectral_to_linear_srgb`
+    of the unit spectra; caching it spares a warm export the import of colour-science.
+    """
+    import numpy as np
+
+    from .colorimetry import spectral_to_linear_srgb
+
+    wl = np.asarray(wavelengths_nm, dtype=np.float64)
+    key = ",".join(repr(float(w)) for w in wl)
+    value = memo("srgb-A", key, lambda: {"matrix": spectral_to_linear_srgb(np.eye(len(wl)), wl).tolist()})
+    return np.asarray(value["matrix"], dtype=np.float64)

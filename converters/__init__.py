@@ -113,7 +113,7 @@ def export(source: str | os.PathLike, formats: Iterable[str], out_dir: str | os.
     from .source import resolve
 
     requested = parse_formats(formats)
-    job = resolve(str(source), options)
+    job = resolve(str(source), options, require_spectral="exr" in requested)
     todo = plan_formats(requested, job)
     out_dir = Path(out_dir) if out_dir is not None else Path("out") / job.stem
     if out_dir.exists() and not out_dir.is_dir():

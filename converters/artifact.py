@@ -7,6 +7,7 @@ so the other formats can point at them by relative paths.
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -21,6 +22,7 @@ def write(job, staging: Path) -> list[str]:
         if art is None:
             continue
         shutil.copytree(art.path, staging / folder)
+        os.chmod(staging / folder, 0o755)  # the cache's folder was made private by mkdtemp
         job.files[role] = f"{folder}/{art.onnx_path.name}"
         job.files[role.replace("onnx", "artifact")] = folder
         written += sorted(f"{folder}/{p.name}" for p in (staging / folder).iterdir())

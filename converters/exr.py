@@ -2,7 +2,7 @@
 
 Two float32 tables, each with one reflective channel ``T.<lambda>nm`` per wavelength (comma decimal,
 e.g. ``T.550,000000nm``), an ``R, G, B`` preview (linear sRGB of the spectrum by Eq. 2, CIE A,
-:func:`brdfx.colorimetry.spectral_to_linear_srgb`) and ``spectralLayoutVersion = "1.0"``. Values are
+:func:`brdfx.colorimetry.spectral_to_linear_srgb`, as a cached matrix) and ``spectralLayoutVersion = "1.0"``. Values are
 the BRDF in 1/sr (not a reflectance), evaluated in one batch through onnxruntime
 (:func:`brdfx.runtime.load`).
 
@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.colorimetry import spectral_to_linear_srgb
+from brdfx.export_cache import srgb_matrix
 from brdfx.measurement import DEFAULT_WAVELENGTHS_NM
 
 REQUIRES: tuple[str, ...] = ("artifact",)
@@ -111,7 +111,7 @@ def write_table(path: Path, table: np.ndarray, wavelengths_nm: np.ndarray, attri
     from brdfx.errors import BrdfxError
 
     h, w, L = table.shape
-    rgb = spectral_to_linear_srgb(table.reshape(-1, L), wavelengths_nm).reshape(h, w, 3)
+    rgb = (table.reshape(-1, L) @ srgb_matrix(wavelengths_nm)).reshape(h, w, 3)
     pixels = np.ascontiguousarray(np.concatenate([rgb, table], axis=2), dtype=np.float32)
     spec = oiio.ImageSpec(w, h, 3 + L, oiio.FLOAT)
     spec.channelnames = ("R", "G", "B", *(channel_name(x) for x in wavelengths_nm))
@@ -135,11 +135,11 @@ def write(job, staging: Path) -> list[str]:
     """Write the in-plane table and (direction-signature models) the isotropic table into ``staging``."""
     import sys
 
-    from brdfx.runtime import load
+    from brdfx.runtime import Model
 
     job.require_spectral()
     artifact = job.spectral
-    model = load(artifact.path)
+    model = Model(artifact)
     wl = model_wavelengths(artifact)
     a = inplane_axes()
     names = []

@@ -57,6 +57,11 @@ class LobeFit:
     def specular_color(self) -> np.ndarray:
         return self.specular / self.specular_weight
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "LobeFit":
+        return cls(d["model"], np.asarray(d["diffuse"]), np.asarray(d["specular"]), float(d["roughness"]),
+                   float(d["ior"]), float(d["rrmse_glossy"]), float(d["rrmse_all"]))
+
     def to_dict(self) -> dict:
         return {"model": self.model, "diffuse": [float(x) for x in self.diffuse],
                 "specular": [float(x) for x in self.specular], "roughness": self.roughness, "ior": self.ior,

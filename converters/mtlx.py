@@ -93,9 +93,8 @@ def write(job, staging: Path) -> list[str]:
 
     params = job.rgb_parameters("MaterialX")
     artifact_ref = job.files.get("onnx") or job.files.get("spectral_onnx")
-    doc, fit = material_document(params, job.stem, artifact_ref=artifact_ref,
-                                 artifact_id=job.artifact_id)
-    job.fits["open_pbr"] = fit
+    doc, _ = material_document(params, job.stem, artifact_ref=artifact_ref, artifact_id=job.artifact_id,
+                               openpbr_fit=job.lobe_fit("open_pbr"))
     mtlx_name = f"{job.stem}.mtlx"
     (staging / mtlx_name).write_text(mx.writeToXmlString(doc), encoding="utf-8")
     (staging / GLSL_FILE).write_text(glsl_source(), encoding="utf-8")

@@ -43,6 +43,18 @@ class ExportJob:
             raise BrdfxError(f"{self.name}: has no spectral data, and EXR export needs a spectral model (use gold, "
                              f"gonio, cn, mag, a spectral measurement file or a spectral artifact)")
 
+    def lobe_fit(self, model: str):
+        """The preview lobe ``model`` fitted to this job's RGB ABC (cached by artifact id)."""
+        from brdfx.export_cache import memo
+
+        from .lobe_fit import LobeFit, fit_preview_lobe
+
+        if model not in self.fits:
+            params = self.rgb_parameters(model)
+            self.fits[model] = LobeFit.from_dict(memo("lobe", f"{self.artifact_id}/{model}",
+                                                      lambda: fit_preview_lobe(params, model).to_dict()))
+        return self.fits[model]
+
     def rgb_parameters(self, what: str):
         """RGB ABC parameters for ``what`` (a format name), from the RGB or spectral ABC artifact."""
         if self.rgb is not None:
@@ -68,8 +80,12 @@ def _is_artifact_dir(path: Path) -> bool:
     return path.is_dir() and (path / DOCUMENT_FILE).exists()
 
 
-def resolve(source: str, options: dict | None = None) -> ExportJob:
-    """The job for an artifact folder, or for a material name / measurement file (fitted and cached)."""
+def resolve(source: str, options: dict | None = None, *, require_spectral: bool = False) -> ExportJob:
+    """The job for an artifact folder, or for a material name / measurement file (fitted and cached).
+
+    With ``require_spectral`` a source without spectral data is refused before anything is fitted.
+    An artifact that fails validation is unusable input here (exit code 2).
+    """
     from brdfx import export_cache
 
     options = dict(options or {})
@@ -77,20 +93,26 @@ def resolve(source: str, options: dict | None = None) -> ExportJob:
     if path.is_dir():
         from brdfx.artifact import load_artifact
 
-        art = load_artifact(path)  # raises a one-line error when it fails validation
+        try:
+            art = load_artifact(path)
+        except BrdfxError as exc:
+            raise BrdfxError(str(exc)) from None
         stem = export_cache.material_stem(art.name)
-        if art.kind == "abc":
-            return ExportJob(source, stem, art, None, options)
-        return ExportJob(source, stem, None, art, options)
-    stem = export_cache.material_stem(source)
-    rgb = export_cache.material_artifact(source)
-    spectral = None
-    if not export_cache.is_published(source):
-        from brdfx.catalogue import SIMULATED
+        job = ExportJob(source, stem, art, None, options) if art.kind == "abc" else \
+            ExportJob(source, stem, None, art, options)
+        if require_spectral:
+            job.require_spectral()
+        return job
+    from brdfx.catalogue import SIMULATED
 
-        if source in SIMULATED or path.is_file() and _file_is_spectral(path):
-            spectral = export_cache.material_artifact(source, spectral=True)
-    return ExportJob(source, stem, rgb, spectral, options)
+    spectral = source in SIMULATED or (path.is_file() and _file_is_spectral(path))
+    job = ExportJob(source, export_cache.material_stem(source), None, None, options)
+    if require_spectral and not spectral:
+        job.require_spectral()
+    job.rgb = export_cache.material_artifact(source)
+    if spectral:
+        job.spectral = export_cache.material_artifact(source, spectral=True)
+    return job
 
 
 def _file_is_spectral(path: Path) -> bool:

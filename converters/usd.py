@@ -27,7 +27,7 @@ import numpy as np
 
 from brdfx.abc_model import CONVENTIONS
 
-from .lobe_fit import LobeFit, fit_preview_lobe
+from .lobe_fit import LobeFit
 
 REQUIRES = ("artifact", "mtlx", "exr")
 ASSET_ATTRIBUTES = {"onnx": "brdfx:artifact", "spectral_onnx": "brdfx:spectralArtifact", "mtlx": "brdfx:mtlx",
@@ -128,10 +128,8 @@ def build_stage(job, path: Path):
     from brdfx import __version__
 
     params = job.rgb_parameters("USD")
-    preview_fit = job.fits.get("usd_preview") or fit_preview_lobe(params, "usd_preview")
-    openpbr_fit = job.fits.get("open_pbr") or fit_preview_lobe(params, "open_pbr")
-    job.fits["usd_preview"] = preview_fit
-    job.fits["open_pbr"] = openpbr_fit
+    preview_fit = job.lobe_fit("usd_preview")
+    openpbr_fit = job.lobe_fit("open_pbr")
 
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)

@@ -1,0 +1,112 @@
+"""Spectral EXR export: written with OpenImageIO, read back with the OpenEXR package (channels by name),
+values checked against onnxruntime evaluation of the artifact and against the numpy ABC model."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import OpenEXR
+
+from brdfx.abc_model import ABCParameters, evaluate, evaluate_inplane
+from brdfx.artifact import write_abc_artifact
+from brdfx.converters import export
+from brdfx.converters.exr import channel_name, isotropic_axes, rusinkiewicz_directions
+from brdfx.measurement import DEFAULT_WAVELENGTHS_NM
+from brdfx.merl import half_diff_vectors
+from brdfx.runtime import load
+
+WL = DEFAULT_WAVELENGTHS_NM
+SPECTRAL = ABCParameters(kd=0.05 + 0.1 * (WL - 400) / 300, A=2.0 + np.sin(WL / 40.0), B=300.0, C=1.3, eta=1.7,
+                         channels=tuple(f"{w:g}nm" for w in WL), wavelengths_nm=WL)
+PROVENANCE = {"source": "acquired", "instrument": {"name": "virtual GCMS", "serial_number": "VG-000123"}}
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    root = tmp_path_factory.mktemp("exr")
+    art = write_abc_artifact(SPECTRAL, root / "spec.brdfx", name="spec", provenance=PROVENANCE)
+    files = export(art, ["exr"], root / "out")
+    return art, {p.name: p for p in files}
+
+
+def _read(path):
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        header = dict(f.header())
+        channels = {name: np.array(ch.pixels) for name, ch in f.channels().items()}
+    return header, channels
+
+
+def test_channel_names_follow_the_spectral_layout():
+    assert channel_name(550.0) == "T.550,000000nm"
+    assert channel_name(412.5) == "T.412,500000nm"
+
+
+def test_files_written_next_to_the_artifact_copy(exported):
+    _, files = exported
+    assert set(files) == {"spec_inplane.exr", "spec_isotropic.exr", "artifact.json", "model.onnx"}
+
+
+def test_inplane_table_reads_back_by_name_and_matches_onnxruntime(exported):
+    art, files = exported
+    header, ch = _read(files["spec_inplane.exr"])
+    assert header["spectralLayoutVersion"] == "1.0"
+    assert header["brdfx.units"] == "1/sr"
+    assert header["brdfx.artifactId"] == load(art).artifact.id
+    assert json.loads(header["brdfx.provenance"])["instrument"]["serial_number"] == "VG-000123"
+    assert (header["brdfx.yAxis"], header["brdfx.yAxisStart"], header["brdfx.yAxisStep"],
+            header["brdfx.yAxisCount"]) == ("theta_i", -60.0, 1.0, 121)
+    assert header["brdfx.xAxis"] == "theta_r"
+    assert set(ch) == {"R", "G", "B", *(channel_name(w) for w in WL)}
+    assert all(v.dtype == np.float32 and v.shape == (121, 121) for v in ch.values())
+    model = load(art)
+    rng = np.random.default_rng(1)
+    ti = rng.integers(-60, 61, 12).astype(float)
+    tr = np.concatenate([ti[:6], rng.integers(-60, 61, 6)]).astype(float)  # some at the mirror peak
+    lam = rng.choice(WL, 12)
+    got = np.array([ch[channel_name(w)][int(a) + 60, int(b) + 60] for a, b, w in zip(ti, tr, lam)])
+    want = model.evaluate_inplane(ti, tr, lam)[:, 0]
+    np.testing.assert_allclose(got, want, rtol=1e-6)
+    band = {w: i for i, w in enumerate(WL)}
+    ref = np.array([evaluate_inplane(SPECTRAL, [a], [b])[0, band[w]] for a, b, w in zip(ti, tr, lam)])
+    np.testing.assert_allclose(got, ref, rtol=2e-4)
+
+
+def test_rgb_preview_is_eq2_of_the_spectrum(exported):
+    from brdfx.colorimetry import spectral_to_linear_srgb
+
+    _, files = exported
+    _, ch = _read(files["spec_inplane.exr"])
+    spectrum = np.stack([ch[channel_name(w)][70, 75] for w in WL])
+    rgb = spectral_to_linear_srgb(spectrum[None].astype(np.float64), WL)[0]
+    np.testing.assert_allclose([ch["R"][70, 75], ch["G"][70, 75], ch["B"][70, 75]], rgb, rtol=1e-5)
+
+
+def test_rusinkiewicz_directions_invert_merls_half_diff():
+    th = np.array([0.0, 5.0, 30.0, 60.0])
+    td = np.array([10.0, 45.0, 20.0, 5.0])
+    wi, wo = rusinkiewicz_directions(th, td, phi_d_deg=90.0)
+    h, d = half_diff_vectors(wi, wo)
+    np.testing.assert_allclose(np.degrees(np.arccos(h[:, 2])), th, atol=1e-9)
+    np.testing.assert_allclose(np.degrees(np.arccos(d[:, 2])), td, atol=1e-9)
+    np.testing.assert_allclose(np.degrees(np.arctan2(d[:, 1], d[:, 0])), 90.0, atol=1e-9)
+    np.testing.assert_allclose(wi[:, 2], wo[:, 2], atol=1e-12)  # phi_d = 90 deg: n.l = n.v
+
+
+def test_isotropic_table_matches_the_model_at_its_axes(exported):
+    art, files = exported
+    header, ch = _read(files["spec_isotropic.exr"])
+    assert header["brdfx.yAxis"] == "theta_h" and header["brdfx.xAxis"] == "theta_d"
+    assert header["brdfx.phiD"] == 90.0
+    assert "merl" in header["brdfx.yAxisMapping"]
+    th, td = isotropic_axes()
+    assert th[1] == pytest.approx(90.0 / 8100.0)
+    model = load(art)
+    for j, i, w in [(0, 0, 550.0), (3, 20, 400.0), (30, 40, 700.0), (89, 5, 620.0)]:
+        wi, wo = rusinkiewicz_directions(th[j:j + 1], td[i:i + 1])
+        want = model.evaluate_directions(wi, wo, [w])[0, 0]
+        assert ch[channel_name(w)][j, i] == pytest.approx(want, rel=1e-6)
+        band = list(WL).index(w)
+        assert ch[channel_name(w)][j, i] == pytest.approx(evaluate(SPECTRAL, wi, wo)[0, band], rel=2e-4, abs=1e-7)

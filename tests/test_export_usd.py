@@ -1,0 +1,164 @@
+"""USD export: a stage that USD's own validators accept (bar the unknown MaterialX ids, usdMtlx being
+absent from usd-core on PyPI), both networks on one material, sidecars by relative paths, provenance."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pxr import Sdf, Usd, UsdGeom, UsdShade, UsdValidation
+
+from brdfx.abc_model import ABCParameters, evaluate
+from brdfx.artifact import write_abc_artifact
+from brdfx.colorimetry import spectral_to_linear_srgb
+from brdfx.converters import export
+from brdfx.converters.source import spectral_to_rgb_parameters
+from brdfx.measurement import DEFAULT_WAVELENGTHS_NM
+
+WL = DEFAULT_WAVELENGTHS_NM
+SPECTRAL = ABCParameters(kd=0.04 + 0.12 * ((WL - 400) / 300) ** 2, A=1.5 + 0.5 * np.cos(WL / 50.0), B=150.0, C=1.6,
+                         eta=2.5, channels=tuple(f"{w:g}nm" for w in WL), wavelengths_nm=WL)
+ACQUIRED = {"source": "acquired", "operator": "test", "processing": ["Eq. 13"],
+            "instrument": {"name": "virtual goniospectrophotometer", "serial_number": "VGS-2024-0042",
+                           "vendor_id": 9303, "product_id": 4098}}
+EXPECTED_UNKNOWN = {"ND_abc_bsdf", "ND_surface", "ND_open_pbr_surface_surfaceshader"}
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("BRDFX_CACHE", str(tmp_path_factory.mktemp("cache")))
+    yield
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def published(cache, tmp_path_factory):
+    out = tmp_path_factory.mktemp("usd") / "out"
+    files = export("loew2012/gold-metallic-paint", ["usd"], out, preview_scene=True, usdz=True)
+    return out, files
+
+
+@pytest.fixture(scope="module")
+def acquired(tmp_path_factory):
+    root = tmp_path_factory.mktemp("acq")
+    art = write_abc_artifact(SPECTRAL, root / "sample.brdfx", name="sample", provenance=ACQUIRED)
+    return export(art, ["usd"], root / "out")
+
+
+def _validate(stage) -> list:
+    ctx = UsdValidation.ValidationContext(UsdValidation.ValidationRegistry().GetOrLoadAllValidators())
+    return ctx.Validate(stage)
+
+
+def test_writes_the_stage_and_every_sidecar(published):
+    out, files = published
+    names = sorted(str(p.relative_to(out)) for p in files)
+    assert names == sorted(["gold-metallic-paint.brdfx/artifact.json", "gold-metallic-paint.brdfx/model.onnx",
+                            "gold-metallic-paint.mtlx", "mx_abc_bsdf.glsl", "gold-metallic-paint.usda",
+                            "gold-metallic-paint.usdz"])
+    assert sorted(p.name for p in out.parent.iterdir()) == ["out"]  # no temp folder left behind
+
+
+@pytest.mark.parametrize("which", ["published", "acquired"])
+def test_only_the_unknown_materialx_ids_are_reported(request, which):
+    files = request.getfixturevalue(which)
+    files = files[1] if which == "published" else files
+    usda = next(p for p in files if p.suffix == ".usda")
+    errors = _validate(Usd.Stage.Open(str(usda)))
+    assert errors, "expected the validators to run and flag the ND_* ids"
+    for e in errors:
+        assert e.GetName() == "MissingShaderIdInRegistry", e.GetMessage()
+    flagged = {e.GetMessage().split("'")[1] for e in errors}
+    assert flagged <= EXPECTED_UNKNOWN and "ND_abc_bsdf" in flagged
+
+
+def test_the_validators_can_fail():
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.Mesh.Define(stage, "/bad").CreatePointsAttr([(0, 0, 0)])  # no extent, no default prim
+    names = {e.GetName() for e in _validate(stage)}
+    assert names - {"MissingShaderIdInRegistry"}
+
+
+def test_material_carries_preview_and_materialx_networks(published):
+    out, _ = published
+    stage = Usd.Stage.Open(str(out / "gold-metallic-paint.usda"))
+    root = stage.GetDefaultPrim()
+    assert root.GetName() == "gold_metallic_paint" and Usd.ModelAPI(root).GetKind() == "component"
+    mat = UsdShade.Material(stage.GetPrimAtPath("/gold_metallic_paint/Looks/gold_metallic_paint"))
+    preview = mat.ComputeSurfaceSource()[0]
+    assert preview.GetIdAttr().Get() == "UsdPreviewSurface"
+    assert preview.GetInput("useSpecularWorkflow").Get() == 1
+    surface = mat.ComputeSurfaceSource("mtlx")[0]
+    assert surface.GetIdAttr().Get() == "ND_surface"
+    bsdf = UsdShade.Shader(surface.GetInput("bsdf").GetConnectedSources()[0][0].source.GetPrim())
+    assert bsdf.GetIdAttr().Get() == "ND_abc_bsdf"
+    from brdfx.published import loew2012_parameters
+
+    p = loew2012_parameters("gold-metallic-paint")
+    assert bsdf.GetInput("B").Get() == pytest.approx(p.B, rel=1e-6)
+    np.testing.assert_allclose(bsdf.GetInput("A").Get(), p.A, rtol=1e-6)
+    assert bsdf.GetInput("k").Get() == pytest.approx(1 / np.pi)
+    fallback = UsdShade.Material(stage.GetPrimAtPath("/gold_metallic_paint/Looks/gold_metallic_paint_openpbr"))
+    assert fallback.ComputeSurfaceSource("mtlx")[0].GetIdAttr().Get() == "ND_open_pbr_surface_surfaceshader"
+
+
+def test_sidecars_are_relative_and_resolve(published):
+    out, _ = published
+    stage = Usd.Stage.Open(str(out / "gold-metallic-paint.usda"))
+    prim = stage.GetPrimAtPath("/gold_metallic_paint/Looks/gold_metallic_paint")
+    for attr in ("brdfx:artifact", "brdfx:mtlx"):
+        asset = prim.GetAttribute(attr).Get()
+        assert asset.path.startswith("./") and not Path(asset.path).is_absolute()
+        assert Path(asset.resolvedPath).is_file() and Path(asset.resolvedPath).is_relative_to(out.resolve())
+    assert not prim.GetAttribute("brdfx:exrInplane")  # a published RGB fit has no spectral table
+
+
+def test_preview_fit_error_and_provenance_are_recorded(published):
+    out, _ = published
+    stage = Usd.Stage.Open(str(out / "gold-metallic-paint.usda"))
+    data = stage.GetPrimAtPath("/gold_metallic_paint/Looks/gold_metallic_paint").GetCustomData()["brdfx"]
+    assert 0 < data["preview_fit"]["rrmse_glossy"] < 0.2
+    art = json.loads((out / "gold-metallic-paint.brdfx/artifact.json").read_text())
+    assert data["artifact_id"] == art["id"]
+    assert json.loads(data["provenance_json"]) == art["provenance"]
+    assert stage.GetDefaultPrim().GetAssetInfo()["brdfx"]["artifact_id"] == art["id"]
+
+
+def test_preview_scene_binds_the_material(published):
+    out, _ = published
+    stage = Usd.Stage.Open(str(out / "gold-metallic-paint.usda"))
+    sphere = stage.GetPrimAtPath("/gold_metallic_paint/Preview/Sphere")
+    bound = UsdShade.MaterialBindingAPI(sphere).ComputeBoundMaterial()[0]
+    assert bound.GetPath() == Sdf.Path("/gold_metallic_paint/Looks/gold_metallic_paint")
+    assert stage.GetPrimAtPath("/gold_metallic_paint/Preview/Sun").GetTypeName() == "DistantLight"
+    assert stage.GetPrimAtPath("/gold_metallic_paint/Preview/Camera").GetTypeName() == "Camera"
+
+
+def test_usdz_package_opens(published):
+    out, _ = published
+    stage = Usd.Stage.Open(str(out / "gold-metallic-paint.usdz"))
+    assert stage.GetPrimAtPath("/gold_metallic_paint/Looks/gold_metallic_paint")
+
+
+def test_acquired_provenance_and_serial_number_travel_unchanged(acquired):
+    usda = next(p for p in acquired if p.suffix == ".usda")
+    stage = Usd.Stage.Open(str(usda))
+    data = stage.GetPrimAtPath("/sample/Looks/sample").GetCustomData()["brdfx"]
+    assert data["provenance"]["instrument"]["serial_number"] == "VGS-2024-0042"
+    assert json.loads(data["provenance_json"]) == ACQUIRED
+    assert "VGS-2024-0042" in usda.read_text()
+    prim = stage.GetPrimAtPath("/sample/Looks/sample")
+    assert Path(prim.GetAttribute("brdfx:exrInplane").Get().resolvedPath).is_file()
+    assert Path(prim.GetAttribute("brdfx:spectralArtifact").Get().resolvedPath).is_file()
+
+
+def test_spectral_abc_converts_to_rgb_exactly():
+    rgb = spectral_to_rgb_parameters(SPECTRAL)
+    rng = np.random.default_rng(0)
+    l = rng.normal(size=(200, 3)); l[:, 2] = np.abs(l[:, 2]); l /= np.linalg.norm(l, axis=1, keepdims=True)
+    v = rng.normal(size=(200, 3)); v[:, 2] = np.abs(v[:, 2]); v /= np.linalg.norm(v, axis=1, keepdims=True)
+    np.testing.assert_allclose(evaluate(rgb, l, v), spectral_to_linear_srgb(evaluate(SPECTRAL, l, v), WL),
+                               rtol=1e-10, atol=1e-14)
