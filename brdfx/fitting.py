@@ -28,7 +28,10 @@ ABC. Choices the paper leaves open, and how they are made here:
   constrain the shape (DS1: 3e-6 of the data's scale) and keeps the sparse problems well-posed:
   DS4 has 6 samples x 3 channels = 18 residuals for 9 parameters at one incident angle, where eta and
   the B-C trade-off are otherwise flat. The prior is zero at the start, so the final Eq. 4 cost can
-  never exceed the initial one.
+  never exceed the initial one. When the data alone determine every parameter (the data-only J^T J in
+  correlation form has condition number below ``CONDITION_LIMIT``), a last polish without the prior
+  ends at the pure Eq. 4 minimum, so well-posed fits carry no prior bias (noiseless data are
+  recovered to 1e-8); ``metrics["prior_used"]`` says which case applied.
 * **Uncertainties** (which the paper does not give): the Gauss-Newton covariance
   s^2 (J^T J)^-1 at the solution, s^2 = residual sum of squares / (m - p), J including the prior rows,
   mapped to the natural parameters by the chain rule (dB/dlog B = B, ...). They are 1-sigma,
@@ -58,6 +61,9 @@ LOG_BOUNDS = {"B": (np.log(1e-2), np.log(1e9)), "C": (np.log(1e-3), np.log(20.0)
 
 PRIOR_WEIGHT = 1e-3
 """Prior weight per log-unit^2: PRIOR_WEIGHT x (parameters / residuals) x the data's weighted sum of g_mea^2."""
+
+CONDITION_LIMIT = 1e8
+"""Data-only J^T J (correlation form) better conditioned than this: the prior is dropped for a final polish."""
 
 GRID_B = 10.0 ** np.arange(-1.0, 7.01, 0.5)
 GRID_C = np.array([0.15, 0.5, 1.5, 4.0])
@@ -108,9 +114,9 @@ class _InplaneProblem:
         self.g_mea = np.log1p(self.nl[:, None] * values)
         m = max(int(np.count_nonzero(self.weight)) * nc, 1)
         self.prior_sqrt = np.sqrt(PRIOR_WEIGHT * self.p / m * np.sum(self.s[:, None] ** 2 * self.g_mea ** 2))
+        self.prior_sqrt_data = self.prior_sqrt
         self.x_prior = np.zeros(3)
         self._J = np.zeros((n * nc + 3, self.p))
-        self._J[n * nc:, 2 * nc:] = np.eye(3) * self.prior_sqrt
         self._V = np.empty((5, n, nc))
         self._x = None
 
@@ -176,7 +182,13 @@ class _InplaneProblem:
         J[:, ch, nc + ch] = V[1]
         for j in range(3):
             J[:, :, 2 * nc + j] = V[2 + j]
+        self._J[n * nc:, 2 * nc:] = np.eye(3) * self.prior_sqrt
         return self._J
+
+    def prior_hessian(self) -> np.ndarray:
+        H = np.zeros((self.p, self.p))
+        H[2 * self.nc:, 2 * self.nc:] = self.prior_sqrt ** 2 * np.eye(3)
+        return H
 
     def normal_equations(self, x: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(J^T J, J^T r) from the block structure of J (each row touches one channel's kd and A)."""
@@ -378,6 +390,14 @@ def fit_metrics(params: ABCParameters, measurement: Measurement) -> dict:
     return out
 
 
+def _well_conditioned(H: np.ndarray, limit: float = CONDITION_LIMIT) -> bool:
+    """True if the correlation form of J^T J (unit diagonal) has a condition number below ``limit``."""
+    d = np.sqrt(np.diag(H))
+    if not np.all(d > 0):
+        return False
+    return bool(np.linalg.cond(H / np.outer(d, d)) < limit)
+
+
 def _resolve_plan(plan: str | Plan | None) -> Plan | None:
     return get_plan(plan) if isinstance(plan, str) else plan
 
@@ -420,6 +440,16 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
             best = (x0, sol)
     x0, sol = best
     prob.x_prior = x0[2 * nc:].copy()
+    if _well_conditioned(prob.normal_equations(sol.x, prob.residuals(sol.x))[0] - prob.prior_hessian()):
+        # the data alone determine every parameter: finish at the pure Eq. 4 minimum (no prior bias)
+        prob.prior_sqrt = 0.0
+        polished = levenberg_marquardt(prob.residuals, prob.normal_equations, sol.x, lo, hi)
+        nfev += polished.evaluations
+        njev += polished.iterations
+        if polished.converged:
+            sol = polished
+        else:
+            prob.prior_sqrt = prob.prior_sqrt_data
     x = sol.x
     cost = prob.data_cost(x)
     J = prob.jacobian(x).copy()
@@ -436,6 +466,7 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     metrics = fit_metrics(params, data)
     metrics["plan"] = plan_obj.name if plan_obj is not None else None
+    metrics["prior_used"] = bool(prob.prior_sqrt > 0)
     if len(data) < len(full):
         metrics["all_samples"] = fit_metrics(params, full)
     return FitResult(
