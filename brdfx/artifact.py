@@ -19,7 +19,7 @@ Readers trust nothing in a document: JSON must be an object of finite numbers, e
 plain name inside the artifact folder (no absolute paths, ``..``, or symlinks), the graph may not
 reference external data, and the hash must match. Versions follow semver: a reader accepts its own
 and older minor versions of its major, refuses newer ones, and older majors go through
-:mod:`brdfx.migrate`.
+:func:`migrate_artifact` (``brdfx migrate``).
 """
 
 from __future__ import annotations
@@ -314,7 +314,7 @@ def _install_dir(tmp: Path, out_dir: Path) -> None:
 def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_bytes: bytes, signature: str,
                    model: dict, metrics: dict, provenance: dict,
                    reference_inputs: dict[str, np.ndarray] | None = None,
-                   extra_files: dict[str, bytes] | None = None) -> Path:
+                   extra_files: dict[str, bytes] | None = None, migrated_from: str | None = None) -> Path:
     """Write the artifact directory ``out_dir`` (atomically) and return its path.
 
     Embeds the id, schema version, kind, name, signature and a provenance summary into the graph's
@@ -322,6 +322,7 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
     the signature when None) to record reference pairs, validates the document against its schema and
     the graph with the ONNX checker, and writes both files into a temp dir beside ``out_dir`` that is
     renamed into place. An existing artifact at ``out_dir`` is replaced; any other existing path refuses.
+    ``migrated_from`` records the schema version of the artifact this one was migrated from.
     """
     import onnx
 
@@ -378,6 +379,8 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
         "outputs": {"f": outputs.astype(np.float64).tolist()},
         "rtol": REPLAY_RTOL, "atol": REPLAY_ATOL,
     }
+    if migrated_from:
+        document["migrated_from"] = migrated_from
     if extra_files:
         document["files"] = [{"name": n, "sha256": sha256(b), "size_bytes": len(b)} for n, b in sorted(extra_files.items())]
     if kind in ("abc", "spectral-abc"):
@@ -601,3 +604,52 @@ def _load_checked(path: Path, doc: dict) -> Artifact:
             raise BrdfxError(f"{source}: {entry['name']} does not match its SHA-256 in {DOCUMENT_FILE}")
     parse_onnx(data, f"{source}/{onnx_path.name}")
     return Artifact(path=path, document=doc, onnx_bytes=data)
+
+
+# -- versions and migration ------------------------------------------------------------------------
+
+def _from_0_9(doc: dict, source: str) -> dict:
+    """0.9.0 (the pre-release layout) -> 1.0.0 fields: ``format_version`` became ``schema_version``,
+    ``params`` moved to ``model.parameters``, ``onnx_file``/``onnx_sha256`` became the ``onnx`` record."""
+    try:
+        return {"name": doc["name"], "kind": doc["kind"], "signature": doc["signature"]["name"],
+                "model": {"equation": "Eq. 3 (ABC: Eqs. 8-10), f in 1/sr", "parameters": doc["params"]},
+                "metrics": doc.get("metrics", {}), "provenance": doc.get("provenance", {}),
+                "file": doc["onnx_file"], "sha256": doc["onnx_sha256"],
+                "reference_inputs": doc["reference"]["inputs"]}
+    except (KeyError, TypeError) as exc:
+        raise BrdfxError(f"{source}: not a 0.9.0 artifact (missing {exc})") from None
+
+
+MIGRATIONS = {"0.9": _from_0_9}
+"""Older (major.minor) -> a function giving the parts a current artifact is written from."""
+
+
+def migrate_artifact(old: str | os.PathLike, new: str | os.PathLike) -> Path:
+    """Rewrite an artifact of an older schema version as a current one at ``new``.
+
+    The graph's computation is kept byte for byte apart from its brdfx ``metadata_props``; the model,
+    metrics and provenance are carried over unchanged; reference outputs are recomputed by onnxruntime
+    on the old reference inputs (and, for ABC kinds, checked against the float64 model). A current
+    artifact is refused (nothing to migrate).
+    """
+    old = Path(old)
+    source = str(old)
+    doc = read_document(old)
+    version = str(doc.get("schema_version", doc.get("format_version", "")))
+    major, minor, _ = _version_tuple(version, source)
+    if (major, minor) == _version_tuple(SCHEMA_VERSION, "brdfx")[:2]:
+        raise BrdfxError(f"{source}: already at schema version {version}; nothing to migrate")
+    step = MIGRATIONS.get(f"{major}.{minor}")
+    if step is None:
+        raise BrdfxError(f"{source}: no migration from schema version {version} "
+                         f"(known: {', '.join(MIGRATIONS)})")
+    parts = step(doc, source)
+    data = read_limited(contained_file(old, parts["file"], source), MAX_MODEL_BYTES, source)
+    if sha256(data) != parts["sha256"]:
+        raise BrdfxError(f"{source}: {parts['file']} does not match its SHA-256; refusing to migrate")
+    inputs = {k: np.asarray(v, dtype=np.float32) for k, v in parts["reference_inputs"].items()}
+    return write_artifact(new, name=parts["name"], kind=parts["kind"], onnx_bytes=data,
+                          signature=parts["signature"], model=parts["model"], metrics=parts["metrics"],
+                          provenance=parts["provenance"], reference_inputs=inputs,
+                          migrated_from=version)
