@@ -1,0 +1,132 @@
+"""A shaded sphere from an artifact, evaluated through onnxruntime: the quickest look at a material.
+
+An orthographic camera looks down -z at a unit sphere. Each pixel's normal n defines a shading frame
+(n = +z, any tangent: the models are isotropic), and the artifact is evaluated for the light and view
+directions in that frame (direction signature: ``wi``, ``wo`` per pixel, one batch):
+
+    L_out = sum_k f(wi_k, wo) (n . wi_k)+ E_k
+
+with a key directional light (upper left), a dim head light and a rim light from behind on the right
+standing in for an environment. Spectral models
+are evaluated at their wavelengths and converted to linear sRGB by Eq. 2 (CIE A, as the measurements
+are). The image is tone-mapped (exposure, Reinhard x / (1 + x)), sRGB-encoded and written as PNG.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .errors import BrdfxError
+
+KEY_LIGHT = (np.array([-0.55, 0.6, 0.58]), 2.5)
+FILL_LIGHTS = [(np.array([0.0, 0.0, 1.0]), 0.35), (np.array([0.9, -0.35, -0.25]), 0.6)]
+BACKGROUND = np.array([0.025, 0.025, 0.03])
+EXPOSURE = 2.0
+
+
+def _frames(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Tangent and bitangent [N, 3] orthonormal to unit normals n [N, 3] (Duff et al. 2017)."""
+    sign = np.where(n[:, 2] >= 0, 1.0, -1.0)
+    a = -1.0 / (sign + n[:, 2])
+    b = n[:, 0] * n[:, 1] * a
+    t = np.stack([1.0 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
+    s = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
+    return t, s
+
+
+def sphere_radiance(model, size: int = 256) -> np.ndarray:
+    """Linear sRGB radiance [size, size, 3] of the lit sphere (background where no sphere)."""
+    if model.artifact.signature != "direction":
+        raise BrdfxError(f"{model.artifact.path}: rendering needs a model with the direction signature "
+                         f"(this {model.artifact.kind} artifact takes in-plane angles)")
+    c = (np.arange(size) + 0.5) / size * 2.0 - 1.0
+    x, y = np.meshgrid(c, -c)
+    inside = x * x + y * y < 1.0
+    n = np.stack([x[inside], y[inside], np.sqrt(1.0 - x[inside] ** 2 - y[inside] ** 2)], axis=1)
+    t, s = _frames(n)
+    frame = np.stack([t, s, n], axis=1)  # rows: local x, y, z axes in world coordinates
+    wo = frame @ np.array([0.0, 0.0, 1.0])
+    lights = [KEY_LIGHT, *FILL_LIGHTS]
+    wis = [frame @ (d / np.linalg.norm(d)) for d, _ in lights]
+    wi = np.concatenate(wis)
+    wo_all = np.tile(wo, (len(lights), 1))
+    f = _evaluate_rgb(model, wi, wo_all).reshape(len(lights), len(n), 3)
+    radiance = sum(f[k] * np.maximum(wis[k][:, 2:3], 0.0) * e for k, (_, e) in enumerate(lights))
+    image = np.broadcast_to(BACKGROUND, (size, size, 3)).copy()
+    image[inside] = radiance
+    return image
+
+
+def _evaluate_rgb(model, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+    """Linear sRGB f [N, 3]: RGB models directly, spectral ones per wavelength then Eq. 2."""
+    art = model.artifact
+    if "wavelength_nm" not in model.input_names:
+        return model.evaluate_directions(wi, wo).astype(np.float64)
+    from .converters.exr import model_wavelengths
+    from .export_cache import srgb_matrix
+
+    wl = model_wavelengths(art)
+    n = len(wi)
+    spectra = model.evaluate_directions(np.repeat(wi, len(wl), axis=0), np.repeat(wo, len(wl), axis=0),
+                                        np.tile(wl, n)).reshape(n, len(wl))
+    return spectra.astype(np.float64) @ srgb_matrix(wl)
+
+
+def tone_map(radiance: np.ndarray, exposure: float = EXPOSURE) -> np.ndarray:
+    """8-bit sRGB of linear radiance: exposure, Reinhard x / (1 + x), IEC 61966-2-1 encoding."""
+    x = np.maximum(radiance * exposure, 0.0)
+    x = x / (1.0 + x)
+    srgb = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+    return np.clip(np.round(srgb * 255.0), 0, 255).astype(np.uint8)
+
+
+def write_png(path: str | os.PathLike, pixels: np.ndarray) -> Path:
+    """Write 8-bit RGB ``pixels`` [H, W, 3] as PNG atomically (temp file beside it, then rename)."""
+    import tempfile
+
+    import OpenImageIO as oiio
+
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise BrdfxError(f"{path}: the folder {path.parent} does not exist")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
+    os.close(fd)
+    try:
+        h, w, c = pixels.shape
+        out = oiio.ImageOutput.create(tmp)
+        if out is None or not out.open(tmp, oiio.ImageSpec(w, h, c, oiio.UINT8)) \
+                or not out.write_image(np.ascontiguousarray(pixels)) or not out.close():
+            raise BrdfxError(f"{path}: cannot write the PNG ({oiio.geterror()})")
+        os.chmod(tmp, 0o644)  # mkstemp made it private
+        os.replace(tmp, path)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+    return path
+
+
+def render(source: str, out_path: str | os.PathLike, size: int = 256) -> Path:
+    """Render ``source`` (a material name, measurement file or artifact folder) to a PNG sphere."""
+    from .runtime import Model
+
+    if not 16 <= size <= 4096:
+        raise BrdfxError(f"--size {size}: choose 16..4096 pixels")
+    model = Model(resolve_artifact(source))
+    return write_png(out_path, tone_map(sphere_radiance(model, size)))
+
+
+def resolve_artifact(source: str):
+    """An artifact folder as it is, or the (cached) RGB ABC artifact of a material name or file."""
+    path = Path(source)
+    if path.is_dir():
+        from .artifact import load_artifact
+
+        try:
+            return load_artifact(path)
+        except BrdfxError as exc:
+            raise BrdfxError(str(exc)) from None
+    from .export_cache import material_artifact
+
+    return material_artifact(source)
