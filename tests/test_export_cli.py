@@ -1,0 +1,145 @@
+"""``brdfx export`` / ``brdfx render`` from the command line: what they print, the cache, and bad input
+(one-line errors, exit code 2, nothing half-written, nothing overwritten without --force)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from brdfx.cli import main
+
+
+@pytest.fixture(autouse=True)
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("BRDFX_CACHE", str(tmp_path / "cache"))
+    monkeypatch.chdir(tmp_path)
+
+
+def _err_line(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    return err[0]
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_export_prints_one_line_per_file_and_defaults_to_out_name(tmp_path, capsys):
+    assert main(["export", "loew2012/nylon", "--format", "mtlx"]) == 0
+    printed = capsys.readouterr().out.split()
+    out = tmp_path / "out" / "nylon"
+    assert sorted(printed) == sorted(str(Path("out/nylon") / n) for n in
+                                     ["nylon.brdfx/artifact.json", "nylon.brdfx/model.onnx", "nylon.mtlx",
+                                      "mx_abc_bsdf.glsl"])
+    assert all((tmp_path / p).is_file() for p in printed)
+    assert "brdfx_artifact=\"nylon.brdfx/model.onnx\"" in (out / "nylon.mtlx").read_text()
+
+
+def test_second_export_uses_the_cache(tmp_path, capsys):
+    assert main(["export", "loew2012/nylon", "--format", "artifact", "-o", "a"]) == 0
+    cached = list((tmp_path / "cache" / "artifacts").iterdir())
+    assert len(cached) == 1
+    stamp = (cached[0] / "artifact.json").stat().st_mtime_ns
+    assert main(["export", "loew2012/nylon", "--format", "artifact", "-o", "b"]) == 0
+    assert (cached[0] / "artifact.json").stat().st_mtime_ns == stamp
+    assert _tree(tmp_path / "a") == _tree(tmp_path / "b")
+
+
+def test_all_without_spectral_data_skips_exr_with_a_note(tmp_path, capsys):
+    assert main(["export", "loew2012/nylon", "--format", "all", "-o", "o"]) == 0
+    cap = capsys.readouterr()
+    assert "skipping exr" in cap.err
+    assert {Path(p).suffix for p in cap.out.split()} == {".json", ".onnx", ".mtlx", ".glsl", ".usda"}
+
+
+def test_unknown_format(tmp_path, capsys):
+    assert main(["export", "loew2012/nylon", "--format", "fbx", "-o", "o"]) == 2
+    line = _err_line(capsys)
+    assert "unknown format 'fbx'" in line and "usd" in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_unknown_material(tmp_path, capsys):
+    assert main(["export", "no-such-material", "--format", "usd", "-o", "o"]) == 2
+    assert "unknown material" in _err_line(capsys)
+    assert not (tmp_path / "o").exists()
+
+
+def test_exr_without_spectral_data_is_refused_before_any_fit(tmp_path, capsys):
+    assert main(["export", "merl/blue-acrylic", "--format", "exr", "-o", "o"]) == 2
+    line = _err_line(capsys)
+    assert "merl/blue-acrylic: has no spectral data" in line
+    assert not (tmp_path / "o").exists()
+    assert not (tmp_path / "cache").exists()  # refused before fitting anything
+    assert main(["export", "loew2012/nylon", "--format", "exr,usd", "-o", "o"]) == 2
+    assert "no spectral data" in _err_line(capsys)
+
+
+def test_an_artifact_that_fails_validation(tmp_path, capsys):
+    assert main(["export", "loew2012/nylon", "--format", "artifact", "-o", "src"]) == 0
+    capsys.readouterr()
+    art = tmp_path / "src" / "nylon.brdfx"
+    onnx = art / "model.onnx"
+    data = bytearray(onnx.read_bytes())
+    data[-5] ^= 0xFF
+    onnx.write_bytes(bytes(data))
+    assert main(["export", str(art), "--format", "usd", "-o", "o"]) == 2
+    assert "SHA-256" in _err_line(capsys)
+    assert not (tmp_path / "o").exists()
+    doc = json.loads((art / "artifact.json").read_text())
+    doc["kind"] = "nonsense"
+    (art / "artifact.json").write_text(json.dumps(doc))
+    assert main(["export", str(art), "--format", "mtlx", "-o", "o"]) == 2
+    assert "unknown artifact kind" in _err_line(capsys)
+
+
+def test_existing_files_are_never_overwritten_without_force(tmp_path, capsys):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "nylon.mtlx").write_text("the user's own file")
+    (out / "notes.txt").write_text("unrelated")
+    before = _tree(out)
+    assert main(["export", "loew2012/nylon", "--format", "usd", "-o", str(out)]) == 2
+    line = _err_line(capsys)
+    assert "nylon.mtlx: already exists" in line and "--force" in line
+    assert _tree(out) == before  # nothing half-written, nothing replaced
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cache", "o"]  # no temp folders left
+    assert main(["export", "loew2012/nylon", "--format", "usd", "-o", str(out), "--force"]) == 0
+    assert (out / "nylon.mtlx").read_text() != "the user's own file"
+    assert (out / "notes.txt").read_text() == "unrelated"
+    assert (out / "nylon.usda").is_file()
+    # an existing artifact folder is replaced as a whole with --force
+    assert main(["export", "loew2012/nylon", "--format", "artifact", "-o", str(out), "--force"]) == 0
+    assert sorted(p.name for p in (out / "nylon.brdfx").iterdir()) == ["artifact.json", "model.onnx"]
+
+
+def test_output_path_that_is_a_file(tmp_path, capsys):
+    (tmp_path / "o").write_text("x")
+    assert main(["export", "loew2012/nylon", "--format", "mtlx", "-o", "o"]) == 2
+    assert "exists and is not a folder" in _err_line(capsys)
+
+
+def test_render_writes_a_png_of_the_lit_sphere(tmp_path, capsys):
+    import OpenImageIO as oiio
+
+    from brdfx.render import BACKGROUND, tone_map
+
+    assert main(["render", "loew2012/gold-metallic-paint", "-o", "s.png", "--size", "64"]) == 0
+    assert capsys.readouterr().out.strip() == "s.png"
+    img = oiio.ImageBuf(str(tmp_path / "s.png"))
+    px = img.get_pixels(oiio.UINT8)
+    assert px.shape == (64, 64, 3)
+    corner, centre = px[0, 0].astype(int), px[32, 32].astype(int)
+    assert np.array_equal(corner, tone_map(BACKGROUND)) and centre.sum() > corner.sum()  # background, lit sphere
+    assert centre[0] > centre[2]  # gold is warm
+
+
+def test_render_bad_input(tmp_path, capsys):
+    assert main(["render", "loew2012/nylon", "-o", "missing/x.png", "--size", "32"]) == 2
+    assert "does not exist" in _err_line(capsys)
+    assert main(["render", "loew2012/nylon", "-o", "x.png", "--size", "3"]) == 2
+    assert "--size" in _err_line(capsys)
