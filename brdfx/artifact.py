@@ -546,10 +546,11 @@ def read_document(path: Path) -> dict:
         raise BrdfxError(f"{source}: no such file or directory")
     if not path.is_dir():
         raise BrdfxError(f"{source}: not an artifact directory (expected a folder holding {DOCUMENT_FILE})")
-    doc_path = contained_file(path, DOCUMENT_FILE, source)
-    if not doc_path.exists():
+    doc_path = path / DOCUMENT_FILE
+    if not doc_path.exists() and not doc_path.is_symlink():
         raise BrdfxError(f"{source}: not an artifact ({DOCUMENT_FILE} is missing)")
     with invalid_artifact():
+        contained_file(path, DOCUMENT_FILE, source)
         raw = read_limited(doc_path, MAX_DOCUMENT_BYTES, source)
         try:
             text = raw.decode("utf-8")
