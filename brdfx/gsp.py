@@ -169,4 +169,7 @@ class GspInstrument:
         }
 
     def close(self) -> None:
-        usb.util.dispose_resources(self.dev)
+        try:
+            usb.util.dispose_resources(self.dev)
+        except usb.core.USBError:  # already gone (disconnected): nothing left to release
+            pass

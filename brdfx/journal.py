@@ -142,9 +142,3 @@ class Journal:
             self._wake.notify_all()
         self._syncer.join()
         self._fh.close()
-
-    def __enter__(self) -> "Journal":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

@@ -250,7 +250,10 @@ class OOISpectrometer:
         }
 
     def close(self) -> None:
-        usb.util.dispose_resources(self.dev)
+        try:
+            usb.util.dispose_resources(self.dev)
+        except usb.core.USBError:  # already gone (disconnected): nothing left to release
+            pass
 
 
 class OperatorStage:

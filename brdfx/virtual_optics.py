@@ -27,9 +27,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import inplane_directions
+from .instrument import TARGETS
 from .simulated import MATERIALS, N9_REFLECTANCE, WAVELENGTH_RANGE_NM, simulate_brdf
 
-TARGETS = ("sample", "white", "dark")
 _TARGET_CODES = {name: k for k, name in enumerate(TARGETS)}
 
 

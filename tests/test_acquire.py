@@ -210,3 +210,28 @@ def test_end_to_end_acquire_fit_export_usd_shows_the_instrument_serial(tmp_path,
     info = stage.GetDefaultPrim().GetAssetInfo()["brdfx"]["provenance"]
     assert info["instrument"]["serial_number"] == "GSP1-GONIO-0002" and info["source"] == "acquired"
     assert info["instrument"]["vendor_id"] == 0x1209 and info["plan"] == "DS4"
+
+
+def test_sigint_stops_with_exit_130_and_resume_completes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "cn.meas"
+    cmd = [sys.executable, "-m", "brdfx", "acquire", "--device", "sim:cn", "--plan", "DS3", "-o", str(out),
+           "--delay-scale", "0.2"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = tmp_path / "cn.meas.journal"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not journal.exists() or journal.read_text().count("\n") < 5):
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert "journal" in err.replace("\r", "\n").strip().splitlines()[-1] and "--resume" in err
+    taken = (len(read_journal(journal).samples))
+    assert 0 < taken < len(get_plan("DS3")) and not out.exists()
+    assert main(["acquire", "--device", "sim:cn", "--plan", "DS3", "-o", str(out), "--delay-scale", "0",
+                 "--resume", "--no-plot"]) == 0
+    assert [r["index"] for r in read_journal(journal).samples] == list(range(len(get_plan("DS3"))))

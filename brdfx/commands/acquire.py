@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
         result = run_acquisition(instrument, plan, output, device=args.device, sample_id=args.sample_id,
                                  operator=args.operator, resume=args.resume)
     except RunInterrupted as exc:
-        print(f"brdfx acquire: {'interrupted' if exc.exit_code == 130 else 'error'}: {exc}", file=sys.stderr)
+        print(f"brdfx acquire: {'' if exc.exit_code == 130 else 'error: '}{exc}", file=sys.stderr)
         return exc.exit_code
     finally:
         instrument.close()
