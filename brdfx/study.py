@@ -60,7 +60,10 @@ class MaterialStudy:
     fits: list[StudyFit]
 
 
-def _progress_line(stream) -> Callable[[str], None]:
+def _progress_line(progress) -> Callable[[str], None]:
+    """One progress line per fit: ``progress`` True (stderr, looked up at call time), a stream, or None/False."""
+    stream = sys.stderr if progress is True else (progress or None)
+
     def emit(text: str) -> None:
         if stream is not None:
             print(text, file=stream, flush=True)
@@ -76,7 +79,7 @@ def _published_for(material: str) -> ABCParameters | None:
 
 
 def ablation(materials: list[str], plans: tuple[str, ...] = BUILTIN_PLANS, *,
-             convention: str = "chitnis2024", progress=sys.stderr) -> list[MaterialStudy]:
+             convention: str = "chitnis2024", progress=True) -> list[MaterialStudy]:
     """Fit each plan to each material and evaluate every fit on all the material's samples."""
     from .catalogue import load_measurement
 
@@ -209,6 +212,15 @@ def figure_fit(study: MaterialStudy, path: Path) -> None:
     plt.close(fig)
 
 
+def _log_if_wide(ax, values: np.ndarray) -> bool:
+    """Use a log y axis when the values span more than a factor 30 (e.g. a poor DS4 fit beside DS1)."""
+    values = values[np.isfinite(values) & (values > 0)]
+    if values.size and values.max() > 30 * values.min():
+        ax.set_yscale("log")
+        return True
+    return False
+
+
 def figure_rrmse_vs_incidence(studies: list[MaterialStudy], path: Path) -> None:
     """Figs. 8/9: channel-averaged Eq. 5 in the glossy region vs incident angle, one panel per material."""
     plt = _pyplot()
@@ -224,7 +236,9 @@ def figure_rrmse_vs_incidence(studies: list[MaterialStudy], path: Path) -> None:
         ax.set_title(st.material, fontsize=10)
         ax.set_xlabel("θi (°)")
         ax.set_ylabel("relative RMSE (Eq. 5), glossy")
-        ax.set_ylim(bottom=0)
+        values = np.concatenate([list(f.evaluation["glossy_rrmse_by_incidence"].values()) for f in st.fits])
+        if not _log_if_wide(ax, values):
+            ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     for k in range(n, rows * cols):
@@ -248,6 +262,7 @@ def figure_boxplots(studies: list[MaterialStudy], path: Path) -> None:
                    medianprops={"color": "tab:orange"})
         ax.set_xticks(np.arange(1, len(data) + 1))
         ax.set_xticklabels([f.label for f in st.fits], fontsize=8)
+        _log_if_wide(ax, np.concatenate([np.asarray(d, dtype=float) for d in data]))
         ax.set_title(st.material, fontsize=10)
         ax.set_ylabel("relative RMSE per θi (Eq. 5)")
         ax.grid(alpha=0.3, axis="y")
@@ -324,7 +339,7 @@ def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike) -> 
 # -- DS1 vs the published full-data fits ---------------------------------------------------------------
 
 def compare_with_published(names: list[str] | None = None, plan: str = "DS1", *,
-                           convention: str = "chitnis2024", progress=sys.stderr) -> dict:
+                           convention: str = "chitnis2024", progress=True) -> dict:
     """For MERL materials: does a ``plan`` in-plane fit match the in-plane data at least as well as the
     published full-data ``loew2012`` fit? Both are evaluated on the material's DS1 samples (Eq. 5 in
     the glossy region, channel-averaged; and Eq. 4). Returns counts, medians and one row per material.
