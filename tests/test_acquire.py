@@ -204,6 +204,9 @@ def test_end_to_end_acquire_fit_export_usd_shows_the_instrument_serial(tmp_path,
     assert main(["fit", str(tmp_path / "gonio.meas"), "--plan", "DS4", "-o", str(tmp_path / "fit")]) == 0
     artifact = tmp_path / "fit" / "gonio.brdfx"
     assert json.loads((artifact / "artifact.json").read_text())["provenance"] == measured.provenance
+    capsys.readouterr()
+    assert main(["info", str(artifact)]) == 0
+    assert "serial_number: GSP1-GONIO-0002" in capsys.readouterr().out
     assert main(["export", str(artifact), "--format", "usd", "-o", str(tmp_path / "usd")]) == 0
     capsys.readouterr()
     stage = Usd.Stage.Open(str(tmp_path / "usd" / "gonio.usda"))
