@@ -6,8 +6,10 @@ nodes, output the BRDF (1/sr). Choices the paper leaves open, fixed here:
 * **Inputs** are normalised inside the network: theta/60° for both angles (the plans' ±60° limits map
   to ±1) and (lambda - 550 nm)/150 nm (400-700 nm maps to ±1).
 * **Activation**: tanh after each hidden layer (smooth, so the predicted curves are smooth in every input).
-* **Output**: f = s · softplus(z), with s the largest training value, fixed before training. softplus
-  keeps f >= 0 without clipping gradients; s brings the peak to O(1) for the last layer.
+* **Output**: f = s · exp(z), with s the mean training value, fixed before training: f > 0 always, and
+  the last layer works in log f, so one network spans the peak and the diffuse floor (two to three
+  decades). softplus in place of exp was tried: equal on ``gold`` and ten times worse in the glossy
+  region on ``gonio`` with gamma = 0.
 * **Loss**: Eq. 6 on f itself, L = 1/N sum exp(-gamma |theta_i - theta_r|) (f_mea - f_pred)^2 with the
   angles in degrees and gamma = 3 by default. Taken literally, the weight is e^-3 = 0.05 at 1° from the
   mirror direction and 3·10^-7 at 5°, so the loss is carried by the samples within about 2° of
@@ -29,6 +31,8 @@ from __future__ import annotations
 
 import functools
 import io
+import logging
+import warnings
 from dataclasses import asdict, dataclass, field
 from typing import Callable
 
@@ -152,7 +156,7 @@ def _network_class():
 
         def head(self, x):
             """f [N, 1] from normalised inputs."""
-            return self.output_scale * torch.nn.functional.softplus(self.layers(x))
+            return self.output_scale * torch.exp(self.layers(x))
 
         def forward(self, theta_i_deg, theta_r_deg, wavelength_nm):
             return self.head(self.normalise(theta_i_deg, theta_r_deg, wavelength_nm))
@@ -220,10 +224,10 @@ class TrainedMLP:
         c = self.config
         return {
             "architecture": {
-                "layers": [3, *HIDDEN_LAYERS, 1], "activation": "tanh", "output_activation": "softplus",
+                "layers": [3, *HIDDEN_LAYERS, 1], "activation": "tanh", "output_activation": "exp",
                 "input_normalisation": {"inputs": list(INPUT_NAMES), "offset": [0.0, 0.0, WAVELENGTH_CENTER_NM],
                                         "scale": [ANGLE_SCALE_DEG, ANGLE_SCALE_DEG, WAVELENGTH_SCALE_NM]},
-                "output_transform": f"f = {float(self.network.output_scale):.9g} * softplus(z)",
+                "output_transform": f"f = {float(self.network.output_scale):.9g} * exp(z)",
                 "parameters": int(sum(p.numel() for p in self.network.parameters())),
             },
             "training": {
@@ -302,7 +306,7 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
     with _Deterministic():
         x, y, w = _tensors(train, config.gamma)
         x_test, y_test, w_test = _tensors(test, config.gamma)
-        net = build_network(float(train.values.max()) or 1.0, config.seed)
+        net = build_network(float(train.values.mean()) or 1.0, config.seed)
         opt = torch.optim.Adam(net.parameters(), lr=config.learning_rate, fused=True)
         sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=config.lr_decay)
         gen = torch.Generator().manual_seed(config.seed)
@@ -345,7 +349,7 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
 
 def export_onnx(network) -> bytes:
     """ONNX bytes of ``network`` with the in-plane signature: inputs ``theta_i_deg``, ``theta_r_deg``,
-    ``wavelength_nm`` float32 [N] (dynamic N), output ``f`` float32 [N, 1]; normalisation and softplus
+    ``wavelength_nm`` float32 [N] (dynamic N), output ``f`` float32 [N, 1]; normalisation and exp
     inside the graph; opset and IR version pinned to :data:`brdfx.artifact.OPSET` / ``IR_VERSION``."""
     import torch
     import onnx
@@ -355,10 +359,18 @@ def export_onnx(network) -> bytes:
     example = tuple(torch.tensor([0.0, 10.0, -30.0], dtype=torch.float32) + d for d in (0.0, 5.0, 500.0))
     batch = torch.export.Dim("N", min=1)
     network.eval()
-    program = torch.onnx.export(
-        network, example, dynamo=True, opset_version=OPSET, input_names=list(INPUT_NAMES),
-        output_names=[OUTPUT_NAME], dynamic_shapes={name: {0: batch} for name in INPUT_NAMES},
-        optimize=True, verbose=False)
+    exporter_log = logging.getLogger("torch.onnx")
+    level = exporter_log.level
+    exporter_log.setLevel(logging.ERROR)  # "torchvision is not installed" notices
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", (FutureWarning, UserWarning, DeprecationWarning))
+            program = torch.onnx.export(
+                network, example, dynamo=True, opset_version=OPSET, input_names=list(INPUT_NAMES),
+                output_names=[OUTPUT_NAME], dynamic_shapes={name: {0: batch} for name in INPUT_NAMES},
+                optimize=True, verbose=False)
+    finally:
+        exporter_log.setLevel(level)
     model = program.model_proto
     opsets = {o.domain: o.version for o in model.opset_import}
     if opsets.get("", opsets.get("ai.onnx")) != OPSET:
