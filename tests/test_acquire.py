@@ -238,3 +238,22 @@ def test_sigint_stops_with_exit_130_and_resume_completes(tmp_path):
     assert main(["acquire", "--device", "sim:cn", "--plan", "DS3", "-o", str(out), "--delay-scale", "0",
                  "--resume", "--no-plot"]) == 0
     assert [r["index"] for r in read_journal(journal).samples] == list(range(len(get_plan("DS3"))))
+
+
+def test_provenance_reaches_the_spectral_exr_header_and_onnx_metadata(tmp_path, capsys):
+    import OpenImageIO as oiio
+    import onnx
+
+    assert _acquire(tmp_path, device="sim:gonio", out="gonio.meas") == 0
+    measured = Measurement.load(tmp_path / "gonio.meas")
+    assert main(["fit", str(tmp_path / "gonio.meas"), "--plan", "DS4", "--spectral", "-o", str(tmp_path / "fit")]) == 0
+    artifact = tmp_path / "fit" / "gonio.brdfx"
+    props = {p.key: p.value for p in onnx.load(str(artifact / "model.onnx")).metadata_props}
+    onnx_prov = json.loads(props["brdfx.provenance"])
+    assert onnx_prov["source"] == "acquired" and onnx_prov["sample"] == measured.provenance["sample"]
+    assert main(["export", str(artifact), "--format", "exr", "-o", str(tmp_path / "exr")]) == 0
+    capsys.readouterr()
+    exr = oiio.ImageInput.open(str(tmp_path / "exr" / "gonio_inplane.exr"))
+    header = json.loads(exr.spec().getattribute("brdfx.provenance"))
+    exr.close()
+    assert header == measured.provenance  # carried unchanged, serial number included
