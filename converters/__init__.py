@@ -36,6 +36,8 @@ FORMATS: dict[str, str] = {
 """Format name -> converter module, in writing order (a format comes after those it points at)."""
 
 ALL = "all"
+NEEDS_ABC = ("mtlx", "usd")
+"""Formats built from ABC parameters (an MLP artifact alone cannot give them)."""
 
 
 def converter(name: str):
@@ -59,17 +61,24 @@ def parse_formats(values: Iterable[str]) -> list[str]:
 def plan_formats(requested: list[str], job) -> list[str]:
     """The formats to write, requirements included, in :data:`FORMATS` order.
 
-    ``all`` means every format the source supports (EXR only with a spectral model, noted on stderr);
-    a format asked for by name that the source cannot supply is an error.
+    ``all`` means every format the source supports (EXR only with a spectral model, MaterialX and USD only
+    with an ABC model; skips are noted on stderr); a format asked for by name that the source cannot
+    supply is an error.
     """
+    def supported(n: str) -> bool:
+        return (n != "exr" or job.spectral is not None) and (n not in NEEDS_ABC or job.has_abc)
+
     wanted: set[str] = set()
     if ALL in requested:
-        wanted.update(n for n in FORMATS if n != "exr" or job.spectral is not None)
-        if job.spectral is None:
-            print(f"brdfx export: {job.name} has no spectral model; skipping exr", file=sys.stderr)
+        wanted.update(n for n in FORMATS if supported(n))
+        skipped = [n for n in FORMATS if not supported(n)]
+        if skipped:
+            print(f"brdfx export: {job.name} supports no {', '.join(skipped)} export; skipping", file=sys.stderr)
     wanted.update(n for n in requested if n != ALL)
     if "exr" in wanted:
         job.require_spectral()
+    for n in wanted & set(NEEDS_ABC):
+        job.rgb_parameters(n)  # a one-line error before anything is written
     todo = list(wanted)
     while todo:
         for req in converter(todo.pop()).REQUIRES:

@@ -38,6 +38,10 @@ class ExportJob:
     def provenance(self) -> dict:
         return self.primary.provenance
 
+    @property
+    def has_abc(self) -> bool:
+        return self.rgb is not None or (self.spectral is not None and self.spectral.kind == "spectral-abc")
+
     def require_spectral(self) -> None:
         if self.spectral is None:
             raise BrdfxError(f"{self.name}: has no spectral data, and EXR export needs a spectral model (use gold, "

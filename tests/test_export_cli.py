@@ -52,7 +52,7 @@ def test_second_export_uses_the_cache(tmp_path, capsys):
 def test_all_without_spectral_data_skips_exr_with_a_note(tmp_path, capsys):
     assert main(["export", "loew2012/nylon", "--format", "all", "-o", "o"]) == 0
     cap = capsys.readouterr()
-    assert "skipping exr" in cap.err
+    assert "supports no exr export; skipping" in cap.err
     assert {Path(p).suffix for p in cap.out.split()} == {".json", ".onnx", ".mtlx", ".glsl", ".usda"}
 
 

@@ -110,3 +110,29 @@ def test_isotropic_table_matches_the_model_at_its_axes(exported):
         assert ch[channel_name(w)][j, i] == pytest.approx(want, rel=1e-6)
         band = list(WL).index(w)
         assert ch[channel_name(w)][j, i] == pytest.approx(evaluate(SPECTRAL, wi, wo)[0, band], rel=2e-4, abs=1e-7)
+
+
+def test_an_mlp_artifact_gives_the_inplane_table_only(tmp_path, capsys):
+    """An in-plane-signature model (the spectral MLP) bakes the in-plane table; `all` skips what needs ABC."""
+    from brdfx import mlp
+    from brdfx.artifact import write_artifact
+    from brdfx.measurement import Measurement
+    from brdfx.plans import get_plan
+
+    p = get_plan("DS1")
+    m = Measurement(p.theta_i, p.theta_r, evaluate_inplane(SPECTRAL, p.theta_i, p.theta_r), wavelengths_nm=WL,
+                    name="synthetic")
+    trained = mlp.train_mlp(m, mlp.TrainingConfig(epochs=2, batch_size=1024))
+    art = write_artifact(tmp_path / "s-mlp.brdfx", name="s-mlp", kind="mlp", onnx_bytes=trained.onnx_bytes(),
+                         signature="in-plane", model=trained.model_dict(), metrics={}, provenance=PROVENANCE)
+    files = export(art, ["all"], tmp_path / "out")
+    assert sorted(f.name for f in files) == ["artifact.json", "model.onnx", "s-mlp_inplane.exr"]
+    assert "supports no mtlx, usd export" in capsys.readouterr().err
+    _, ch = _read(tmp_path / "out" / "s-mlp_inplane.exr")
+    model = load(art)
+    ti, tr, lam = np.array([-40.0, 0.0, 25.0]), np.array([-40.0, 10.0, -5.0]), np.array([430.0, 550.0, 690.0])
+    got = [ch[channel_name(w)][int(a) + 60, int(b) + 60] for a, b, w in zip(ti, tr, lam)]
+    np.testing.assert_allclose(got, model.evaluate_inplane(ti, tr, lam)[:, 0], rtol=1e-6)
+    with pytest.raises(Exception, match="needs an ABC artifact"):
+        export(art, ["usd"], tmp_path / "out2")
+    assert not (tmp_path / "out2").exists()
