@@ -1,0 +1,198 @@
+"""``brdfx validate``, ``brdfx eval``, ``brdfx migrate`` and the schemas' example documents."""
+
+import copy
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import onnx
+import pytest
+
+from brdfx import abc_model, artifact, published, schemas_registry
+from brdfx.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SCHEMAS = ROOT / "schemas"
+EXAMPLES = sorted(SCHEMAS.glob("examples/*/*/*.json"))
+FIXTURES = Path(__file__).parent / "fixtures" / "artifacts"
+BRDFX = [sys.executable, "-m", "brdfx"]
+
+
+@pytest.fixture(scope="module")
+def abc_dir(tmp_path_factory):
+    return artifact.write_abc_artifact(published.loew2012_parameters("gold-metallic-paint"),
+                                       tmp_path_factory.mktemp("v") / "gold.brdfx", name="gold-metallic-paint")
+
+
+@pytest.fixture(scope="module")
+def spectral_dir(tmp_path_factory):
+    wl = np.arange(400.0, 701.0, 10.0)
+    params = abc_model.ABCParameters(kd=np.linspace(0.05, 0.4, 31), A=np.linspace(3, 1, 31), B=2e4, C=0.9, eta=1.5,
+                                     channels=tuple(f"{w:g}nm" for w in wl), wavelengths_nm=wl)
+    return artifact.write_abc_artifact(params, tmp_path_factory.mktemp("s") / "s.brdfx", name="s")
+
+
+def copy_of(src, tmp_path):
+    return Path(shutil.copytree(src, tmp_path / src.name))
+
+
+def edit_doc(path, edit):
+    doc = json.loads((path / "artifact.json").read_text())
+    edit(doc)
+    (path / "artifact.json").write_text(json.dumps(doc))
+
+
+def validate(*args, capsys):
+    code = main(["validate", *map(str, args)])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+# -- schemas and their examples -------------------------------------------------------------------
+
+def test_every_schema_has_valid_and_invalid_examples():
+    names = {p.name[: -len(".schema.json")] for p in SCHEMAS.glob("*.schema.json")}
+    with_examples = {p.parent.parent.name for p in EXAMPLES}
+    assert {"abc-artifact", "spectral-abc-artifact", "mlp-artifact", "measurement"} <= with_examples <= names
+    for name in with_examples:
+        assert list((SCHEMAS / "examples" / name / "valid").glob("*.json"))
+        assert list((SCHEMAS / "examples" / name / "invalid").glob("*.json"))
+    for name in names:
+        schema = json.loads((SCHEMAS / f"{name}.schema.json").read_text())
+        assert schema["$schema"] == "https://json-schema.org/draft/2020-12/schema"
+        assert schema["$id"] == f"https://brdfx.dev/schemas/{name}/1.0.0"
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: f"{p.parent.parent.name}/{p.parent.name}/{p.stem}")
+def test_schema_examples(path):
+    doc = artifact.parse_json(path.read_text(), str(path)) if "huge" not in path.stem else json.loads(path.read_text())
+    errors = schemas_registry.schema_errors(doc, path.parent.parent.name)
+    assert (not errors) == (path.parent.name == "valid"), errors
+
+
+def bundled(name: str) -> dict:
+    """Schema ``name`` with every other brdfx schema embedded under $defs (2020-12 bundling, no network)."""
+    schemas = {p.name[: -len(".schema.json")]: json.loads(p.read_text()) for p in SCHEMAS.glob("*.schema.json")}
+    root = copy.deepcopy(schemas[name])
+    root.setdefault("$defs", {}).update({f"bundled-{k}": v for k, v in schemas.items() if k != name})
+    return root
+
+
+@pytest.mark.parametrize("name", sorted({p.parent.parent.name for p in EXAMPLES}))
+def test_check_jsonschema_independently_agrees(name, tmp_path):
+    exe = Path(sys.executable).parent / "check-jsonschema"
+    if not exe.exists():
+        pytest.skip("check-jsonschema is not installed (pip install '.[test]')")
+    schema = tmp_path / f"{name}.bundled.json"
+    schema.write_text(json.dumps(bundled(name)))
+    folder = SCHEMAS / "examples" / name
+    ok = subprocess.run([str(exe), "--no-cache", "--schemafile", str(schema), *map(str, folder.glob("valid/*.json"))],
+                        capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    invalid = sorted(folder.glob("invalid/*.json"))
+    r = subprocess.run([str(exe), "--no-cache", "--schemafile", str(schema), *map(str, invalid)],
+                       capture_output=True, text=True)
+    assert r.returncode == 1
+    for bad in invalid:  # every invalid example is reported
+        assert f"{bad}::" in r.stdout, f"check-jsonschema accepted {bad.name}"
+
+
+# -- brdfx validate ---------------------------------------------------------------------------------
+
+def test_validate_accepts_good_artifacts_and_measurements(abc_dir, spectral_dir, tmp_path, capsys):
+    meas = SCHEMAS / "examples" / "measurement" / "valid" / "tiny-rgb.json"
+    shutil.copy(meas, tmp_path / "tiny.meas")
+    code, out, err = validate(abc_dir, spectral_dir, FIXTURES / "v1.0.0" / "alum-bronze.brdfx", tmp_path / "tiny.meas",
+                              capsys=capsys)
+    assert code == 0, err
+    assert out.count("valid ") == 4 and "replay" in out and "float64-model" in out
+
+
+def test_validate_json_report_and_exit_codes(abc_dir, tmp_path, capsys):
+    bad = copy_of(abc_dir, tmp_path)
+    (bad / "model.onnx").write_bytes((bad / "model.onnx").read_bytes()[:-7])
+    (tmp_path / "notes.txt").write_text("hello")
+    code = main(["validate", "--format", "json", str(abc_dir), str(bad)])
+    report = json.loads(capsys.readouterr().out)
+    assert code == 1 and report["valid"] is False
+    assert [r["exit_code"] for r in report["reports"]] == [0, 1]
+    assert "SHA-256" in report["reports"][1]["error"]
+    assert validate(abc_dir, tmp_path / "missing.brdfx", capsys=capsys)[0] == 2
+    assert validate(tmp_path / "notes.txt", capsys=capsys)[0] == 2
+    (tmp_path / "empty.brdfx").mkdir()
+    assert validate(tmp_path / "empty.brdfx", capsys=capsys)[0] == 2
+
+
+def test_validate_catches_what_the_hash_cannot(abc_dir, tmp_path, capsys):
+    """Consistent but wrong documents: tampered reference outputs, parameters, metadata, a pre-1.0 artifact."""
+    cases = {
+        "reference": lambda d: d["reference"]["outputs"]["f"][2].__setitem__(0, d["reference"]["outputs"]["f"][2][0] * 1.01),
+        "parameters": lambda d: d["model"]["parameters"].update(B=d["model"]["parameters"]["B"] * 1.5),
+        "name": lambda d: d.update(name="renamed"),
+    }
+    for label, edit in cases.items():
+        target = tmp_path / label
+        target.mkdir()
+        edit_doc(copy_of(abc_dir, target), edit)
+        code, _, err = validate(target / abc_dir.name, capsys=capsys)
+        assert code == 1, label
+        assert {"reference": "replays to", "parameters": "float64 ABC model",
+                "name": "metadata brdfx.name"}[label] in err, err
+    code, _, err = validate(FIXTURES / "v0.9.0" / "alum-bronze.brdfx", capsys=capsys)
+    assert code == 1 and "brdfx migrate" in err
+
+
+def test_validate_refuses_invalid_measurement(tmp_path, capsys):
+    doc = json.loads((SCHEMAS / "examples" / "measurement" / "invalid" / "negative-value.json").read_text())
+    (tmp_path / "bad.meas").write_text(json.dumps(doc))
+    code, _, err = validate(tmp_path / "bad.meas", capsys=capsys)
+    assert code == 1 and "bad.meas" in err and err.count("\n") == 1
+
+
+def test_validate_cli_subprocess_one_line_errors(abc_dir, tmp_path):
+    bad = copy_of(abc_dir, tmp_path)
+    (bad / "artifact.json").write_text('{"schema_version": "1.0.0", "kind": "abc", "B": 1e400}')
+    r = subprocess.run([*BRDFX, "validate", str(bad)], capture_output=True, text=True)
+    assert r.returncode == 1 and r.stderr.count("\n") == 1 and "out of the float range" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+# -- brdfx eval / migrate ----------------------------------------------------------------------------
+
+def test_eval_directions_angles_and_csv(abc_dir, tmp_path, capsys):
+    params = published.loew2012_parameters("gold-metallic-paint")
+    assert main(["eval", str(abc_dir), "--theta-i", "30,45", "--theta-r", "30,50"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0] == "theta_i,theta_r,f_R,f_G,f_B"
+    got = np.array([[float(x) for x in line.split(",")[2:]] for line in lines[1:]])
+    np.testing.assert_allclose(got, abc_model.evaluate_inplane(params, [30, 45], [30, 50]), rtol=1e-4)
+    assert main(["eval", str(abc_dir), "--wi", "0,0,1", "--wo", "0.6,0,0.8"]) == 0
+    row = capsys.readouterr().out.strip().splitlines()[1].split(",")
+    np.testing.assert_allclose([float(x) for x in row[6:]],
+                               abc_model.evaluate(params, [[0, 0, 1]], [[0.6, 0, 0.8]])[0], rtol=1e-4)
+    (tmp_path / "in.csv").write_text("theta_i,theta_r\n10,10\n20,25\n-30,-30\n")
+    assert main(["eval", str(abc_dir), "--input", str(tmp_path / "in.csv"), "-o", str(tmp_path / "out.csv")]) == 0
+    out = np.genfromtxt(tmp_path / "out.csv", delimiter=",", names=True)
+    np.testing.assert_allclose(out["f_G"], abc_model.evaluate_inplane(params, [10, 20, -30], [10, 25, -30])[:, 1], rtol=1e-4)
+    (tmp_path / "bad.csv").write_text("theta_i,theta_r\n10,ten\n")
+    assert main(["eval", str(abc_dir), "--input", str(tmp_path / "bad.csv")]) == 2
+    assert "line 2: column theta_r" in capsys.readouterr().err
+
+
+def test_eval_spectral_wavelength(spectral_dir, capsys):
+    assert main(["eval", str(spectral_dir), "--theta-i", "30", "--theta-r", "30", "--wavelength", "555"]) == 0
+    header, row = capsys.readouterr().out.strip().splitlines()
+    assert header == "theta_i,theta_r,wavelength_nm,f"
+    assert main(["eval", str(spectral_dir), "--theta-i", "30", "--theta-r", "30", "--wavelength", "800"]) == 2
+    assert "outside the model's 400-700 nm" in capsys.readouterr().err
+
+
+def test_migrate_cli(tmp_path, capsys):
+    out = tmp_path / "alum-bronze.brdfx"
+    assert main(["migrate", str(FIXTURES / "v0.9.0" / "alum-bronze.brdfx"), "-o", str(out)]) == 0
+    capsys.readouterr()
+    assert validate(out, capsys=capsys)[0] == 0
+    assert onnx.load(str(out / "model.onnx")).metadata_props  # rewritten metadata
