@@ -261,7 +261,10 @@ class OperatorStage:
 
     Prompts go to ``prompt_stream`` (stderr), answers come from ``input_stream`` (stdin); an empty
     line confirms, ``q`` (or end of input) stops the run as Ctrl-C does, keeping the journal.
+    ``interactive`` tells the run to leave stderr to the prompts (no progress bar).
     """
+
+    interactive = True
 
     def __init__(self, input_stream=None, prompt_stream=None):
         self.input = input_stream or sys.stdin

@@ -347,7 +347,6 @@ class VirtualUSBBackend(usb.backend.IBackend):
         if ep in dev.halted:
             raise usb_error(errno.EPIPE)
         chunk = dev.read_in(ep, len(buff) * buff.itemsize, timeout)
-        self._live(dev)
         memoryview(buff).cast("B")[:len(chunk)] = chunk
         return len(chunk)
 

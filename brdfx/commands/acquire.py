@@ -45,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
                                  integration_time_us=integration)
     try:
         result = run_acquisition(instrument, plan, output, device=args.device, sample_id=args.sample_id,
-                                 operator=args.operator, resume=args.resume)
+                                 operator=args.operator, resume=args.resume,
+                                 progress=not getattr(instrument.goniometer, "interactive", False))
     except RunInterrupted as exc:
         print(f"brdfx acquire: {'' if exc.exit_code == 130 else 'error: '}{exc}", file=sys.stderr)
         return exc.exit_code
