@@ -11,10 +11,11 @@ nodes, output the BRDF (1/sr). Choices the paper leaves open, fixed here:
   decades). softplus in place of exp was tried: equal on ``gold`` and ten times worse in the glossy
   region on ``gonio`` with gamma = 0.
 * **Loss**: Eq. 6 on f itself, L = 1/N sum exp(-gamma |theta_i - theta_r|) (f_mea - f_pred)^2 with the
-  angles in degrees and gamma = 3 by default. Taken literally, the weight is e^-3 = 0.05 at 1° from the
-  mirror direction and 3·10^-7 at 5°, so the loss is carried by the samples within about 2° of
-  theta_r = theta_i, and the diffuse region barely constrains the network; a smaller gamma spreads the
-  weight (``gamma=0`` is the plain MSE).
+  angles in degrees and gamma = 3 by default, as the paper states. Taken literally, the weight is
+  e^-3 = 0.05 at 1° from the mirror direction and 3·10^-7 at 5°, so the loss is carried by the samples
+  within about 2° of theta_r = theta_i, and the rest of the glossy region and the diffuse region barely
+  constrain the network. ``gamma_unit="rad"`` measures |theta_i - theta_r| in radians instead
+  (gamma = 3/rad = 0.052/°: weight 0.69 at 7°, 0.04 at 60°); ``gamma=0`` is the plain MSE.
 * **Optimiser**: Adam, learning rate 0.01 decayed exponentially by ``lr_decay`` (0.95) after every
   epoch (0.01 -> 2.3·10^-3 in the 30th epoch); minibatches of 256 shuffled samples; 30 epochs.
 * **Split** (Table 2): test incident angles -50, -35, -20, -5, 10, 25, 40, 55°; training on every other
@@ -48,6 +49,8 @@ ANGLE_SCALE_DEG = 60.0
 WAVELENGTH_CENTER_NM = 550.0
 WAVELENGTH_SCALE_NM = 150.0
 HIDDEN_LAYERS = (10, 10, 10)
+GAMMA_UNITS = {"deg": 1.0, "rad": float(np.pi / 180.0)}
+"""Unit of |theta_i - theta_r| in Eq. 6 -> factor applied to the difference in degrees."""
 INPUT_NAMES = ("theta_i_deg", "theta_r_deg", "wavelength_nm")
 OUTPUT_NAME = "f"
 
@@ -57,6 +60,7 @@ class TrainingConfig:
     """Hyper-parameters of one training run (defaults: the paper's, plus the choices listed above)."""
 
     gamma: float = 3.0
+    gamma_unit: str = "deg"
     epochs: int = 30
     seed: int = 0
     learning_rate: float = 0.01
@@ -66,6 +70,8 @@ class TrainingConfig:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.gamma) and self.gamma >= 0):
             raise BrdfxError(f"gamma must be finite and >= 0, not {self.gamma}")
+        if self.gamma_unit not in GAMMA_UNITS:
+            raise BrdfxError(f"gamma unit must be one of {', '.join(GAMMA_UNITS)}, not {self.gamma_unit!r}")
         if self.epochs < 1:
             raise BrdfxError(f"epochs must be at least 1, not {self.epochs}")
         if self.batch_size < 1:
@@ -121,9 +127,11 @@ def flatten_samples(measurement: Measurement) -> tuple[np.ndarray, np.ndarray, n
     return ti, tr, lam, measurement.values.reshape(-1)
 
 
-def eq6_weights(theta_i_deg: np.ndarray, theta_r_deg: np.ndarray, gamma: float) -> np.ndarray:
-    """The Eq. 6 sample weight exp(-gamma |theta_i - theta_r|), angles in degrees."""
-    return np.exp(-gamma * np.abs(np.asarray(theta_i_deg, np.float64) - np.asarray(theta_r_deg, np.float64)))
+def eq6_weights(theta_i_deg: np.ndarray, theta_r_deg: np.ndarray, gamma: float, unit: str = "deg") -> np.ndarray:
+    """The Eq. 6 sample weight exp(-gamma |theta_i - theta_r|), the angle difference in ``unit``
+    (``deg`` as the paper states, or ``rad``)."""
+    diff = np.abs(np.asarray(theta_i_deg, np.float64) - np.asarray(theta_r_deg, np.float64))
+    return np.exp(-gamma * diff * GAMMA_UNITS[unit])
 
 
 def eq6_loss(f_pred, f_mea, weights):
@@ -231,7 +239,8 @@ class TrainedMLP:
                 "parameters": int(sum(p.numel() for p in self.network.parameters())),
             },
             "training": {
-                "loss": "Eq. 6: mean of exp(-gamma |theta_i - theta_r|) (f_mea - f_pred)^2, angles in degrees",
+                "loss": f"Eq. 6: mean of exp(-gamma |theta_i - theta_r|) (f_mea - f_pred)^2, "
+                        f"|theta_i - theta_r| in {'degrees' if c.gamma_unit == 'deg' else 'radians'}",
                 "gamma": c.gamma, "epochs": c.epochs, "batch_size": c.batch_size,
                 "optimizer": f"Adam, learning rate {c.learning_rate:g} x {c.lr_decay:g}^epoch (exponential decay "
                              f"per epoch); weights of the epoch with the lowest test loss ({self.best_epoch})",
@@ -256,14 +265,14 @@ class TrainedMLP:
         return export_onnx(self.network)
 
 
-def _tensors(measurement: Measurement, gamma: float):
+def _tensors(measurement: Measurement, config: TrainingConfig):
     """Normalised inputs x [N, 3], targets f [N, 1] and Eq. 6 weights [N, 1], float32."""
     import torch
 
     ti, tr, lam, f = flatten_samples(measurement)
     as32 = lambda a: torch.as_tensor(np.asarray(a, np.float32))  # noqa: E731
     x = _network_class().normalise(as32(ti), as32(tr), as32(lam))
-    return x, as32(f)[:, None], as32(eq6_weights(ti, tr, gamma))[:, None]
+    return x, as32(f)[:, None], as32(eq6_weights(ti, tr, config.gamma, config.gamma_unit))[:, None]
 
 
 class _Deterministic:
@@ -304,8 +313,8 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
         raise BrdfxError(f"measurement {measurement.name!r}: training and test parts have different wavelengths")
     started = time.perf_counter()
     with _Deterministic():
-        x, y, w = _tensors(train, config.gamma)
-        x_test, y_test, w_test = _tensors(test, config.gamma)
+        x, y, w = _tensors(train, config)
+        x_test, y_test, w_test = _tensors(test, config)
         net = build_network(float(train.values.mean()) or 1.0, config.seed)
         opt = torch.optim.Adam(net.parameters(), lr=config.learning_rate, fused=True)
         sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=config.lr_decay)

@@ -63,6 +63,7 @@ def test_eq6_loss_matches_a_hand_computation():
     # weights at 0 and 1 degree from the mirror direction: 1 and e^-3
     w = mlp.eq6_weights(ti, tr, gamma)
     assert w[0] == 1.0 and w[1] == pytest.approx(math.exp(-3.0), rel=1e-15)
+    assert mlp.eq6_weights([0.0], [1.0], 3.0, "rad")[0] == pytest.approx(math.exp(-3.0 * math.pi / 180), rel=1e-15)
     loss = mlp.eq6_loss(torch.tensor(f_pred), torch.tensor(f_mea), torch.tensor(w))
     assert float(loss) == pytest.approx(hand, rel=1e-14)
     assert hand == pytest.approx((1.0 + 0.25 * math.exp(-3) + 0.04 * math.exp(-15) + 0.2025 * math.exp(-135)) / 4,

@@ -21,7 +21,9 @@ SUMMARY_FILE = "summary.json"
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("material", help="a spectral material: gold, gonio, cn, mag, or a spectral measurement file")
     parser.add_argument("--gamma", type=float, default=3.0,
-                        help="Eq. 6 weight exp(-gamma |theta_i - theta_r|), angles in degrees (default 3; 0 = MSE)")
+                        help="Eq. 6 weight exp(-gamma |theta_i - theta_r|) (default 3; 0 = plain MSE)")
+    parser.add_argument("--gamma-unit", choices=["deg", "rad"], default="deg",
+                        help="unit of |theta_i - theta_r| in Eq. 6: deg (the paper's statement, default) or rad")
     parser.add_argument("--epochs", type=int, default=30, help="training epochs (default 30)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the initial weights and shuffling (default 0)")
     parser.add_argument("--batch-size", type=int, default=256, help="minibatch size (default 256)")
@@ -56,7 +58,8 @@ def _score_line(label: str, s: dict) -> str:
 def _print_tables(summary: dict) -> None:
     mlp = summary["mlp"]
     training = mlp["training"]
-    print(f"{summary['material']}: spectral MLP (3 x 10 tanh, Eq. 6 gamma={training['gamma']:g}), "
+    print(f"{summary['material']}: spectral MLP (3 x 10 tanh, Eq. 6 gamma={training['gamma']:g}/"
+          f"{mlp['gamma_unit']}), "
           f"{training['epochs']} epochs in {training['duration_s']:.1f} s, kept epoch {mlp['loss']['best_epoch']}")
     print(f"  train theta_i: {', '.join(f'{a:g}' for a in training['split']['train_incident_angles_deg'])}")
     print(f"  test  theta_i: {', '.join(f'{a:g}' for a in training['split']['test_incident_angles_deg'])}")
@@ -132,7 +135,8 @@ def run(args: argparse.Namespace) -> int:
     from ..mlp import TrainingConfig, require_spectral, table2_split, train_mlp
     from ..spectral_evaluation import fit_spectral_abc, reduced_data_study, spectral_scores
 
-    config = TrainingConfig(gamma=args.gamma, epochs=args.epochs, seed=args.seed, batch_size=args.batch_size)
+    config = TrainingConfig(gamma=args.gamma, gamma_unit=args.gamma_unit, epochs=args.epochs, seed=args.seed,
+                            batch_size=args.batch_size)
     m = load_measurement(args.material)
     require_spectral(m)
     split = table2_split(m)
@@ -193,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
         figs.plot_rrmse_boxes(scores["mlp"], test, tmp / "fig11_rrmse.png",
                               title=f"{name}: MLP relative RMSE on the test θi, glossy region (one point per θi)")
         figs.plot_training(trained.history, trained.best_epoch, tmp / "training.png",
-                           title=f"{name}: Eq. 6 loss (γ = {config.gamma:g})")
+                           title=f"{name}: Eq. 6 loss (γ = {config.gamma:g}/{config.gamma_unit})")
         files += ["fig10_curves.png", "fig11_rrmse.png", "training.png"]
         if abc is not None:
             figs.plot_model_comparison(scores, tmp / "compare_abc_mlp.png",
@@ -207,6 +211,7 @@ def run(args: argparse.Namespace) -> int:
             "material": m.name, "output": str(target), "files": files + [SUMMARY_FILE],
             "mlp": {"artifact": str(target / art.name),
                     "training": {**trained.model_dict()["training"], "lr_decay": config.lr_decay},
+                    "gamma_unit": config.gamma_unit,
                     "loss": trained.loss_metrics(), "history": trained.history},
             "scores": scores,
         }
