@@ -55,7 +55,7 @@ def plot_curves(measurement: Measurement, predict: Callable[[np.ndarray, np.ndar
     lo, hi = float(measurement.theta_r.min()), float(measurement.theta_r.max())
     tr_fine = np.arange(np.ceil(lo), np.floor(hi) + 0.5, 1.0)
     pred = predict(np.full(len(tr_fine), theta_i_deg), tr_fine)
-    fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    fig, ax = plt.subplots(figsize=(9.0, 4.5))
     cmap = plt.get_cmap("turbo")
     for w in wavelengths_nm:
         k = np.flatnonzero(np.isclose(measurement.wavelengths_nm, w))
@@ -68,7 +68,7 @@ def plot_curves(measurement: Measurement, predict: Callable[[np.ndarray, np.ndar
     ax.set_xlabel("θr (°)   (mirror direction θr = θi)")
     ax.set_ylabel("BRDF (1/sr)")
     ax.set_title(title)
-    ax.legend(fontsize=6.5, ncol=2, loc="upper left")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.grid(alpha=0.3)
     return _save(fig, path)
 
@@ -115,7 +115,7 @@ def plot_model_comparison(scores_by_model: dict[str, dict], path: str | Path, *,
     ax.set_xlabel("wavelength (nm)")
     ax.set_ylabel("relative RMSE (Eq. 5) on test θi")
     ax.set_title(title)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2)
     ax.grid(alpha=0.3, which="both")
     return _save(fig, path)
 
