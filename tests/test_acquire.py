@@ -97,6 +97,8 @@ def test_disconnect_then_resume_equals_an_uninterrupted_run(tmp_path, capsys, k)
     state = read_journal(tmp_path / "gold.meas.journal")
     assert not state.complete and (state.dark is not None) + (state.white is not None) + len(state.samples) == k
     assert not (tmp_path / "gold.meas").exists()
+    with open(tmp_path / "gold.meas.journal", "a") as fh:  # a record cut short by a crash mid-write
+        fh.write('{"type":"sample","index":%d,"theta_i":30.0,"pix' % (k - 2))
     assert _acquire(tmp_path, "--seed", "5") == 2  # an interrupted journal is never overwritten
     assert "continue it with --resume" in capsys.readouterr().err
     assert _acquire(tmp_path, "--seed", "5", "--sample-id", "S", "--resume") == 0
