@@ -141,10 +141,20 @@ def validate_measurement(path: Path) -> Report:
     return report
 
 
-def validate_path(path: str | Path) -> Report:
-    """Validate an artifact directory or a ``.meas`` file; never raises for bad input."""
-    start = time.perf_counter()
+def artifact_root(path: str | Path) -> Path:
+    """``path``, or its folder when it names ``artifact.json``/``model.onnx`` inside an artifact."""
+    from .artifact import DOCUMENT_FILE, MODEL_FILE
+
     path = Path(path)
+    if path.name in (DOCUMENT_FILE, MODEL_FILE) and (path.parent / DOCUMENT_FILE).exists():
+        return path.parent
+    return path
+
+
+def validate_path(path: str | Path) -> Report:
+    """Validate an artifact directory (or a file inside one) or a ``.meas`` file; never raises for bad input."""
+    start = time.perf_counter()
+    path = artifact_root(path)
     try:
         if path.is_file() and path.suffix == ".meas":
             report = validate_measurement(path)

@@ -196,3 +196,22 @@ def test_migrate_cli(tmp_path, capsys):
     capsys.readouterr()
     assert validate(out, capsys=capsys)[0] == 0
     assert onnx.load(str(out / "model.onnx")).metadata_props  # rewritten metadata
+
+
+def test_ci_workflow_and_pre_commit_hook(abc_dir, capsys):
+    exe = Path(sys.executable).parent / "check-jsonschema"
+    if not exe.exists():
+        pytest.skip("check-jsonschema is not installed (pip install '.[test]')")
+    r = subprocess.run([str(exe), "--builtin-schema", "vendor.github-workflows",
+                        str(ROOT / "examples" / "ci" / "github-actions.yml")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout
+    from ruamel.yaml import YAML  # a dependency of check-jsonschema
+
+    (hook,) = YAML(typ="safe").load((ROOT / ".pre-commit-hooks.yaml").read_text())
+    assert hook["id"] == "brdfx-validate" and hook["entry"] == "brdfx validate"
+    import re
+
+    changed = [abc_dir / "artifact.json", abc_dir / "model.onnx"]
+    assert all(re.search(hook["files"], str(p)) for p in changed)
+    code, out, _ = validate(*changed, capsys=capsys)  # pre-commit passes the files; one report per artifact
+    assert code == 0 and out.count("valid ") == 1

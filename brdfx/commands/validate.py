@@ -6,7 +6,8 @@ import argparse
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("paths", nargs="+", metavar="PATH", help="artifact directories (<name>.brdfx) or .meas files")
+    parser.add_argument("paths", nargs="+", metavar="PATH",
+                        help="artifact directories (<name>.brdfx; a file inside one stands for it) or .meas files")
     parser.add_argument("--format", choices=["text", "json"], default="text", help="report format (default text)")
 
 
@@ -14,9 +15,10 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from ..validate import validate_path
+    from ..validate import artifact_root, validate_path
 
-    reports = [validate_path(p) for p in args.paths]
+    paths = list(dict.fromkeys(str(artifact_root(p)) for p in args.paths))
+    reports = [validate_path(p) for p in paths]
     if args.format == "json":
         print(json.dumps({"valid": all(r.ok for r in reports), "reports": [r.to_dict() for r in reports]}, indent=1))
     else:
