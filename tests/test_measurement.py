@@ -72,3 +72,13 @@ def test_unwritable_path_leaves_nothing(tmp_path):
 def test_flat_spectrum_maps_to_grey_rgb():
     m = Measurement(theta_i=[0.0], theta_r=[10.0], values=np.full((1, 31), 0.25), wavelengths_nm=DEFAULT_WAVELENGTHS_NM)
     np.testing.assert_allclose(m.to_rgb().values, [[0.25, 0.25, 0.25]], rtol=5e-4)  # sRGB matrix vs its rounded D65 white
+
+
+def test_saved_files_get_the_usual_permissions(tmp_path):
+    import os
+    import stat
+
+    path = spectral().save(tmp_path / "a.meas")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask
