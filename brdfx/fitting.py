@@ -28,10 +28,12 @@ ABC. Choices the paper leaves open, and how they are made here:
   constrain the shape (DS1: 3e-6 of the data's scale) and keeps the sparse problems well-posed:
   DS4 has 6 samples x 3 channels = 18 residuals for 9 parameters at one incident angle, where eta and
   the B-C trade-off are otherwise flat. The prior is zero at the start, so the final Eq. 4 cost can
-  never exceed the initial one. When the data alone determine every parameter (the data-only J^T J in
-  correlation form has condition number below ``CONDITION_LIMIT``), a last polish without the prior
-  ends at the pure Eq. 4 minimum, so well-posed fits carry no prior bias (noiseless data are
-  recovered to 1e-8); ``metrics["prior_used"]`` says which case applied.
+  never exceed the initial one. The prior is applied only where needed: a start whose data-only
+  J^T J (correlation form) has a condition number below ``CONDITION_LIMIT`` runs without it, and a
+  solution reached with it is polished without it when the data alone then determine every
+  parameter. So well-posed fits (all DS1-DS3 fits of the built-in materials) are pure Eq. 4 minima
+  with no prior bias (noiseless data are recovered to 1e-8); ``metrics["prior_used"]`` says which
+  case applied.
 * **Uncertainties** (which the paper does not give): the Gauss-Newton covariance
   s^2 (J^T J)^-1 at the solution, s^2 = residual sum of squares / (m - p), J including the prior rows,
   mapped to the natural parameters by the chain rule (dB/dlog B = B, ...). They are 1-sigma,
@@ -62,7 +64,9 @@ LOG_BOUNDS = {"B": (np.log(1e-2), np.log(1e9)), "C": (np.log(1e-3), np.log(20.0)
 PRIOR_WEIGHT = 1e-3
 """Prior weight per log-unit^2: PRIOR_WEIGHT x (parameters / residuals) x the data's weighted sum of g_mea^2."""
 
-CONDITION_LIMIT = 1e8
+DATA_ONLY_MAX_ITER = 60
+"""A start without the prior that has not converged after this many iterations is rerun with it."""
+CONDITION_LIMIT = 1e6
 """Data-only J^T J (correlation form) better conditioned than this: the prior is dropped for a final polish."""
 
 GRID_B = 10.0 ** np.arange(-1.0, 7.01, 0.5)
@@ -433,15 +437,26 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
         x0 = np.clip(x0, lo, hi)
         prob.x_prior = x0[2 * nc:].copy()
         initial_cost = min(initial_cost, prob.data_cost(x0))
-        sol = levenberg_marquardt(prob.residuals, prob.normal_equations, x0, lo, hi)
+        # the prior only where the data leave a direction undetermined (checked here and at the end)
+        prob.prior_sqrt = 0.0
+        data_only = _well_conditioned(prob.normal_equations(x0, prob.residuals(x0))[0])
+        prob.prior_sqrt = 0.0 if data_only else prob.prior_sqrt_data
+        sol = levenberg_marquardt(prob.residuals, prob.normal_equations, x0, lo, hi,
+                                  max_iter=DATA_ONLY_MAX_ITER if data_only else 300)
+        if not sol.converged and data_only:      # it drifted into a flat direction: regularise after all
+            nfev += sol.evaluations
+            njev += sol.iterations
+            prob.prior_sqrt = prob.prior_sqrt_data
+            sol = levenberg_marquardt(prob.residuals, prob.normal_equations, x0, lo, hi)
         nfev += sol.evaluations
         njev += sol.iterations
         if best is None or sol.objective < best[1].objective:
-            best = (x0, sol)
-    x0, sol = best
+            best = (x0, sol, prob.prior_sqrt)
+    x0, sol, prob.prior_sqrt = best
     prob.x_prior = x0[2 * nc:].copy()
-    if _well_conditioned(prob.normal_equations(sol.x, prob.residuals(sol.x))[0] - prob.prior_hessian()):
-        # the data alone determine every parameter: finish at the pure Eq. 4 minimum (no prior bias)
+    if prob.prior_sqrt > 0 and _well_conditioned(
+            prob.normal_equations(sol.x, prob.residuals(sol.x))[0] - prob.prior_hessian()):
+        # the data alone determine every parameter at the solution: finish at the pure Eq. 4 minimum
         prob.prior_sqrt = 0.0
         polished = levenberg_marquardt(prob.residuals, prob.normal_equations, sol.x, lo, hi)
         nfev += polished.evaluations
