@@ -1,7 +1,7 @@
 """The artifacts ``brdfx export`` and ``brdfx render`` make from a material name, cached on disk.
 
 A built-in material (``gold``, ``merl/<n>``, ...) or a measurement file is fitted with the ABC model
-(:func:`brdfx.fitting.fit_abc`, Eq. 4 on a plan's pairs; RGB by Eq. 2, or per band for the spectral ABC);
+(:func:`brdfx.fitting.fit_abc`, Eq. 4 on all its samples; RGB by Eq. 2, or per band for the spectral ABC);
 a published set (``loew2012/<n>``) is used as it is. The resulting artifact
 (:func:`brdfx.artifact.write_abc_artifact`) is kept under ``$BRDFX_CACHE`` (default
 ``~/.cache/brdfx``) in ``artifacts/<key>.brdfx``, keyed by material, model kind, plan and brdfx version
@@ -19,7 +19,8 @@ from pathlib import Path
 
 from .errors import BrdfxError
 
-DEFAULT_PLAN = "DS1"
+DEFAULT_PLAN = None
+"""Fit every sample of the measurement (the built-in materials are on DS1's pairs)."""
 
 
 def cache_root() -> Path:
@@ -33,10 +34,10 @@ def material_stem(material: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "material"
 
 
-def _key(material: str, kind: str, plan: str) -> str:
+def _key(material: str, kind: str, plan: str | None) -> str:
     from . import __version__
 
-    parts = [material_stem(material), kind, plan, f"brdfx{__version__}"]
+    parts = [material_stem(material), kind, plan or "all", f"brdfx{__version__}"]
     path = Path(material)
     if path.is_file():
         parts.append(hashlib.sha256(path.read_bytes()).hexdigest()[:16])
@@ -49,7 +50,7 @@ def is_published(material: str) -> bool:
     return material.startswith("loew2012/")
 
 
-def material_artifact(material: str, *, spectral: bool = False, plan: str = DEFAULT_PLAN):
+def material_artifact(material: str, *, spectral: bool = False, plan: str | None = DEFAULT_PLAN):
     """The (cached) ABC artifact of ``material``: RGB (kind ``abc``) or per band (``spectral-abc``)."""
     from .artifact import load_artifact
 
@@ -79,7 +80,7 @@ def _load_cached(path: Path):
         return None
 
 
-def _build(material: str, path: Path, *, spectral: bool, plan: str) -> None:
+def _build(material: str, path: Path, *, spectral: bool, plan: str | None) -> None:
     from .artifact import write_abc_artifact
     from .catalogue import load_measurement, load_parameters
 
@@ -100,7 +101,8 @@ def _build(material: str, path: Path, *, spectral: bool, plan: str) -> None:
         raise BrdfxError(f"{material}: has no spectral data (RGB measurement); a spectral export needs a spectral "
                          f"measurement (gold, gonio, cn, mag, or a spectral file)")
     what = "spectral ABC (per band)" if spectral else "ABC (RGB, Eq. 2)"
-    print(f"brdfx: fitting the {what} model to {material} on {plan} (cached in {path.parent})", file=sys.stderr)
+    on = f"the {plan} pairs" if plan else f"all {len(measurement)} samples"
+    print(f"brdfx: fitting the {what} model to {material} on {on} (cached in {path.parent})", file=sys.stderr)
     fit = fit_abc(measurement, plan, spectral=spectral)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_abc_artifact(fit.parameters, path, name=stem, metrics=fit.metrics, provenance=measurement.provenance)

@@ -143,3 +143,26 @@ def test_render_bad_input(tmp_path, capsys):
     assert "does not exist" in _err_line(capsys)
     assert main(["render", "loew2012/nylon", "-o", "x.png", "--size", "3"]) == 2
     assert "--size" in _err_line(capsys)
+
+
+def test_a_measurement_file_is_fitted_cached_and_its_provenance_travels(tmp_path, capsys):
+    from pxr import Usd
+
+    from brdfx.abc_model import ABCParameters, evaluate_inplane
+    from brdfx.measurement import Measurement
+    from brdfx.plans import get_plan
+
+    p = get_plan("DS3")
+    truth = ABCParameters(kd=[0.1, 0.05, 0.02], A=[2.0, 1.5, 1.0], B=200.0, C=1.5, eta=1.8)
+    prov = {"source": "acquired", "instrument": {"name": "GSP/1 virtual", "serial_number": "SN-77"}, "plan": "DS3"}
+    Measurement(p.theta_i, p.theta_r, evaluate_inplane(truth, p.theta_i, p.theta_r), name="sample",
+                provenance=prov).save(tmp_path / "sample.meas")
+    assert main(["export", "sample.meas", "--format", "usd", "-o", "o"]) == 0
+    cap = capsys.readouterr()
+    assert "fitting the ABC" in cap.err and "all 53 samples" in cap.err
+    stage = Usd.Stage.Open(str(tmp_path / "o" / "sample.usda"))
+    assert stage.GetDefaultPrim().GetAssetInfo()["brdfx"]["provenance"]["instrument"]["serial_number"] == "SN-77"
+    art = json.loads((tmp_path / "o" / "sample.brdfx" / "artifact.json").read_text())
+    np.testing.assert_allclose(art["model"]["parameters"]["B"], truth.B, rtol=1e-3)  # noise-free data
+    assert main(["export", "sample.meas", "--format", "usd", "-o", "o2"]) == 0
+    assert "fitting" not in capsys.readouterr().err  # cached by the file's content

@@ -120,9 +120,10 @@ def test_an_mlp_artifact_gives_the_inplane_table_only(tmp_path, capsys):
     from brdfx.plans import get_plan
 
     p = get_plan("DS1")
-    m = Measurement(p.theta_i, p.theta_r, evaluate_inplane(SPECTRAL, p.theta_i, p.theta_r), wavelengths_nm=WL,
-                    name="synthetic")
-    trained = mlp.train_mlp(m, mlp.TrainingConfig(epochs=2, batch_size=1024))
+    bands = slice(None, None, 5)  # 400, 450, ..., 700 nm: a quick training is all this test needs
+    m = Measurement(p.theta_i, p.theta_r, evaluate_inplane(SPECTRAL, p.theta_i, p.theta_r)[:, bands],
+                    wavelengths_nm=WL[bands], name="synthetic")
+    trained = mlp.train_mlp(m, mlp.TrainingConfig(epochs=1, batch_size=2048))
     art = write_artifact(tmp_path / "s-mlp.brdfx", name="s-mlp", kind="mlp", onnx_bytes=trained.onnx_bytes(),
                          signature="in-plane", model=trained.model_dict(), metrics={}, provenance=PROVENANCE)
     files = export(art, ["all"], tmp_path / "out")
