@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from brdfx.export_cache import material_stem
-from brdfx.render import render
+from brdfx.render import BACKGROUND, render, tone_map
 
 MATERIALS = ["gold", "gonio", "cn", "mag", "merl/blue-acrylic", "merl/gold-metallic-paint", "merl/red-fabric",
              "merl/chrome-steel", "loew2012/gold-metallic-paint"]
@@ -31,14 +31,15 @@ def combine(tiles: list[Path], labels: list[str], out: Path) -> Path:
 
     cols = 5
     rows = -(-len(tiles) // cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(cols * 1.9, rows * 2.1), facecolor="black")
+    face = tone_map(BACKGROUND) / 255.0
+    fig, axes = plt.subplots(rows, cols, figsize=(cols * 1.9, rows * 2.1), facecolor=face)
     for ax in np.ravel(axes):
         ax.axis("off")
     for ax, tile, label in zip(np.ravel(axes), tiles, labels):
         ax.imshow(plt.imread(tile))
         ax.set_title(label, color="white", fontsize=8)
     fig.tight_layout(pad=0.3)
-    fig.savefig(out, dpi=80, facecolor="black")
+    fig.savefig(out, dpi=80, facecolor=face)
     plt.close(fig)
     return out
 
