@@ -219,7 +219,7 @@ class _InplaneProblem:
     def grid_starts(self, n_starts: int) -> list[np.ndarray]:
         """The best grid points of the variable-projection initialisation (see the module docstring)."""
         nc = self.nc
-        D = (1.0 + GRID_B[:, None, None] * self.u) ** -GRID_C[None, :, None]          # [nB, nC, N]
+        D = np.exp(-GRID_C[None, :, None] * np.log1p(GRID_B[:, None] * self.u)[:, None, :])  # [nB, nC, N]
         F = np.stack([fresnel_and_eta_derivative(self.vh, e)[0] for e in GRID_ETA])   # [nE, N]
         spec = (self.Q * F)[:, None, None, :] * D[None]                                # [nE, nB, nC, N]
         shape = spec.shape[:3]

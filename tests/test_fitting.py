@@ -202,7 +202,10 @@ def test_too_few_samples_and_wrong_kind_are_refused():
 
 def test_fit_gold_json_is_one_document_with_the_keys(capsys):
     assert main(["fit", "gold", "--plan", "DS2", "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    def refuse(token):
+        raise AssertionError(f"non-JSON constant {token}")
+
+    doc = json.loads(capsys.readouterr().out, parse_constant=refuse)
     assert set(doc) >= {"parameters", "uncertainties", "metrics", "fit"}
     assert doc["parameters"]["convention"] == "chitnis2024" and len(doc["parameters"]["kd"]) == 3
     assert set(doc["uncertainties"]) == {"kd_R", "kd_G", "kd_B", "A_R", "A_G", "A_B", "B", "C", "eta"}
