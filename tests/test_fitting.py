@@ -248,3 +248,20 @@ def test_a_plan_with_too_few_pairs_is_refused(tmp_path, capsys):
     assert main(["fit", "merl/chrome", "--plan", str(plan)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "too few" in err
+
+
+def test_fit_reads_a_measurement_file(tmp_path, capsys):
+    path = synthetic(TRUTH, "DS1", noise=0.01).save(tmp_path / "sample.meas")
+    assert main(["fit", str(path), "--plan", "DS2", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["measurement"] == "synthetic-DS1" and doc["fit"]["n_samples"] == 169
+    assert doc["parameters"]["B"] == pytest.approx(TRUTH.B, rel=0.2)
+
+
+def test_fit_to_an_unwritable_output_exits_2_and_writes_nothing(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["fit", "merl/pvc", "--plan", "DS3", "-o", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot create the output folder" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
