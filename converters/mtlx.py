@@ -11,7 +11,7 @@ The written document holds, self-contained:
   (:mod:`brdfx.converters.lobe_fit`, error reported as Eq. 5 relative RMSE).
 
 The materials carry ``brdfx_artifact`` / ``brdfx_artifact_id`` attributes naming the ONNX artifact by a
-relative path.
+relative path, and ``brdfx_provenance``: the measurement's provenance (JSON), unchanged.
 """
 
 from __future__ import annotations
@@ -47,8 +47,11 @@ def _color(v: np.ndarray):
 
 
 def material_document(params: ABCParameters, name: str, *, artifact_ref: str | None = None,
-                      artifact_id: str | None = None, openpbr_fit: LobeFit | None = None):
+                      artifact_id: str | None = None, provenance: dict | None = None,
+                      openpbr_fit: LobeFit | None = None):
     """A MaterialX document with the ABC material and its fitted OpenPBR fallback; (doc, fit)."""
+    import json
+
     import MaterialX as mx
 
     stem = mx.createValidName(name)
@@ -84,6 +87,8 @@ def material_document(params: ABCParameters, name: str, *, artifact_ref: str | N
             m.setAttribute("brdfx_artifact", artifact_ref)
         if artifact_id:
             m.setAttribute("brdfx_artifact_id", artifact_id)
+        if provenance is not None:
+            m.setAttribute("brdfx_provenance", json.dumps(provenance, sort_keys=True))
     return doc, fit
 
 
@@ -94,7 +99,7 @@ def write(job, staging: Path) -> list[str]:
     params = job.rgb_parameters("MaterialX")
     artifact_ref = job.files.get("onnx") or job.files.get("spectral_onnx")
     doc, _ = material_document(params, job.stem, artifact_ref=artifact_ref, artifact_id=job.artifact_id,
-                               openpbr_fit=job.lobe_fit("open_pbr"))
+                               provenance=job.provenance, openpbr_fit=job.lobe_fit("open_pbr"))
     mtlx_name = f"{job.stem}.mtlx"
     (staging / mtlx_name).write_text(mx.writeToXmlString(doc), encoding="utf-8")
     (staging / GLSL_FILE).write_text(glsl_source(), encoding="utf-8")

@@ -166,3 +166,16 @@ def test_a_measurement_file_is_fitted_cached_and_its_provenance_travels(tmp_path
     np.testing.assert_allclose(art["model"]["parameters"]["B"], truth.B, rtol=1e-3)  # noise-free data
     assert main(["export", "sample.meas", "--format", "usd", "-o", "o2"]) == 0
     assert "fitting" not in capsys.readouterr().err  # cached by the file's content
+
+
+def test_gallery_script_renders_tiles_and_the_combined_image(tmp_path, monkeypatch):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("gallery", Path(__file__).parents[1] / "examples" / "gallery.py")
+    gallery = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gallery)
+    monkeypatch.setattr(gallery, "MATERIALS", ["loew2012/nylon", "loew2012/chrome"])
+    monkeypatch.setattr(gallery, "SIZE", 32)
+    assert gallery.main(str(tmp_path / "g")) == 0
+    assert sorted(p.name for p in (tmp_path / "g").iterdir()) == ["gallery.png", "loew2012_chrome.png",
+                                                                  "loew2012_nylon.png"]

@@ -137,3 +137,17 @@ def test_an_mlp_artifact_gives_the_inplane_table_only(tmp_path, capsys):
     with pytest.raises(Exception, match="needs an ABC artifact"):
         export(art, ["usd"], tmp_path / "out2")
     assert not (tmp_path / "out2").exists()
+
+
+def test_rendering_a_spectral_artifact_matches_its_exact_rgb_conversion(exported, tmp_path):
+    """brdfx.render evaluates a spectral model per wavelength and applies Eq. 2; the RGB ABC of the
+    same parameters (exact, the lobe shape being shared) must give the same picture."""
+    from brdfx.converters.source import spectral_to_rgb_parameters
+    from brdfx.render import sphere_radiance
+
+    art, _ = exported
+    rgb = write_abc_artifact(spectral_to_rgb_parameters(SPECTRAL), tmp_path / "rgb.brdfx", name="rgb")
+    spectral_img = sphere_radiance(load(art), size=24)
+    rgb_img = sphere_radiance(load(rgb), size=24)
+    np.testing.assert_allclose(spectral_img, rgb_img, rtol=2e-4, atol=1e-6)
+    assert spectral_img.max() > 10 * spectral_img.min()

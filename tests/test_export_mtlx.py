@@ -23,6 +23,7 @@ from brdfx.published import loew2012_parameters
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIM = Path(__file__).resolve().parent / "glsl_shim"
+PROVENANCE = {"source": "acquired", "instrument": {"serial_number": "SN \"7\" <&>"}, "processing": ["Eq. 13"]}
 GOLD_LIKE = ABCParameters(kd=[0.0767, 0.0521, 0.0146], A=[4.45, 3.15, 1.53], B=131.2, C=1.78, eta=129.8)
 
 
@@ -30,7 +31,7 @@ GOLD_LIKE = ABCParameters(kd=[0.0767, 0.0521, 0.0146], A=[4.45, 3.15, 1.53], B=1
 def written(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("mtlx")
     doc, _ = material_document(loew2012_parameters("gold-metallic-paint"), "gold-metallic-paint",
-                               artifact_ref="gold.brdfx/model.onnx", artifact_id="test-id")
+                               artifact_ref="gold.brdfx/model.onnx", artifact_id="test-id", provenance=PROVENANCE)
     mx.writeToXmlFile(doc, str(out / "gold.mtlx"))
     (out / GLSL_FILE).write_text(glsl_source())
     return out / "gold.mtlx"
@@ -58,6 +59,9 @@ def test_document_validates_and_holds_both_materials(loaded):
                                                                                       "normal"]
     mat = loaded.getNode("M_gold_metallic_paint_abc")
     assert mat.getAttribute("brdfx_artifact") == "gold.brdfx/model.onnx"
+    import json
+
+    assert json.loads(mat.getAttribute("brdfx_provenance")) == PROVENANCE  # survives XML escaping
 
 
 def _generate(doc, generator, search_dir: Path) -> dict[str, tuple[str, str]]:
