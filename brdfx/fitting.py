@@ -32,10 +32,11 @@ ABC. Choices the paper leaves open, and how they are made here:
   J^T J (correlation form) has a condition number below ``CONDITION_LIMIT`` runs without it, and a
   solution reached with it is polished without it when the data alone then determine every
   parameter. So well-posed fits (all DS1-DS3 fits of the built-in materials) are pure Eq. 4 minima
-  with no prior bias (noiseless data are recovered to 1e-8); ``metrics["prior_used"]`` says which
+  with no prior bias (the tests recover noiseless data to 1e-6); ``metrics["prior_used"]`` says which
   case applied.
 * **Uncertainties** (which the paper does not give): the Gauss-Newton covariance
-  s^2 (J^T J)^-1 at the solution, s^2 = residual sum of squares / (m - p), J including the prior rows,
+  s^2 (J^T J)^-1 at the solution, s^2 = residual sum of squares / (m - p), J including the prior rows
+  when the prior was used,
   mapped to the natural parameters by the chain rule (dB/dlog B = B, ...). They are 1-sigma,
   linearised, and meaningless for a parameter sitting on its bound (kd = 0 for a metal).
 
@@ -67,7 +68,8 @@ PRIOR_WEIGHT = 1e-3
 DATA_ONLY_MAX_ITER = 60
 """A start without the prior that has not converged after this many iterations is rerun with it."""
 CONDITION_LIMIT = 1e6
-"""Data-only J^T J (correlation form) better conditioned than this: the prior is dropped for a final polish."""
+"""A start, or a solution, whose data-only J^T J (correlation form) is better conditioned than this is
+fitted, or polished, without the prior."""
 
 GRID_B = 10.0 ** np.arange(-1.0, 7.01, 0.5)
 GRID_C = np.array([0.15, 0.5, 1.5, 4.0])
@@ -145,10 +147,6 @@ class _InplaneProblem:
         self.one_plus = 1.0 + self.nl[:, None] * f
         self.r = (self.s[:, None] * (np.log(self.one_plus) - self.g_mea)).reshape(-1)
         self._x = x.copy()
-
-    def predict(self, x: np.ndarray) -> np.ndarray:
-        self._evaluate(x)
-        return (self.one_plus - 1.0) / np.where(self.nl > 0, self.nl, 1.0)[:, None]
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
         self._evaluate(x)
@@ -284,7 +282,7 @@ def levenberg_marquardt(residuals, normal_equations, x0: np.ndarray, lo: np.ndar
     objective decreases monotonically. Converged when an accepted step lowers the objective by less than
     ``ftol`` relative, or when no damping finds a lower point (a local minimum to machine precision).
     ``normal_equations(x, r)`` returns (J^T J, J^T r); the fitter forms them from J's block structure
-    as small per-channel products (a dense J^T J would be 30x the work).
+    as small per-channel products (most entries of a dense J are zeros).
     """
     x = np.clip(np.asarray(x0, dtype=np.float64), lo, hi)
     r = residuals(x)
