@@ -4,8 +4,9 @@
 
 Targets (issue 3): >= 25 M evaluations/s at batch 1M on this machine's 2 cores and >= 10x the numpy
 model (:func:`brdfx.abc_model.evaluate`) measured in the same run; session load and ``brdfx validate``
-<= 0.5 s per artifact. Variants: the brdfx graph (:mod:`brdfx.onnx_abc`) with 1 and 2 intra-op
-threads, and a straightforward graph built the obvious way with ``onnx.helper`` (``naive_graph``:
+<= 0.5 s per artifact. Variants: ``brdfx.load(...).evaluate_directions`` (the brdfx graph run in
+chunks of 64K rows on 2 worker threads, :mod:`brdfx.runtime`), one ``session.run`` of the brdfx graph
+(:mod:`brdfx.onnx_abc`) over the whole batch with 1 and 2 intra-op threads, and a straightforward graph built the obvious way with ``onnx.helper`` (``naive_graph``:
 [N, 1] columns, 1 - n.h formed as 1 - Hz/|H|, Pow, textbook Fresnel), which the precision test of
 ``tests/test_onnx_abc.py`` also uses to prove it can fail. Times are the best of ``--repeats`` runs;
 the machine may be shared, so figures vary between runs.
@@ -113,9 +114,9 @@ def main() -> None:
 
     numpy_s = best_of(lambda: evaluate(params, wi, wo), max(1, args.repeats // 2))
     rows = [("numpy float64 (abc_model.evaluate)", numpy_s)]
-    for label, model, threads in (("onnxruntime naive graph, 2 threads", naive_graph(params), 2),
-                                  ("onnxruntime brdfx graph, 1 thread", build_abc_graph(params), 1),
-                                  ("onnxruntime brdfx graph, 2 threads", build_abc_graph(params), 2)):
+    for label, model, threads in (("1 session.run, naive graph, 2 threads", naive_graph(params), 2),
+                                  ("1 session.run, brdfx graph, 1 thread", build_abc_graph(params), 1),
+                                  ("1 session.run, brdfx graph, 2 threads", build_abc_graph(params), 2)):
         options = ort.SessionOptions()
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         options.intra_op_num_threads = threads
@@ -124,10 +125,16 @@ def main() -> None:
         session.run(None, feed)
         rows.append((label, best_of(lambda: session.run(None, feed), args.repeats)))
 
+    with tempfile.TemporaryDirectory() as tmp:
+        model = runtime.load(artifact.write_abc_artifact(params, Path(tmp) / "a.brdfx", name="a"), threads=2)
+        model.evaluate_directions(wi, wo)
+        rows.insert(1, ("brdfx.load(...).evaluate_directions, 2 workers",
+                        best_of(lambda: model.evaluate_directions(wi, wo), args.repeats)))
+
     print(f"ABC BRDF evaluation, batch {n}, best of {args.repeats} (target >= 25 M/s and >= 10x numpy)")
-    print(f"{'variant':40s} {'time ms':>9s} {'M eval/s':>9s} {'x numpy':>8s}")
+    print(f"{'variant':46s} {'time ms':>9s} {'M eval/s':>9s} {'x numpy':>8s}")
     for label, seconds in rows:
-        print(f"{label:40s} {seconds * 1e3:9.1f} {n / seconds / 1e6:9.2f} {numpy_s / seconds:8.1f}")
+        print(f"{label:46s} {seconds * 1e3:9.1f} {n / seconds / 1e6:9.2f} {numpy_s / seconds:8.1f}")
 
     with tempfile.TemporaryDirectory() as tmp:
         names = ["alum-bronze", "gold-metallic-paint", "white-acrylic", "black-obsidian", "chrome"]

@@ -4,16 +4,25 @@ The session is built from the checked bytes of the artifact's graph (never from 
 optimisation level ALL on the CPU provider. Inputs are converted to float32 and checked against the
 signature; spectral models refuse wavelengths outside the range they are defined on (the graph itself
 would clamp to the nearest tabulated wavelength).
+
+Large batches run in chunks of :data:`CHUNK_ROWS` rows spread over ``threads`` worker threads, each
+``session.run`` single-threaded: a chunk's intermediate tensors stay in the core's cache, which on the
+project's 2-core machine doubles throughput per core compared with one 1M-row run, and the workers use
+both cores (see ``benchmarks/bench_onnx.py``).
 """
 
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from .artifact import Artifact, _session, load_artifact, run_session
 from .errors import BrdfxError
+
+CHUNK_ROWS = 65536
+"""Rows per ``session.run`` for large batches (cache-sized intermediate tensors)."""
 
 
 class Model:
@@ -21,7 +30,9 @@ class Model:
 
     def __init__(self, artifact: Artifact, threads: int | None = None):
         self.artifact = artifact
-        self.session = _session(artifact.onnx_bytes, threads)
+        self.threads = max(1, threads or os.cpu_count() or 1)
+        self.session = _session(artifact.onnx_bytes, 1)
+        self._pool: ThreadPoolExecutor | None = None
         self.input_names = [i.name for i in self.session.get_inputs()]
         expected = [t["name"] for t in artifact.document["signature"]["inputs"]]
         if self.input_names != expected:
@@ -48,7 +59,24 @@ class Model:
                                  f"expected {spec['shape']}")
         if "wavelength_nm" in feed:
             self._check_wavelengths(feed["wavelength_nm"])
-        return run_session(self.session, feed)
+        rows = n.pop()
+        if rows <= CHUNK_ROWS:
+            return run_session(self.session, feed)
+        return self._run_chunked(feed, rows)
+
+    def _run_chunked(self, feed: dict[str, np.ndarray], rows: int) -> np.ndarray:
+        channels = self.artifact.document["signature"]["outputs"][0]["shape"][1]
+        out = np.empty((rows, channels), dtype=np.float32)
+
+        def run_chunk(start: int) -> None:
+            stop = min(start + CHUNK_ROWS, rows)
+            out[start:stop] = run_session(self.session, {k: v[start:stop] for k, v in feed.items()})
+
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="brdfx-eval")
+        for _ in self._pool.map(run_chunk, range(0, rows, CHUNK_ROWS)):
+            pass
+        return out
 
     def _check_wavelengths(self, wavelength_nm: np.ndarray) -> None:
         span = self.artifact.wavelength_range_nm
@@ -66,14 +94,16 @@ class Model:
         if self.artifact.signature != "direction":
             raise BrdfxError(f"{self.artifact.name}: an {self.artifact.signature} model takes angles, not directions "
                              f"(use evaluate_inplane)")
-        wi = np.atleast_2d(np.asarray(wi, dtype=np.float64))
-        wo = np.atleast_2d(np.asarray(wo, dtype=np.float64))
-        wi, wo = np.broadcast_arrays(wi, wo)
+        wi = np.atleast_2d(np.asarray(wi, dtype=np.float32))
+        wo = np.atleast_2d(np.asarray(wo, dtype=np.float32))
+        if wi.shape != wo.shape:
+            wi, wo = (np.ascontiguousarray(a) for a in np.broadcast_arrays(wi, wo))
         inputs = {"wi": wi, "wo": wo}
         if "wavelength_nm" in self.input_names:
             if wavelength_nm is None:
                 raise BrdfxError(f"{self.artifact.name}: a spectral model needs wavelength_nm")
-            inputs["wavelength_nm"] = np.broadcast_to(np.asarray(wavelength_nm, dtype=np.float64), (len(wi),))
+            inputs["wavelength_nm"] = np.ascontiguousarray(
+                np.broadcast_to(np.asarray(wavelength_nm, dtype=np.float32), (len(wi),)))
         elif wavelength_nm is not None:
             raise BrdfxError(f"{self.artifact.name}: an RGB model takes no wavelength")
         return self.evaluate(**inputs)
@@ -88,10 +118,13 @@ class Model:
             return self.evaluate_directions(*inplane_directions(ti, tr), wavelength_nm=wavelength_nm)
         if wavelength_nm is None:
             raise BrdfxError(f"{self.artifact.name}: an in-plane model needs wavelength_nm")
-        wl = np.broadcast_to(np.asarray(wavelength_nm, dtype=np.float64), ti.shape)
+        wl = np.ascontiguousarray(np.broadcast_to(np.asarray(wavelength_nm, dtype=np.float64), ti.shape))
         return self.evaluate(theta_i_deg=ti, theta_r_deg=tr, wavelength_nm=wl)
 
 
 def load(path: str | os.PathLike, threads: int | None = None) -> Model:
-    """Load and check the artifact at ``path`` and open an onnxruntime session on its graph."""
+    """Load and check the artifact at ``path`` and open an onnxruntime session on its graph.
+
+    ``threads``: worker threads for large batches (default: the number of CPUs).
+    """
     return Model(load_artifact(path), threads)

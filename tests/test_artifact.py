@@ -103,6 +103,19 @@ def test_runtime_evaluates_like_the_float64_model(abc_dir):
         model.evaluate(wi=np.zeros((2, 2)), wo=np.zeros((2, 2)))
 
 
+def test_large_batches_run_in_chunks_on_worker_threads(abc_dir):
+    model = runtime.load(abc_dir, threads=2)
+    rng = np.random.default_rng(5)
+    n = 2 * runtime.CHUNK_ROWS + 123
+    wi, wo = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    wi /= np.linalg.norm(wi, axis=1, keepdims=True)
+    wo /= np.linalg.norm(wo, axis=1, keepdims=True)
+    f = model.evaluate_directions(wi, wo)
+    assert f.shape == (n, 3) and f.dtype == np.float32
+    whole = artifact.run_session(model.session, {"wi": wi, "wo": wo})  # one session.run over the batch
+    np.testing.assert_array_equal(f, whole)
+
+
 def test_spectral_artifact_refuses_wavelengths_outside_its_table(tmp_path):
     wl = np.arange(400.0, 701.0, 10.0)
     params = abc_model.ABCParameters(kd=np.linspace(0.05, 0.4, 31), A=np.linspace(3, 1, 31), B=2e4, C=0.9, eta=1.5,
