@@ -4,12 +4,16 @@ An orthographic camera looks down -z at a unit sphere. Each pixel's normal n def
 (n = +z, any tangent: the models are isotropic), and the artifact is evaluated for the light and view
 directions in that frame (direction signature: ``wi``, ``wo`` per pixel, one batch):
 
-    L_out = sum_k f(wi_k, wo) (n . wi_k)+ E_k
+    L_out = sum_k f(wi_k, wo) (n . wi_k)+ E_k  +  L_env a(wo),   a(wo) = int f(wi, wo) (n . wi) dwi
 
-with a key directional light (upper left), a dim head light and a rim light from behind on the right
-standing in for an environment. Spectral models
-are evaluated at their wavelengths and converted to linear sRGB by Eq. 2 (CIE A, as the measurements
-are). The image is tone-mapped (exposure, Reinhard x / (1 + x)), sRGB-encoded and written as PNG.
+with a key directional light (upper left), a rim light from behind on the right, and a uniform
+environment of radiance L_env, whose contribution is the directional albedo a(wo) (a function of
+n . wo only, the models being isotropic). a is tabulated at 24 view angles by multiple-importance
+sampling (balance heuristic) of cosine-weighted directions and GGX half vectors at four widths, so
+sharp lobes are integrated as well as diffuse ones, with the same samples at every angle (smooth in
+angle), and interpolated per pixel. Spectral models are evaluated at their wavelengths and converted
+to linear sRGB by Eq. 2 (CIE A, as the measurements are). The image is tone-mapped (exposure, Reinhard
+x / (1 + x)), sRGB-encoded and written as PNG.
 """
 
 from __future__ import annotations
@@ -22,8 +26,12 @@ import numpy as np
 from .errors import BrdfxError
 
 KEY_LIGHT = (np.array([-0.55, 0.6, 0.58]), 2.5)
-FILL_LIGHTS = [(np.array([0.0, 0.0, 1.0]), 0.35), (np.array([0.9, -0.35, -0.25]), 0.6)]
-BACKGROUND = np.array([0.025, 0.025, 0.03])
+FILL_LIGHTS = [(np.array([0.9, -0.35, -0.25]), 0.6)]
+ENVIRONMENT_RADIANCE = 0.06
+ALBEDO_ANGLES = 24
+ALBEDO_SAMPLES = 256  # per strategy and view angle
+GGX_ALPHAS = (0.003, 0.03, 0.15, 0.5)
+BACKGROUND = np.array([0.012, 0.012, 0.015])
 EXPOSURE = 2.0
 
 
@@ -55,9 +63,53 @@ def sphere_radiance(model, size: int = 256) -> np.ndarray:
     wo_all = np.tile(wo, (len(lights), 1))
     f = _evaluate_rgb(model, wi, wo_all).reshape(len(lights), len(n), 3)
     radiance = sum(f[k] * np.maximum(wis[k][:, 2:3], 0.0) * e for k, (_, e) in enumerate(lights))
+    cos_table, albedo = directional_albedo(model)
+    radiance = radiance + ENVIRONMENT_RADIANCE * np.stack(
+        [np.interp(n[:, 2], cos_table, albedo[:, c]) for c in range(3)], axis=1)
     image = np.broadcast_to(BACKGROUND, (size, size, 3)).copy()
     image[inside] = radiance
     return image
+
+
+def _ggx_pdf(alpha: float, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
+    """Solid-angle pdf of wi when the half vector is drawn from D_GGX(h) (n.h) and wo is reflected."""
+    h = wi + wo
+    h /= np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-12)
+    nh = np.clip(h[..., 2], 0.0, 1.0)
+    a2 = alpha * alpha
+    D = a2 / (np.pi * (nh * nh * (a2 - 1.0) + 1.0) ** 2)
+    return D * nh / (4.0 * np.maximum(np.sum(wo * h, axis=-1), 1e-12))
+
+
+def directional_albedo(model, n_angles: int = ALBEDO_ANGLES) -> tuple[np.ndarray, np.ndarray]:
+    """(cos theta_o [K], a [K, 3]): a(wo) = int f (n.wi) dwi by balance-heuristic MIS (see module doc)."""
+    rng = np.random.default_rng(12345)
+    m = ALBEDO_SAMPLES
+    cos_o = np.linspace(0.02, 1.0, n_angles)
+    wo = np.stack([np.sqrt(1.0 - cos_o ** 2), np.zeros_like(cos_o), cos_o], axis=1)[:, None, :]  # [K, 1, 3]
+    u1, u2 = rng.random(m), rng.random(m)
+    phi = 2.0 * np.pi * u2
+    # cosine-weighted hemisphere
+    r = np.sqrt(u1)
+    cos_dirs = np.stack([r * np.cos(phi), r * np.sin(phi), np.sqrt(1.0 - u1)], axis=1)
+    samples = [np.broadcast_to(cos_dirs, (n_angles, m, 3))]
+    # GGX half vectors reflected about each wo
+    for alpha in GGX_ALPHAS:
+        tan2 = alpha * alpha * u1 / (1.0 - u1)
+        ct = 1.0 / np.sqrt(1.0 + tan2)
+        st = np.sqrt(1.0 - ct * ct)
+        h = np.stack([st * np.cos(phi), st * np.sin(phi), ct], axis=1)[None]  # [1, m, 3]
+        samples.append(2.0 * np.sum(wo * h, axis=-1, keepdims=True) * h - wo)
+    wi = np.concatenate(samples, axis=1)  # [K, S m, 3]
+    wo_b = np.broadcast_to(wo, wi.shape)
+    pdf = np.maximum(wi[..., 2], 0.0) / np.pi + sum(_ggx_pdf(a, wi, wo_b) for a in GGX_ALPHAS)
+    above = wi[..., 2] > 0
+    f = _evaluate_rgb(model, wi[above], wo_b[above])
+    weight = np.zeros(wi.shape[:2])
+    weight[above] = wi[above][:, 2] / pdf[above]
+    contrib = np.zeros(wi.shape[:2] + (3,))
+    contrib[above] = f * weight[above][:, None]
+    return cos_o, contrib.sum(axis=1) / m
 
 
 def _evaluate_rgb(model, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:

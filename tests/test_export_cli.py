@@ -179,3 +179,33 @@ def test_gallery_script_renders_tiles_and_the_combined_image(tmp_path, monkeypat
     assert gallery.main(str(tmp_path / "g")) == 0
     assert sorted(p.name for p in (tmp_path / "g").iterdir()) == ["gallery.png", "loew2012_chrome.png",
                                                                   "loew2012_nylon.png"]
+
+
+def test_environment_term_is_the_directional_albedo(tmp_path):
+    """The uniform-environment term integrates f cos over the hemisphere: kd for a Lambertian surface,
+    and for a sharp published lobe (B ~ 1e4) the MIS estimate agrees with a dense half-vector quadrature."""
+    from brdfx.abc_model import ABCParameters, evaluate
+    from brdfx.artifact import write_abc_artifact
+    from brdfx.published import loew2012_parameters
+    from brdfx.render import directional_albedo
+    from brdfx.runtime import load
+
+    lambert = ABCParameters(kd=[0.5, 0.3, 0.1], A=[0.0, 0.0, 0.0], B=1.0, C=1.0, eta=1.5)
+    cos_o, a = directional_albedo(load(write_abc_artifact(lambert, tmp_path / "l.brdfx", name="l")))
+    np.testing.assert_allclose(a, np.broadcast_to([0.5, 0.3, 0.1], a.shape), rtol=0.02)
+
+    p = loew2012_parameters("chrome")
+    cos_o, a = directional_albedo(load(write_abc_artifact(p, tmp_path / "c.brdfx", name="c")))
+    k = len(cos_o) // 2
+    wo = np.array([np.sqrt(1 - cos_o[k] ** 2), 0.0, cos_o[k]])
+    # reference: integrate over half vectors h (dwi = 4 (wo.h) dh) on a fine (theta_h, phi_h) grid
+    th = (np.pi / 2) * (np.linspace(0, 1, 4001)[1:] ** 3)  # dense near the peak
+    ph = np.linspace(0, 2 * np.pi, 721)[:-1]
+    TH, PH = np.meshgrid(th, ph, indexing="ij")
+    h = np.stack([np.sin(TH) * np.cos(PH), np.sin(TH) * np.sin(PH), np.cos(TH)], axis=-1).reshape(-1, 3)
+    wi = 2 * (h @ wo)[:, None] * h - wo
+    dth = np.gradient(th)[:, None] * np.ones_like(PH)
+    dA = (np.sin(TH) * dth * (2 * np.pi / len(ph))).reshape(-1)
+    integrand = evaluate(p, wi, np.broadcast_to(wo, wi.shape)) * np.maximum(wi[:, 2:3], 0) * (4 * (h @ wo))[:, None]
+    ref = (integrand * dA[:, None]).sum(axis=0)
+    np.testing.assert_allclose(a[k], ref, rtol=0.05)
