@@ -13,7 +13,9 @@ import argparse
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("material", help="a built-in material (gold, gonio, cn, mag, merl/<name>; see "
                                          "'brdfx materials') or a measurement file")
-    parser.add_argument("--plan", default="DS1", help="sampling plan: DS1 (default), DS2, DS3, DS4 or a plan CSV")
+    parser.add_argument("--plan", default=None,
+                        help="sampling plan: DS1, DS2, DS3, DS4 or a plan CSV (default: every sample of the "
+                             "measurement; the built-in materials are on DS1)")
     parser.add_argument("--convention", default="chitnis2024", choices=["chitnis2024", "loew2012"],
                         help="ABC convention of the fitted parameters (default: the paper's Eq. 3)")
     parser.add_argument("--spectral", action="store_true",
@@ -73,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from ..fitting import fit_abc
     from ..plans import get_plan
 
-    plan = get_plan(args.plan)
+    plan = get_plan(args.plan) if args.plan else None
     measurement = load_measurement(args.material)
     result = fit_abc(measurement, plan, convention=args.convention, spectral=args.spectral)
     doc = result.to_dict()
