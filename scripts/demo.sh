@@ -5,4 +5,4 @@ cd "$(dirname "$0")/.."
 [ -x .venv/bin/python ] || python3 -m venv .venv
 # torch==2.13.0: the CPU build on this machine kind's local disk (an unpinned torch pulls CUDA, GBs).
 .venv/bin/pip install -q --disable-pip-version-check torch==2.13.0 .
-.venv/bin/brdfx fit gold
+.venv/bin/brdfx export gold --format usd
