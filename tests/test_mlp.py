@@ -174,3 +174,16 @@ def test_non_finite_input_and_bad_options_are_refused(tmp_path, capsys):
     _one_line_error(capsys, ["train", str(csv)], "finite")
     _one_line_error(capsys, ["train", "gold", "--gamma", "nan"], "gamma")
     _one_line_error(capsys, ["train", "gold", "--epochs", "0"], "epochs")
+
+
+def test_gamma_sweep_example_runs(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "mlp_gamma_sweep.py"
+    spec = importlib.util.spec_from_file_location("mlp_gamma_sweep", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(["--materials", "gold", "--gammas", "3", "--epochs", "1"])
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2 and lines[1].split()[:3] == ["gold", "3", "1"]
