@@ -117,7 +117,7 @@ def export(source: str | os.PathLike, formats: Iterable[str], out_dir: str | os.
     """Export a material name, measurement file or artifact directory; returns the files written.
 
     ``options``: ``usdz`` (also package the stage as ``.usdz``), ``preview_scene`` (a sphere, lights
-    and a camera in the stage). ``report`` receives one line per fitted preview lobe (its Eq. 5 error).
+    and a camera in the stage). ``report`` receives one line per fallback lobe (fitted or closed-form) with its Eq. 5 error.
     """
     from .source import resolve
 
@@ -146,6 +146,6 @@ def export(source: str | os.PathLike, formats: Iterable[str], out_dir: str | os.
         shutil.rmtree(staging, ignore_errors=True)
     if report is not None:
         for fit in job.fits.values():
-            report(f"{fit.model} lobe fitted to the ABC lobe: roughness {fit.roughness:.3f}, relative RMSE (Eq. 5) "
+            report(f"{fit.model} lobe vs the ABC lobe: roughness {fit.roughness:.3f}, relative RMSE (Eq. 5) "
                    f"{fit.rrmse_glossy:.3f} glossy, {fit.rrmse_all:.3f} over -60..60 deg in-plane")
     return [out_dir / f for f in written]

@@ -40,6 +40,32 @@ def glsl_source() -> str:
     return resources.files("brdfx.converters").joinpath(f"glsl/{GLSL_FILE}").read_text(encoding="utf-8")
 
 
+def nodegraph_lobe(params: ABCParameters) -> LobeFit:
+    """What ``NG_abc_bsdf`` (the fallback for non-GLSL targets) renders, as a preview lobe with its error.
+
+    alpha = sqrt(2 (2^(1/C) - 1) / B) / sqrt(sqrt(2) - 1) clamped to [0.001, 1] (the ABC lobe's
+    half-maximum width), tint = 4 pi alpha^2 k A (its peak height), a Fresnel of index eta and a
+    Lambertian kd: the ``open_pbr`` preview model with roughness sqrt(alpha).
+    """
+    from brdfx.geometry import inplane_directions
+    from brdfx.metrics import glossy_rrmse_by_incidence, relative_rmse
+
+    from .lobe_fit import FIT_RANGE_DEG, FIT_STEP_DEG, evaluate_preview
+
+    theta_half = np.sqrt(2.0 * (2.0 ** (1.0 / params.C) - 1.0) / params.B)
+    alpha = float(np.clip(theta_half / np.sqrt(np.sqrt(2.0) - 1.0), 0.001, 1.0))
+    tint = 4.0 * np.pi * alpha ** 2 * CONVENTIONS[params.convention] * params.A
+    lobe = LobeFit("open_pbr", params.kd, tint, float(np.sqrt(alpha)), float(params.eta), 0.0, 0.0)
+    a = np.arange(-FIT_RANGE_DEG, FIT_RANGE_DEG + FIT_STEP_DEG / 2, FIT_STEP_DEG)
+    ti, tr = (x.reshape(-1) for x in np.meshgrid(a, a, indexing="ij"))
+    l, v = inplane_directions(ti, tr)
+    from brdfx.abc_model import evaluate
+
+    ref, pred = evaluate(params, l, v), evaluate_preview(lobe, l, v)
+    return LobeFit("nodegraph", params.kd, tint, lobe.roughness, lobe.ior,
+                   float(glossy_rrmse_by_incidence(ti, tr, pred, ref)["overall"]), relative_rmse(pred, ref))
+
+
 def _color(v: np.ndarray):
     import MaterialX as mx
 
@@ -81,7 +107,10 @@ def material_document(params: ABCParameters, name: str, *, artifact_ref: str | N
     m_pbr = doc.addMaterialNode(f"M_{stem}_openpbr", pbr)
     m_pbr.setDocString(f"OpenPBR fallback fitted to the ABC lobe in-plane: relative RMSE (Eq. 5) "
                        f"{fit.rrmse_glossy:.3f} glossy, {fit.rrmse_all:.3f} over -60..60 deg")
-    m_abc.setDocString(f"ABC BRDF (Eq. 3, {params.convention} convention) of {name}")
+    ng = nodegraph_lobe(params)
+    m_abc.setDocString(f"ABC BRDF (Eq. 3, {params.convention} convention) of {name}; exact in genglsl, other "
+                       f"targets use NG_abc_bsdf: relative RMSE (Eq. 5) {ng.rrmse_glossy:.3f} glossy, "
+                       f"{ng.rrmse_all:.3f} over -60..60 deg")
     for m in (m_abc, m_pbr):
         if artifact_ref:
             m.setAttribute("brdfx_artifact", artifact_ref)
@@ -100,6 +129,7 @@ def write(job, staging: Path) -> list[str]:
     artifact_ref = job.files.get("onnx") or job.files.get("spectral_onnx")
     doc, _ = material_document(params, job.stem, artifact_ref=artifact_ref, artifact_id=job.artifact_id,
                                provenance=job.provenance, openpbr_fit=job.lobe_fit("open_pbr"))
+    job.fits["nodegraph"] = nodegraph_lobe(params)
     mtlx_name = f"{job.stem}.mtlx"
     (staging / mtlx_name).write_text(mx.writeToXmlString(doc), encoding="utf-8")
     (staging / GLSL_FILE).write_text(glsl_source(), encoding="utf-8")

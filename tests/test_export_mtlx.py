@@ -166,3 +166,60 @@ def test_openpbr_fallback_fit_error_is_reported(loaded):
     assert fit.rrmse_glossy < 0.3, fit
     mat = loaded.getNode("M_gold_metallic_paint_openpbr")
     assert "relative RMSE (Eq. 5)" in mat.getDocString()
+
+
+def _evaluate_nodegraph(doc, interface: dict) -> dict:
+    """Evaluate the float/colour arithmetic of NG_abc_bsdf for given interface values (a tiny interpreter)."""
+    ng = doc.getNodeGraph("NG_abc_bsdf")
+    ops = {"divide": lambda a, b: a / b, "power": lambda a, b: a ** b, "subtract": lambda a, b: a - b,
+           "multiply": lambda a, b: a * b, "sqrt": np.sqrt, "clamp": np.clip, "combine2": lambda a, b: np.array([a, b])}
+    order = {"sqrt": ["in"], "clamp": ["in", "low", "high"]}
+    cache: dict = {}
+
+    def value(node, name):
+        inp = node.getInput(name)
+        if inp.getInterfaceName():
+            return interface[inp.getInterfaceName()]
+        if inp.getNodeName():
+            return evaluate_node(ng.getNode(inp.getNodeName()))
+        v = inp.getValue()
+        return np.asarray(tuple(v), dtype=float) if isinstance(v, mx.Color3) else v
+
+    def evaluate_node(node):
+        if node.getName() not in cache:
+            names = order.get(node.getCategory(), ["in1", "in2"])
+            cache[node.getName()] = ops[node.getCategory()](*(value(node, n) for n in names))
+        return cache[node.getName()]
+
+    for node in ng.getNodes():
+        if node.getCategory() in ops:
+            evaluate_node(node)
+    return cache
+
+
+@pytest.mark.parametrize("params", [GOLD_LIKE, loew2012_parameters("gold-metallic-paint"),
+                                    loew2012_parameters("nylon")], ids=["chitnis2024", "loew-gold", "loew-nylon"])
+def test_nodegraph_fallback_computes_the_documented_lobe(loaded, params):
+    from brdfx.abc_model import CONVENTIONS
+    from brdfx.converters.mtlx import nodegraph_lobe
+
+    values = _evaluate_nodegraph(loaded, {"A": np.asarray(params.A), "B": params.B, "C": params.C,
+                                          "k": CONVENTIONS[params.convention]})
+    lobe = nodegraph_lobe(params)
+    assert values["alpha"] == pytest.approx(lobe.roughness ** 2, rel=1e-7)  # constants written to 10 digits
+    np.testing.assert_allclose(values["tint"], lobe.specular, rtol=1e-7)
+    np.testing.assert_allclose(values["roughness"], [lobe.roughness ** 2] * 2, rtol=1e-7)
+    ng = loaded.getNodeGraph("NG_abc_bsdf")
+    lobe_node, diffuse = ng.getNode("lobe"), ng.getNode("diffuse")
+    assert lobe_node.getInput("tint").getNodeName() == "tint" and lobe_node.getInput("ior").getInterfaceName() == "eta"
+    assert lobe_node.getInput("roughness").getNodeName() == "roughness"
+    assert diffuse.getInput("color").getInterfaceName() == "kd"
+    # the closed form matches the ABC lobe's peak height at normal incidence
+    from brdfx.converters.lobe_fit import evaluate_preview
+    from brdfx.geometry import inplane_directions
+
+    l, v = inplane_directions([0.0], [0.0])
+    spec_abc = evaluate(params, l, v) - params.kd / np.pi
+    spec_ng = evaluate_preview(lobe, l, v) - params.kd / np.pi
+    if lobe.roughness ** 2 > 0.001:
+        np.testing.assert_allclose(spec_ng, spec_abc, rtol=0.02)
