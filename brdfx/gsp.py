@@ -18,7 +18,7 @@ import usb.util
 
 from . import usb_protocol as gsp
 from .errors import BrdfxError
-from .instrument import N9_REFLECTANCE, polynomial_wavelengths, usb_failure
+from .instrument import N9_REFLECTANCE, polynomial_wavelengths, usb_failure, usb_identity
 
 DRIVER_NAME = "brdfx.gsp"
 DRIVER_VERSION = "1.0.0"
@@ -148,18 +148,11 @@ class GspInstrument:
         return np.frombuffer(payload, dtype="<u4", offset=gsp.SPECTRUM_HEADER.size).astype(np.int64)
 
     def provenance(self) -> dict:
-        bcd = self.dev.bcdDevice
         return {
             "name": self.product,
             "model": "GSP/1 goniospectrophotometer",
-            "driver": DRIVER_NAME,
-            "driver_version": DRIVER_VERSION,
-            "vendor_id": int(self.dev.idVendor),
-            "product_id": int(self.dev.idProduct),
-            "manufacturer": self.manufacturer,
-            "product": self.product,
-            "serial_number": self.serial_number,
-            "bcd_device": f"{bcd >> 8:x}.{bcd & 0xFF:02x}",
+            **usb_identity(self.dev, driver=DRIVER_NAME, driver_version=DRIVER_VERSION,
+                           manufacturer=self.manufacturer, product=self.product, serial_number=self.serial_number),
             "firmware": self.firmware,
             "calibration": {"wavelength_polynomial_nm": self.coefficients, "pixels": self.pixels},
             "integration_time_us": self.integration_time_us,

@@ -15,6 +15,7 @@ reading subtracted,
 
 the Munsell N9 reference white having reflectance 0.79 (Section 2.2).
 
+:func:`usb_identity` is the provenance every USB driver reads from the device's own descriptors.
 :func:`usb_failure` turns a pyusb error into the one-line :class:`~brdfx.errors.BrdfxError` a user
 sees (permission, busy, disconnected, timeout, stall), with a udev rule hint for permission errors.
 """
@@ -164,3 +165,20 @@ def usb_failure(exc: Exception, device: str, vendor_id: int | None = None) -> Br
     if code == errno.EPIPE:
         return BrdfxError(f"{device}: endpoint stalled and did not recover")
     return BrdfxError(f"{device}: USB error: {exc}")
+
+
+def usb_identity(dev, *, driver: str, driver_version: str, manufacturer: str, product: str,
+                 serial_number: str) -> dict:
+    """Provenance read from a pyusb device's descriptors: VID/PID, strings, bcdDevice, driver."""
+    bcd = int(dev.bcdDevice)
+    return {
+        "driver": driver,
+        "driver_version": driver_version,
+        "vendor_id": int(dev.idVendor),
+        "product_id": int(dev.idProduct),
+        "manufacturer": manufacturer,
+        "product": product,
+        "serial_number": serial_number,
+        "bcd_device": f"{bcd >> 8:x}.{bcd & 0xFF:02x}",
+    }
+

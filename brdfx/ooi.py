@@ -34,7 +34,7 @@ import usb.core
 import usb.util
 
 from .errors import BrdfxError
-from .instrument import polynomial_wavelengths, usb_failure
+from .instrument import polynomial_wavelengths, usb_failure, usb_identity
 
 VENDOR_ID = 0x2457
 DRIVER_NAME = "brdfx.ooi"
@@ -232,18 +232,11 @@ class OOISpectrometer:
         return self._speed_cache
 
     def provenance(self) -> dict:
-        bcd = self.dev.bcdDevice
         return {
             "name": f"Ocean Optics {self.model.name}",
             "model": self.model.name,
-            "driver": DRIVER_NAME,
-            "driver_version": DRIVER_VERSION,
-            "vendor_id": int(self.dev.idVendor),
-            "product_id": int(self.dev.idProduct),
-            "manufacturer": self.manufacturer,
-            "product": self.product,
-            "serial_number": self.serial_number,
-            "bcd_device": f"{bcd >> 8:x}.{bcd & 0xFF:02x}",
+            **usb_identity(self.dev, driver=DRIVER_NAME, driver_version=DRIVER_VERSION,
+                           manufacturer=self.manufacturer, product=self.product, serial_number=self.serial_number),
             "calibration": {"wavelength_polynomial_nm": self.coefficients, "pixels": self.model.pixels,
                             "source": "EEPROM slots 1-4"},
             "integration_time_us": self.integration_time_us,

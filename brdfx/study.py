@@ -221,15 +221,27 @@ def _log_if_wide(ax, values: np.ndarray) -> bool:
     return False
 
 
-def figure_rrmse_vs_incidence(studies: list[MaterialStudy], path: Path) -> None:
-    """Figs. 8/9: channel-averaged Eq. 5 in the glossy region vs incident angle, one panel per material."""
-    plt = _pyplot()
-    n = len(studies)
+def _material_panels(plt, n: int):
+    """A figure with one panel per material, three per row; unused panels hidden."""
     cols = min(n, 3)
     rows = (n + cols - 1) // cols
     fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.3 * rows), squeeze=False)
-    for k, st in enumerate(studies):
-        ax = axes[k // cols, k % cols]
+    for ax in axes.flat[n:]:
+        ax.axis("off")
+    return fig, list(axes.flat[:n])
+
+
+def _save(plt, fig, path: Path) -> None:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def figure_rrmse_vs_incidence(studies: list[MaterialStudy], path: Path) -> None:
+    """Figs. 8/9: channel-averaged Eq. 5 in the glossy region vs incident angle, one panel per material."""
+    plt = _pyplot()
+    fig, panels = _material_panels(plt, len(studies))
+    for ax, st in zip(panels, studies):
         for f in st.fits:
             d = f.evaluation["glossy_rrmse_by_incidence"]
             ax.plot([float(a) for a in d], list(d.values()), marker="o", ms=3, lw=1.1, **_style(f.label))
@@ -241,22 +253,14 @@ def figure_rrmse_vs_incidence(studies: list[MaterialStudy], path: Path) -> None:
             ax.set_ylim(bottom=0)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    for k in range(n, rows * cols):
-        axes[k // cols, k % cols].axis("off")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 def figure_boxplots(studies: list[MaterialStudy], path: Path) -> None:
     """Figs. 14/15: box plots of the per-incident-angle Eq. 5 (glossy region) for each dataset."""
     plt = _pyplot()
-    n = len(studies)
-    cols = min(n, 3)
-    rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.3 * rows), squeeze=False)
-    for k, st in enumerate(studies):
-        ax = axes[k // cols, k % cols]
+    fig, panels = _material_panels(plt, len(studies))
+    for ax, st in zip(panels, studies):
         data = [list(f.evaluation["glossy_rrmse_by_incidence"].values()) for f in st.fits]
         ax.boxplot(data, positions=np.arange(1, len(data) + 1), widths=0.6,
                    medianprops={"color": "tab:orange"})
@@ -266,11 +270,7 @@ def figure_boxplots(studies: list[MaterialStudy], path: Path) -> None:
         ax.set_title(st.material, fontsize=10)
         ax.set_ylabel("relative RMSE per θi (Eq. 5)")
         ax.grid(alpha=0.3, axis="y")
-    for k in range(n, rows * cols):
-        axes[k // cols, k % cols].axis("off")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _save(plt, fig, path)
 
 
 # -- output folders -----------------------------------------------------------------------------------
