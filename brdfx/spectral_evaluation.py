@@ -77,20 +77,6 @@ class Comparison:
     abc: object  # brdfx.fitting.FitResult
     scores: dict
 
-    def predictions(self, theta_i: np.ndarray, theta_r: np.ndarray) -> dict[str, np.ndarray]:
-        """Each model's f [N, C] at the measurement's wavelengths."""
-        from .abc_model import evaluate_inplane
-
-        return {"mlp": self.mlp.predict_grid(theta_i, theta_r, self.split.test.wavelengths_nm),
-                "spectral-abc": evaluate_inplane(self.abc.parameters, theta_i, theta_r)}
-
-    def summary(self) -> dict:
-        """JSON-ready: both models' scores and the sizes of the split."""
-        return {"measurement": self.measurement,
-                "train_incident_angles_deg": [float(a) for a in self.split.train_angles],
-                "test_incident_angles_deg": [float(a) for a in self.split.test_angles],
-                "n_train_pairs": len(self.split.train), "scores": self.scores}
-
 
 def fit_spectral_abc(train: Measurement):
     """The spectral ABC fitted by Eq. 4 to ``train`` (kd, A per band; B, C, eta shared)."""

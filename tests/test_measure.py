@@ -123,3 +123,37 @@ def test_train_command_writes_a_valid_artifact_figures_and_json(tmp_path, capsys
     k = list(LAM).index(500.0)
     assert s["glossy_matrix"]["values"][0][k] == pytest.approx(relative_rmse(pred[:, 0], m.values[rows, k]), rel=1e-4)
     assert main(["validate", str(out / "gold-mlp.brdfx")]) == 0
+
+
+def test_compare_abc_recovers_an_abc_material_and_exports_it(tmp_path, capsys):
+    """Data made by a spectral ABC: the spectral ABC fitted to the training angles predicts the test
+    angles almost exactly (an independent check of the comparison), and its artifact validates."""
+    p = get_plan("DS1")
+    m = Measurement(p.theta_i, p.theta_r, evaluate_inplane(spectral_params(), p.theta_i, p.theta_r),
+                    wavelengths_nm=LAM, name="abcmat", provenance={"source": "simulated", "simulated": True})
+    m.save(tmp_path / "abcmat.meas")
+    out = tmp_path / "cmp"
+    assert main(["train", str(tmp_path / "abcmat.meas"), "--epochs", "1", "--batch-size", "4096",
+                 "--compare-abc", "-o", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    abc = summary["scores"]["spectral-abc"]
+    assert abc["glossy_overall"] < 1e-3 and abc["all_overall"] < 1e-3
+    assert summary["scores"]["mlp"]["glossy_overall"] > abc["glossy_overall"]
+    assert (out / "compare_abc_mlp.png").is_file()
+    assert load_artifact(out / "abcmat-spectral-abc.brdfx").kind == "spectral-abc"
+    assert main(["validate", str(out / "abcmat-spectral-abc.brdfx")]) == 0
+
+
+def test_reduced_data_study_rows():
+    from brdfx.spectral_evaluation import REDUCED_SUBSETS, reduced_data_study
+
+    p = get_plan("DS1")
+    m = Measurement(p.theta_i, p.theta_r, evaluate_inplane(spectral_params(), p.theta_i, p.theta_r),
+                    wavelengths_nm=LAM, name="abcmat")
+    subsets = {k: REDUCED_SUBSETS[k] for k in ("theta_i every 30°", "DS4 pairs")}
+    rows = reduced_data_study(m, mlp.TrainingConfig(epochs=1, batch_size=4096), subsets=subsets)
+    assert [r["subset"] for r in rows] == list(subsets)
+    assert rows[0]["train_incident_angles_deg"] == [-60.0, -30.0, 0.0, 30.0, 60.0]
+    assert rows[1]["n_pairs"] == 6 and rows[1]["train_incident_angles_deg"] == [30.0]
+    for r in rows:
+        assert r["spectral-abc"]["glossy_median"] < 1e-2 and "glossy_median" in r["mlp"]

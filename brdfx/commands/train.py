@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import BrdfxError
     from ..fileio import atomic_write_text
     from ..mlp import TrainingConfig, require_spectral, table2_split, train_mlp
-    from ..spectral_evaluation import fit_spectral_abc, reduced_data_study, spectral_scores
+    from ..spectral_evaluation import compare_spectral_models, reduced_data_study, spectral_scores
 
     config = TrainingConfig(gamma=args.gamma, gamma_unit=args.gamma_unit, epochs=args.epochs, seed=args.seed,
                             batch_size=args.batch_size)
@@ -151,19 +151,18 @@ def run(args: argparse.Namespace) -> int:
         bar.update(1)
         bar.set_postfix(train=f"{rec['train_loss']:.3g}", test=f"{rec['test_loss']:.3g}")
 
+    test = split.test
+    abc = None
     try:
-        trained = train_mlp(m, config, split=split, on_epoch=on_epoch)
+        if args.compare_abc:
+            _status(f"training the MLP, then fitting the spectral ABC (Eq. 4) to the same {len(split.train)} pairs")
+            comparison = compare_spectral_models(m, config, split=split, on_epoch=on_epoch)
+            trained, abc, scores = comparison.mlp, comparison.abc, comparison.scores
+        else:
+            trained = train_mlp(m, config, split=split, on_epoch=on_epoch)
+            scores = {"mlp": spectral_scores(test, trained.predict_measurement(test))}
     finally:
         bar.close()
-    test = split.test
-    scores = {"mlp": spectral_scores(test, trained.predict_measurement(test))}
-    abc = None
-    if args.compare_abc:
-        _status(f"fitting the spectral ABC (Eq. 4, {len(split.train)} pairs x {test.values.shape[1]} bands) ...")
-        from ..abc_model import evaluate_inplane
-
-        abc = fit_spectral_abc(split.train)
-        scores["spectral-abc"] = spectral_scores(test, evaluate_inplane(abc.parameters, test.theta_i, test.theta_r))
     reduced = None
     if args.reduced_study:
         _status("reduced-data study: training and fitting both models on each subset ...")
