@@ -50,6 +50,22 @@ def is_published(material: str) -> bool:
     return material.startswith("loew2012/")
 
 
+def names_an_artifact(arg: str) -> bool:
+    """True when ``arg`` is an artifact folder rather than a material name or measurement file.
+
+    A folder counts unless it lacks ``artifact.json`` and ``arg`` is also a built-in name (so a folder
+    called ``gold`` in the working directory does not hide the built-in material).
+    """
+    from .artifact import DOCUMENT_FILE
+    from .catalogue import SIMULATED
+
+    path = Path(arg)
+    if not path.is_dir():
+        return False
+    builtin = arg in SIMULATED or arg.startswith(("merl/", "loew2012/"))
+    return (path / DOCUMENT_FILE).exists() or not builtin
+
+
 def material_artifact(material: str, *, spectral: bool = False, plan: str | None = DEFAULT_PLAN):
     """The (cached) ABC artifact of ``material``: RGB (kind ``abc``) or per band (``spectral-abc``)."""
     from .artifact import load_artifact

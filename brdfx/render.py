@@ -171,14 +171,13 @@ def render(source: str, out_path: str | os.PathLike, size: int = 256) -> Path:
 
 def resolve_artifact(source: str):
     """An artifact folder as it is, or the (cached) RGB ABC artifact of a material name or file."""
-    path = Path(source)
-    if path.is_dir():
+    from .export_cache import material_artifact, names_an_artifact
+
+    if names_an_artifact(source):
         from .artifact import load_artifact
 
         try:
-            return load_artifact(path)
+            return load_artifact(source)
         except BrdfxError as exc:
             raise BrdfxError(str(exc)) from None
-    from .export_cache import material_artifact
-
     return material_artifact(source)

@@ -78,12 +78,6 @@ def spectral_to_rgb_parameters(params):
                          B=params.B, C=params.C, eta=params.eta, convention=params.convention)
 
 
-def _is_artifact_dir(path: Path) -> bool:
-    from brdfx.artifact import DOCUMENT_FILE
-
-    return path.is_dir() and (path / DOCUMENT_FILE).exists()
-
-
 def resolve(source: str, options: dict | None = None, *, require_spectral: bool = False) -> ExportJob:
     """The job for an artifact folder, or for a material name / measurement file (fitted and cached).
 
@@ -94,7 +88,7 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
 
     options = dict(options or {})
     path = Path(source)
-    if path.is_dir():
+    if export_cache.names_an_artifact(source):
         from brdfx.artifact import load_artifact
 
         try:

@@ -209,3 +209,12 @@ def test_environment_term_is_the_directional_albedo(tmp_path):
     integrand = evaluate(p, wi, np.broadcast_to(wo, wi.shape)) * np.maximum(wi[:, 2:3], 0) * (4 * (h @ wo))[:, None]
     ref = (integrand * dA[:, None]).sum(axis=0)
     np.testing.assert_allclose(a[k], ref, rtol=0.05)
+
+
+def test_a_folder_named_like_a_material_does_not_hide_it(tmp_path, capsys):
+    (tmp_path / "loew2012" / "nylon").mkdir(parents=True)  # e.g. left by 'brdfx export ... -o loew2012/nylon'
+    assert main(["export", "loew2012/nylon", "--format", "mtlx", "-o", "o"]) == 0
+    capsys.readouterr()
+    (tmp_path / "plain").mkdir()
+    assert main(["export", "plain", "--format", "mtlx", "-o", "o2"]) == 2
+    assert "not an artifact" in _err_line(capsys)
