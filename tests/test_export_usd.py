@@ -26,7 +26,7 @@ ACQUIRED = {"source": "acquired", "operator": "test", "processing": ["Eq. 13"],
 EXPECTED_UNKNOWN = {"ND_abc_bsdf", "ND_surface", "ND_open_pbr_surface_surfaceshader"}
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="module", autouse=True)
 def cache(tmp_path_factory):
     mp = pytest.MonkeyPatch()
     mp.setenv("BRDFX_CACHE", str(tmp_path_factory.mktemp("cache")))
@@ -35,7 +35,7 @@ def cache(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def published(cache, tmp_path_factory):
+def published(tmp_path_factory):
     out = tmp_path_factory.mktemp("usd") / "out"
     files = export("loew2012/gold-metallic-paint", ["usd"], out, preview_scene=True, usdz=True)
     return out, files
