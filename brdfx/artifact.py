@@ -246,6 +246,96 @@ def _all_tensors(model):
             yield from node_tensors(node)
 
 
+# Protobuf scan of an ONNX file without importing onnx (whose import costs ~1 s here): for each message
+# kind, the length-delimited fields that hold sub-messages which may contain TensorProtos.
+_ONNX_SUBMESSAGES = {
+    "model": {7: "graph", 20: "training", 25: "function"},        # ModelProto
+    "training": {1: "graph", 2: "graph"},                         # TrainingInfoProto
+    "graph": {1: "node", 5: "tensor", 15: "sparse"},              # GraphProto
+    "function": {7: "node"},                                      # FunctionProto
+    "node": {5: "attribute"},                                     # NodeProto
+    "attribute": {5: "tensor", 6: "graph", 10: "tensor", 11: "graph", 22: "sparse", 23: "sparse"},
+    "sparse": {1: "tensor", 2: "tensor"},                         # SparseTensorProto
+    "tensor": {},                                                 # TensorProto
+}
+_TENSOR_EXTERNAL_DATA, _TENSOR_DATA_LOCATION, _EXTERNAL, _MODEL_METADATA_PROPS = 13, 14, 1, 14
+
+
+def _varint(data: bytes, pos: int, end: int, source: str) -> tuple[int, int]:
+    value = shift = 0
+    while True:
+        if pos >= end or shift > 63:
+            raise BrdfxError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
+        byte = data[pos]
+        pos += 1
+        value |= (byte & 0x7F) << shift
+        shift += 7
+        if byte < 0x80:
+            return value, pos
+
+
+def scan_onnx(data: bytes, source: str) -> dict[str, str]:
+    """The ``metadata_props`` of an ONNX protobuf; refuses bytes that are not a well-formed ONNX protobuf
+    with a graph, or whose tensors (initializers, constants, subgraphs, functions) reference external
+    data. :func:`parse_onnx`'s checks without importing ``onnx``; onnxruntime then parses the graph."""
+    stack = [("model", 0, len(data), 0)]
+    has_graph = False
+    metadata = {}
+    while stack:
+        kind, pos, end, depth = stack.pop()
+        if depth > 64:
+            raise BrdfxError(f"{source}: ONNX graph nested too deeply")
+        while pos < end:
+            key, pos = _varint(data, pos, end, source)
+            field, wire = key >> 3, key & 7
+            if field == 0:
+                raise BrdfxError(f"{source}: not an ONNX model (malformed protobuf)")
+            if wire == 0:
+                value, pos = _varint(data, pos, end, source)
+                if kind == "tensor" and field == _TENSOR_DATA_LOCATION and value == _EXTERNAL:
+                    raise BrdfxError(f"{source}: a tensor references external data; artifacts must be self-contained")
+            elif wire in (1, 5):
+                pos += 8 if wire == 1 else 4
+            elif wire == 2:
+                length, pos = _varint(data, pos, end, source)
+                if pos + length > end:
+                    raise BrdfxError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
+                if kind == "tensor" and field == _TENSOR_EXTERNAL_DATA:
+                    raise BrdfxError(f"{source}: a tensor references external data; artifacts must be self-contained")
+                if kind == "model" and field == _MODEL_METADATA_PROPS:
+                    key_value = _string_entry(data, pos, pos + length, source)
+                    metadata[key_value[0]] = key_value[1]
+                sub = _ONNX_SUBMESSAGES[kind].get(field)
+                if sub:
+                    has_graph |= kind == "model" and field == 7
+                    stack.append((sub, pos, pos + length, depth + 1))
+                pos += length
+            else:
+                raise BrdfxError(f"{source}: not an ONNX model (protobuf wire type {wire})")
+            if pos > end:
+                raise BrdfxError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
+    if not has_graph:
+        raise BrdfxError(f"{source}: not an ONNX model (no graph)")
+    return metadata
+
+
+def _string_entry(data: bytes, pos: int, end: int, source: str) -> tuple[str, str]:
+    """(key, value) of a StringStringEntryProto."""
+    out = ["", ""]
+    while pos < end:
+        key, pos = _varint(data, pos, end, source)
+        if key & 7 != 2:
+            raise BrdfxError(f"{source}: not an ONNX model (malformed metadata_props)")
+        length, pos = _varint(data, pos, end, source)
+        if key >> 3 in (1, 2):
+            try:
+                out[(key >> 3) - 1] = data[pos:pos + length].decode("utf-8")
+            except UnicodeDecodeError:
+                raise BrdfxError(f"{source}: not an ONNX model (metadata_props are not UTF-8)") from None
+        pos += length
+    return out[0], out[1]
+
+
 def metadata_of(document: dict) -> dict[str, str]:
     """The ``metadata_props`` an artifact's graph carries (self-description of the graph alone)."""
     prov = document.get("provenance") or {}
@@ -584,7 +674,8 @@ def check_document(doc: dict, source: str) -> None:
 
 
 def load_artifact(path: str | os.PathLike) -> Artifact:
-    """Load and check an artifact directory: document schema, contained paths, hash, self-contained graph."""
+    """Load and check an artifact directory: document schema, contained paths, hashes, a self-contained
+    graph whose ``metadata_props`` match the document."""
     path = Path(path)
     source = str(path)
     doc = read_document(path)
@@ -603,7 +694,11 @@ def _load_checked(path: Path, doc: dict) -> Artifact:
         extra = read_limited(contained_file(path, entry["name"], source), MAX_MODEL_BYTES, source)
         if sha256(extra) != entry["sha256"]:
             raise BrdfxError(f"{source}: {entry['name']} does not match its SHA-256 in {DOCUMENT_FILE}")
-    parse_onnx(data, f"{source}/{onnx_path.name}")
+    props = scan_onnx(data, f"{source}/{onnx_path.name}")
+    for key, value in metadata_of(doc).items():
+        if props.get(key) != value:
+            raise BrdfxError(f"{source}: the graph's metadata {key} = {str(props.get(key))[:80]!r} differs from "
+                             f"the document ({value[:80]!r})")
     return Artifact(path=path, document=doc, onnx_bytes=data)
 
 

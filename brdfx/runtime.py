@@ -18,7 +18,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .artifact import Artifact, _session, load_artifact, run_session
+from .artifact import Artifact, _session, invalid_artifact, load_artifact, run_session
 from .errors import BrdfxError
 
 CHUNK_ROWS = 65536
@@ -31,7 +31,8 @@ class Model:
     def __init__(self, artifact: Artifact, threads: int | None = None):
         self.artifact = artifact
         self.threads = max(1, threads or os.cpu_count() or 1)
-        self.session = _session(artifact.onnx_bytes, 1)
+        with invalid_artifact():
+            self.session = _session(artifact.onnx_bytes, 1)
         self._pool: ThreadPoolExecutor | None = None
         self.input_names = [i.name for i in self.session.get_inputs()]
         expected = [t["name"] for t in artifact.document["signature"]["inputs"]]

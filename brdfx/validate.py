@@ -49,9 +49,10 @@ def check_graph(artifact) -> list[str]:
     import onnx
 
     from .artifact import OPSET, metadata_of
+    from .artifact import parse_onnx
 
     source = str(artifact.path)
-    model = onnx.load_model_from_string(artifact.onnx_bytes)
+    model = parse_onnx(artifact.onnx_bytes, source)  # the onnx parser's view, external data refused again
     try:
         onnx.checker.check_model(model, full_check=True)
     except Exception as exc:  # onnx raises ValidationError / InferenceError

@@ -296,3 +296,46 @@ def test_unusable_paths(tmp_path):
     with pytest.raises(BrdfxError, match="artifact.json is missing") as info:
         artifact.load_artifact(tmp_path / "empty.brdfx")
     assert info.value.exit_code == 2
+
+
+def _with_external_tensor_in_subgraph() -> bytes:
+    """A real ONNX graph whose If branch holds a Constant tensor stored externally (../secret.bin)."""
+    tensor = numpy_helper.from_array(np.array([1.0], np.float32), "c")
+    tensor.ClearField("raw_data")
+    tensor.data_location = onnx.TensorProto.EXTERNAL
+    entry = tensor.external_data.add()
+    entry.key, entry.value = "location", "../secret.bin"
+    branch = helper.make_graph([helper.make_node("Constant", [], ["y"], value=tensor)], "then", [],
+                               [helper.make_tensor_value_info("y", TensorProto.FLOAT, [1])])
+    other = helper.make_graph([helper.make_node("Constant", [], ["z"], value_floats=[2.0])], "else", [],
+                              [helper.make_tensor_value_info("z", TensorProto.FLOAT, [1])])
+    graph = helper.make_graph([helper.make_node("If", ["cond"], ["f"], then_branch=branch, else_branch=other)], "g",
+                              [helper.make_tensor_value_info("cond", TensorProto.BOOL, [])],
+                              [helper.make_tensor_value_info("f", TensorProto.FLOAT, [1])])
+    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)], ir_version=8).SerializeToString()
+
+
+def test_protobuf_scan_agrees_with_the_onnx_parser():
+    nested = _with_external_tensor_in_subgraph()
+    with pytest.raises(BrdfxError, match="external data"):
+        artifact.parse_onnx(nested, "m")
+    with pytest.raises(BrdfxError, match="external data"):
+        artifact.scan_onnx(nested, "m")
+    good = (FIXTURES / "v1.0.0" / "alum-bronze.brdfx" / "model.onnx").read_bytes()
+    props = {p.key: p.value for p in onnx.load_model_from_string(good).metadata_props}
+    assert artifact.scan_onnx(good, "m") == props and props["brdfx.kind"] == "abc"
+    assert artifact.scan_onnx(inplane_graph(), "m") == {}
+    for bad in (b"", b"\x00" * 40, b"\xff" * 40, good[:-3], good[: len(good) // 3], b"{\"json\": 1}"):
+        with pytest.raises(BrdfxError, match="not an ONNX model"):
+            artifact.scan_onnx(bad, "m")
+
+
+def test_any_truncation_is_a_one_line_error(abc_dir, tmp_path):
+    data = (abc_dir / "model.onnx").read_bytes()
+    target = copy(abc_dir, tmp_path)
+    for cut in np.linspace(1, len(data) - 1, 25).astype(int):
+        (target / "model.onnx").write_bytes(data[:cut])
+        rewrite(target, lambda d: d["onnx"].update(sha256=artifact.sha256(data[:cut])))
+        with pytest.raises(BrdfxError) as info:
+            brdfx.load(target)
+        assert "\n" not in str(info.value) and info.value.exit_code == 1
