@@ -215,3 +215,32 @@ def test_ci_workflow_and_pre_commit_hook(abc_dir, capsys):
     assert all(re.search(hook["files"], str(p)) for p in changed)
     code, out, _ = validate(*changed, capsys=capsys)  # pre-commit passes the files; one report per artifact
     assert code == 0 and out.count("valid ") == 1
+
+
+def test_builtin_materials_and_published_fits_validate(tmp_path):
+    """Artifacts of fits to the four built-in materials (RGB, and gold spectral) and of published
+    parameter sets (a spread over the table, including the extreme B, C and eta) all validate."""
+    from brdfx.fitting import fit_abc
+    from brdfx.simulated import simulate
+    from brdfx.validate import validate_path
+
+    paths = []
+    for name in ("gold", "gonio", "cn", "mag"):
+        m = simulate(name)
+        fit = fit_abc(m, "DS1")
+        paths.append(artifact.write_abc_artifact(fit.parameters, tmp_path / f"{name}.brdfx", name=name,
+                                                 metrics=fit.metrics, provenance=m.provenance))
+        if name == "gold":
+            spectral = fit_abc(m, "DS1", spectral=True)
+            paths.append(artifact.write_abc_artifact(spectral.parameters, tmp_path / "gold-spectral.brdfx",
+                                                     name="gold-spectral", metrics=spectral.metrics,
+                                                     provenance=m.provenance))
+    names = published.material_names()
+    fits = {n: published.loew2012_parameters(n) for n in names}
+    sample = set(names[::10]) | {max(names, key=lambda n: getattr(fits[n], k)) for k in ("B", "C", "eta")}
+    for name in sorted(sample):
+        paths.append(artifact.write_abc_artifact(fits[name], tmp_path / f"loew2012-{name}.brdfx", name=name,
+                                                 provenance={"source": "published", "citation": published.CITATION}))
+    reports = [validate_path(p) for p in paths]
+    assert [r.error for r in reports if not r.ok] == []
+    assert {r.kind for r in reports} == {"abc", "spectral-abc"} and len(reports) >= 17
