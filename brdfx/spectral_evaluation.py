@@ -67,6 +67,14 @@ def spectral_scores(test: Measurement, pred: np.ndarray) -> dict:
     }
 
 
+def score_summary(scores: dict) -> dict:
+    """The headline numbers of :func:`spectral_scores` (for an artifact's ``metrics``)."""
+    return {"test_glossy_rrmse_median": scores["glossy_median"], "test_glossy_rrmse": scores["glossy_overall"],
+            "test_rrmse_all_theta_r": scores["all_overall"],
+            "test_glossy_rrmse_median_by_wavelength": {w: b["median"] for w, b in scores["glossy_by_wavelength"].items()},
+            "test_incident_angles_deg": scores["glossy_matrix"]["theta_i_deg"]}
+
+
 @dataclass
 class Comparison:
     """The MLP and the spectral ABC trained on one split and scored on its test angles."""

@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import BrdfxError
     from ..fileio import atomic_write_text
     from ..mlp import TrainingConfig, require_spectral, table2_split, train_mlp
-    from ..spectral_evaluation import compare_spectral_models, reduced_data_study, spectral_scores
+    from ..spectral_evaluation import compare_spectral_models, reduced_data_study, score_summary, spectral_scores
 
     config = TrainingConfig(gamma=args.gamma, gamma_unit=args.gamma_unit, epochs=args.epochs, seed=args.seed,
                             batch_size=args.batch_size)
@@ -174,16 +174,17 @@ def run(args: argparse.Namespace) -> int:
     try:
         files = []
         _status("exporting the MLP to ONNX ...")
-        metrics = {**trained.loss_metrics(), "test": scores["mlp"]}
+        metrics = {**trained.loss_metrics(), **score_summary(scores["mlp"])}
         art = write_artifact(tmp / f"{name}-mlp.brdfx", name=f"{name}-mlp", kind="mlp",
                              onnx_bytes=trained.onnx_bytes(), signature="in-plane", model=trained.model_dict(),
                              metrics=metrics, provenance=m.provenance)
         files.append(art.name)
         if abc is not None:
-            abc_metrics = {"train": abc.metrics, "test": scores["spectral-abc"], "cost_eq4": abc.cost}
+            abc_metrics = {"cost_eq4": abc.cost, "train_glossy_rrmse": abc.metrics.get("glossy_rrmse"),
+                           "train_incident_angles_deg": [float(a) for a in split.train_angles],
+                           **score_summary(scores["spectral-abc"])}
             abc_art = write_abc_artifact(abc.parameters, tmp / f"{name}-spectral-abc.brdfx",
-                                         name=f"{name}-spectral-abc", metrics=json.loads(json.dumps(abc_metrics)),
-                                         provenance=m.provenance)
+                                         name=f"{name}-spectral-abc", metrics=abc_metrics, provenance=m.provenance)
             files.append(abc_art.name)
 
         def predict_mlp(ti, tr):
