@@ -44,7 +44,6 @@ IR_VERSION = 8
 SCHEMA_VERSION = "1.0.0"
 DOCUMENT_FILE = "artifact.json"
 MODEL_FILE = "model.onnx"
-SUFFIX = ".brdfx"
 KINDS = ("abc", "spectral-abc", "mlp")
 MAX_DOCUMENT_BYTES = 32 * 1024 * 1024
 MAX_MODEL_BYTES = 512 * 1024 * 1024
