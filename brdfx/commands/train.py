@@ -145,7 +145,6 @@ def run(args: argparse.Namespace) -> int:
     if target.exists() and not (target / SUMMARY_FILE).is_file():
         raise BrdfxError(f"{target}: exists and is not a 'brdfx train' output folder; refusing to overwrite it")
 
-    bar = _progress(config.epochs, f"training {name}")
 
     def on_epoch(rec: dict) -> None:
         bar.update(1)
@@ -153,9 +152,11 @@ def run(args: argparse.Namespace) -> int:
 
     test = split.test
     abc = None
+    if args.compare_abc:
+        _status(f"training the MLP, then fitting the spectral ABC (Eq. 4) to the same {len(split.train)} pairs")
+    bar = _progress(config.epochs, f"training {name}")
     try:
         if args.compare_abc:
-            _status(f"training the MLP, then fitting the spectral ABC (Eq. 4) to the same {len(split.train)} pairs")
             comparison = compare_spectral_models(m, config, split=split, on_epoch=on_epoch)
             trained, abc, scores = comparison.mlp, comparison.abc, comparison.scores
         else:
