@@ -260,6 +260,10 @@ HOSTILE = {
         (p / "artifact.json").read_text().replace('"B": ', '"B": 1e400, "x": ', 1)), "out of the float range"),
     "NaN": (lambda p: (p / "artifact.json").write_text(
         (p / "artifact.json").read_text().replace('"B": ', '"B": NaN, "x": ', 1)), "non-finite number NaN"),
+    "huge integer": (lambda p: (p / "artifact.json").write_text(
+        (p / "artifact.json").read_text().replace('"B": ', '"B": ' + "9" * 5000 + ', "x": ', 1)), "unusable JSON"),
+    "deep nesting": (lambda p: (p / "artifact.json").write_text("[" * 100000 + "]" * 100000), "unusable JSON|not an object"),
+    "not UTF-8": (lambda p: (p / "artifact.json").write_bytes(b'{"name": "\xff"}'), "not UTF-8"),
     "wrong type": (lambda p: rewrite(p, lambda d: d["model"]["parameters"].update(B="big")), "schema"),
     "external data": (_external_data, "references external data"),
     "absolute path": (lambda p: rewrite(p, lambda d: d["onnx"].update(file="/etc/passwd")), "onnx/file"),

@@ -190,6 +190,17 @@ def test_eval_spectral_wavelength(spectral_dir, capsys):
     assert "outside the model's 400-700 nm" in capsys.readouterr().err
 
 
+def test_eval_csv_with_wavelength_column(spectral_dir, tmp_path, capsys):
+    (tmp_path / "in.csv").write_text("wi_x,wi_y,wi_z,wo_x,wo_y,wo_z,wavelength_nm\n0,0,1,0.6,0,0.8,450\n0,0,1,0,0,1,700\n")
+    assert main(["eval", str(spectral_dir), "--input", str(tmp_path / "in.csv")]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert lines[0].endswith("wavelength_nm,f") and len(lines) == 3
+    art = artifact.load_artifact(spectral_dir)
+    expected = artifact.abc_float64(art.abc_parameters(), np.array([[0, 0, 1.0], [0, 0, 1]]),
+                                    np.array([[0.6, 0, 0.8], [0, 0, 1]]), np.array([450.0, 700]))
+    np.testing.assert_allclose([float(line.split(",")[-1]) for line in lines[1:]], expected[:, 0], rtol=1e-4)
+
+
 def test_migrate_cli(tmp_path, capsys):
     out = tmp_path / "alum-bronze.brdfx"
     assert main(["migrate", str(FIXTURES / "v0.9.0" / "alum-bronze.brdfx"), "-o", str(out)]) == 0
