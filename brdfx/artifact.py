@@ -337,17 +337,14 @@ def _string_entry(data: bytes, pos: int, end: int, source: str) -> tuple[str, st
 
 def metadata_of(document: dict) -> dict[str, str]:
     """The ``metadata_props`` an artifact's graph carries (self-description of the graph alone)."""
-    prov = document.get("provenance") or {}
-    summary = {k: prov[k] for k in ("source", "sample", "plan", "citation") if k in prov}
-    if "instrument" in prov and "name" in prov["instrument"]:
-        summary["instrument"] = prov["instrument"]["name"]
     return {
         METADATA_PREFIX + "artifact_id": document["id"],
         METADATA_PREFIX + "schema_version": document["schema_version"],
         METADATA_PREFIX + "kind": document["kind"],
         METADATA_PREFIX + "name": document["name"],
         METADATA_PREFIX + "signature": document["signature"]["name"],
-        METADATA_PREFIX + "provenance": json.dumps(summary, sort_keys=True, ensure_ascii=False),
+        METADATA_PREFIX + "provenance": json.dumps(document.get("provenance") or {}, sort_keys=True,
+                                                   ensure_ascii=False),
     }
 
 
@@ -406,7 +403,7 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
                    extra_files: dict[str, bytes] | None = None, migrated_from: str | None = None) -> Path:
     """Write the artifact directory ``out_dir`` (atomically) and return its path.
 
-    Embeds the id, schema version, kind, name, signature and a provenance summary into the graph's
+    Embeds the id, schema version, kind, name, signature and the provenance (unchanged) into the graph's
     ``metadata_props``, hashes the graph, runs onnxruntime on ``reference_inputs`` (a default set for
     the signature when None) to record reference pairs, validates the document against its schema and
     the graph with the ONNX checker, and writes both files into a temp dir beside ``out_dir`` that is

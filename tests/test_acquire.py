@@ -252,7 +252,8 @@ def test_provenance_reaches_the_spectral_exr_header_and_onnx_metadata(tmp_path, 
     artifact = tmp_path / "fit" / "gonio.brdfx"
     props = {p.key: p.value for p in onnx.load(str(artifact / "model.onnx")).metadata_props}
     onnx_prov = json.loads(props["brdfx.provenance"])
-    assert onnx_prov["source"] == "acquired" and onnx_prov["sample"] == measured.provenance["sample"]
+    assert onnx_prov == measured.provenance  # unchanged, the device's serial number included
+    assert onnx_prov["instrument"]["serial_number"].startswith("GSP1-")
     assert main(["export", str(artifact), "--format", "exr", "-o", str(tmp_path / "exr")]) == 0
     capsys.readouterr()
     exr = oiio.ImageInput.open(str(tmp_path / "exr" / "gonio_inplane.exr"))
