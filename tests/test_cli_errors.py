@@ -1,0 +1,76 @@
+"""Bad input through the real command line: one line on stderr naming the problem, exit 2, no traceback,
+nothing written."""
+
+import subprocess
+import sys
+
+import pytest
+
+from brdfx.cli import main
+
+HEADER = "theta_i,theta_r,r,g,b\n"
+
+
+def bad_files(tmp_path):
+    cases = {
+        "missing_column.csv": ("theta_i,theta_r,r,g\n10,20,0.1,0.1\n", "column"),
+        "non_numeric.csv": (HEADER + "10,20,0.1,abc,0.1\n", "line 2"),
+        "nan.csv": (HEADER + "10,20,nan,0.1,0.1\n", "NaN"),
+        "negative.csv": (HEADER + "10,20,-0.1,0.1,0.1\n", "negative"),
+        "grazing.csv": (HEADER + "95,20,0.1,0.1,0.1\n", "90"),
+        "duplicate.csv": (HEADER + "10,20,0.1,0.1,0.1\n10,20,0.1,0.1,0.1\n", "duplicate"),
+        "grid.csv": ("theta_i,theta_r,410nm,400nm\n10,20,0.1,0.1\n", "increasing"),
+        "empty.csv": ("", "empty"),
+    }
+    for name, (text, _) in cases.items():
+        (tmp_path / name).write_text(text)
+    import struct
+
+    (tmp_path / "truncated.binary").write_bytes(struct.pack("<3i", 90, 90, 180) + b"\x00" * 100)
+    (tmp_path / "wrong_dims.binary").write_bytes(struct.pack("<3i", 90, 90, 90) + b"\x00" * 100)
+    cases["truncated.binary"] = ("", "truncated")
+    cases["wrong_dims.binary"] = ("", "dimensions")
+    return {tmp_path / name: hint for name, (_, hint) in cases.items()}
+
+
+def test_bad_files_fail_with_one_line_and_exit_2(tmp_path, capsys):
+    for path, hint in bad_files(tmp_path).items():
+        before = sorted(p.name for p in tmp_path.iterdir())
+        assert main(["fit", str(path)]) == 2, path
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1, err
+        assert path.name in err and hint.lower() in err.lower(), (path.name, err)
+        assert "Traceback" not in err
+        assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+
+
+@pytest.mark.parametrize("args,hint", [
+    (["fit", "no-such-material"], "unknown material"),
+    (["fit", "merl/no-such"], "no MERL material"),
+    (["fit", "gold", "--plan", "DS7"], "unknown plan"),
+    (["fit", "loew2012/nylon"], "published parameter set"),
+    (["plan", "show", "missing.csv"], "missing.csv"),
+])
+def test_unknown_names_fail_with_one_line(args, hint, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and hint in err, err
+
+
+def test_unwritable_output_leaves_nothing(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("keep me")
+    assert main(["fit", "merl/nylon", "--plan", "DS4", "-o", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert blocker.read_text() == "keep me"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]
+
+
+def test_a_real_process_prints_no_traceback(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text(HEADER + "10,20,0.1,inf,0.1\n")
+    r = subprocess.run([sys.executable, "-m", "brdfx", "fit", str(bad)], capture_output=True, text=True)
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "bad.csv" in r.stderr and "Traceback" not in r.stderr
+    assert r.stdout == ""
