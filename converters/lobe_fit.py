@@ -1,10 +1,13 @@
 """Fit the lobes renderers understand (UsdPreviewSurface, OpenPBR) to an ABC lobe, in-plane.
 
 Renderers without a custom ABC node get a GGX microfacet lobe over a Lambertian base. Its parameters
-are chosen by least squares on the relative error against the ABC model (Eq. 3) over the in-plane
-range the measurements cover (theta_i, theta_r in -60..60 deg, 2 deg steps, convention of
-:mod:`brdfx.geometry`), and the fit error is reported as the paper's relative RMSE (Eq. 5), in the
-glossy region (|theta_r - theta_i| <= 7 deg) and over the whole range.
+are chosen by minimising the paper's own fitting cost, Eq. 4 (log-compressed, cosine- and
+|sin theta_r|-weighted, as Objective A fits the ABC model), against the ABC model (Eq. 3) over the
+in-plane range the measurements cover (theta_i, theta_r in -60..60 deg, 2 deg steps, convention of
+:mod:`brdfx.geometry`). Eq. 4 follows the lobe where the light is (the peak and its flanks) rather than
+the relative error of the dim tails. The fit error is reported as the paper's relative RMSE (Eq. 5),
+in the glossy region (|theta_r - theta_i| <= 7 deg) and over the whole range (where the dim tails,
+which GGX cannot follow, dominate it).
 
 The preview BRDF both models share (alpha = roughness^2, as UsdPreviewSurface and OpenPBR define it):
 
@@ -18,8 +21,9 @@ The preview BRDF both models share (alpha = roughness^2, as UsdPreviewSurface an
   layering (the base scaled by 1 - E_spec) is not modelled, so the reported error is that of the fitted
   lobe, not of a particular renderer's full OpenPBR implementation.
 
-For each roughness the colours enter linearly, so they are solved per channel by non-negative least
-squares; the roughness is a bounded 1-D search.
+For each roughness the colours (diffuse in [0, 1], specular in [0, 1] for UsdPreviewSurface and
+unbounded above for OpenPBR's weight x colour) are a small bounded least-squares problem with an
+analytic Jacobian; the roughness is a log-grid search refined by a bounded 1-D minimisation.
 """
 
 from __future__ import annotations
@@ -34,6 +38,10 @@ from brdfx.metrics import glossy_rrmse_by_incidence, relative_rmse
 
 MODELS = ("usd_preview", "open_pbr")
 FIT_RANGE_DEG = 60.0
+FIT_STEP_DEG = 2.0
+SPECULAR_BOUND = {"usd_preview": 1.0, "open_pbr": np.inf}
+"""Upper bound of the fitted specular colour: F0 = specularColor is a reflectance; OpenPBR's
+specular_weight * specular_color may exceed 1."""
 
 
 @dataclass(frozen=True)
@@ -66,9 +74,6 @@ class LobeFit:
         return {"model": self.model, "diffuse": [float(x) for x in self.diffuse],
                 "specular": [float(x) for x in self.specular], "roughness": self.roughness, "ior": self.ior,
                 "rrmse_glossy": self.rrmse_glossy, "rrmse_all": self.rrmse_all}
-
-
-FIT_STEP_DEG = 2.0
 
 
 @dataclass(frozen=True)
@@ -119,16 +124,43 @@ def evaluate_preview(fit: LobeFit, l: np.ndarray, v: np.ndarray) -> np.ndarray:
     return d[:, None] * fit.diffuse + s[:, None] * fit.specular + c[:, None]
 
 
-def _solve(model: str, eta: float, roughness: float, g: _Geometry, ref: np.ndarray, w: np.ndarray):
-    """Per-channel non-negative least squares of the weighted residual; (coef [2, C], cost)."""
-    from scipy.optimize import nnls
+@dataclass(frozen=True)
+class _Target:
+    """The ABC values on the fit grid in the Eq. 4 domain: g = ln(1 + cos(theta_i) f), weight |sin theta_r|."""
 
-    d, s, c = _basis(model, eta, roughness, g)
-    coef = np.zeros((2, ref.shape[1]))
+    cos_i: np.ndarray
+    sqrt_w: np.ndarray
+    g: np.ndarray  # [N, C]
+
+
+def _solve(model: str, eta: float, roughness: float, geo: _Geometry, target: _Target, start: np.ndarray):
+    """The colours minimising Eq. 4 at this roughness, per channel; (coef [2, C], cost).
+
+    The diffuse albedo lies in [0, 1] (what the renderers accept), the specular colour in
+    [0, :data:`SPECULAR_BOUND`], so the reported error is that of the values written.
+    """
+    from scipy.optimize import least_squares
+
+    d, s, c = _basis(model, eta, roughness, geo)
+    n_ch = target.g.shape[1]
+    coef = np.zeros((2, n_ch))
     cost = 0.0
-    for ch in range(ref.shape[1]):
-        coef[:, ch], r = nnls(np.stack([d, s], axis=1) * w[:, ch, None], (ref[:, ch] - c) * w[:, ch])
-        cost += r * r
+    hi = [1.0, SPECULAR_BOUND[model]]
+    for ch in range(n_ch):
+        def pred(x):
+            return d * x[0] + s * x[1] + c
+
+        def residuals(x):
+            return target.sqrt_w * (np.log1p(target.cos_i * pred(x)) - target.g[:, ch])
+
+        def jacobian(x):
+            q = target.sqrt_w * target.cos_i / (1.0 + target.cos_i * pred(x))
+            return np.stack([q * d, q * s], axis=1)
+
+        x0 = np.clip(start[:, ch], 1e-9, np.minimum(hi, 10.0) - 1e-9)
+        res = least_squares(residuals, x0, jac=jacobian, bounds=([0.0, 0.0], hi), method="trf")
+        coef[:, ch] = res.x
+        cost += 2.0 * res.cost
     return coef, cost
 
 
@@ -136,25 +168,29 @@ def fit_preview_lobe(params: ABCParameters, model: str = "usd_preview") -> LobeF
     """Fit ``model`` (``usd_preview`` or ``open_pbr``) to the RGB ABC ``params`` in-plane (see module doc)."""
     from scipy.optimize import minimize_scalar
 
+    from brdfx.metrics import eq4_weights
+
     if model not in MODELS:
         raise ValueError(f"unknown preview model {model!r}")
     a = np.arange(-FIT_RANGE_DEG, FIT_RANGE_DEG + FIT_STEP_DEG / 2, FIT_STEP_DEG)
     ti, tr = (x.reshape(-1) for x in np.meshgrid(a, a, indexing="ij"))
     l, v = inplane_directions(ti, tr)
-    g = _Geometry.of(l, v)
+    geo = _Geometry.of(l, v)
     ref = evaluate(params, l, v)
-    w = 1.0 / np.maximum(ref, 1e-6 * ref.max())  # relative error, as Eq. 5 measures it
+    cos_i = np.cos(np.radians(ti))
+    target = _Target(cos_i, np.sqrt(eq4_weights(tr)), np.log1p(cos_i[:, None] * ref))
     eta = float(params.eta)
+    start = np.stack([np.clip(np.pi * params.kd, 0.0, 1.0), np.full(len(params.kd), 0.5)])
 
     def cost(r: float) -> float:
-        return _solve(model, eta, r, g, ref, w)[1]
+        return _solve(model, eta, r, geo, target, start)[1]
 
-    grid = np.linspace(0.02, 1.0, 25)
-    best = grid[int(np.argmin([cost(r) for r in grid]))]
-    res = minimize_scalar(cost, bounds=(max(0.01, best - 0.04), min(1.0, best + 0.04)), method="bounded",
-                          options={"xatol": 1e-3})
+    grid = np.geomspace(0.01, 1.0, 21)
+    i = int(np.argmin([cost(r) for r in grid]))
+    res = minimize_scalar(cost, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]), method="bounded",
+                          options={"xatol": 1e-4})
     r = float(res.x)
-    coef, _ = _solve(model, eta, r, g, ref, w)
+    coef, _ = _solve(model, eta, r, geo, target, start)
     fit = LobeFit(model, coef[0], coef[1], r, eta, 0.0, 0.0)
     pred = evaluate_preview(fit, l, v)
     glossy = glossy_rrmse_by_incidence(ti, tr, pred, ref)["overall"]

@@ -162,3 +162,31 @@ def test_spectral_abc_converts_to_rgb_exactly():
     v = rng.normal(size=(200, 3)); v[:, 2] = np.abs(v[:, 2]); v /= np.linalg.norm(v, axis=1, keepdims=True)
     np.testing.assert_allclose(evaluate(rgb, l, v), spectral_to_linear_srgb(evaluate(SPECTRAL, l, v), WL),
                                rtol=1e-10, atol=1e-14)
+
+
+def test_preview_lobe_fit_is_bounded_and_beats_its_neighbours():
+    """The written colours respect the renderers' ranges, and nudging any fitted value raises the Eq. 4 cost."""
+    from brdfx.converters import lobe_fit
+    from brdfx.geometry import inplane_directions
+    from brdfx.metrics import eq4_cost
+
+    p = spectral_to_rgb_parameters(SPECTRAL)
+    a = np.arange(-60.0, 61.0, 2.0)
+    ti, tr = (x.reshape(-1) for x in np.meshgrid(a, a, indexing="ij"))
+    l, v = inplane_directions(ti, tr)
+    ref = evaluate(p, l, v)
+    for model in lobe_fit.MODELS:
+        fit = lobe_fit.fit_preview_lobe(p, model)
+        assert np.all((0 <= fit.diffuse) & (fit.diffuse <= 1))
+        assert np.all(fit.specular >= 0) and (model != "usd_preview" or np.all(fit.specular <= 1))
+        best = eq4_cost(ti, tr, lobe_fit.evaluate_preview(fit, l, v), ref)
+        for scale in (1.03, 0.97):
+            other = lobe_fit.LobeFit(model, fit.diffuse, fit.specular, fit.roughness * scale, fit.ior, 0, 0)
+            assert eq4_cost(ti, tr, lobe_fit.evaluate_preview(other, l, v), ref) > best
+        for k in range(3):
+            for arr in ("diffuse", "specular"):
+                bumped = {"diffuse": fit.diffuse.copy(), "specular": fit.specular.copy()}
+                bumped[arr][k] *= 1.05
+                other = lobe_fit.LobeFit(model, bumped["diffuse"], bumped["specular"], fit.roughness, fit.ior, 0, 0)
+                assert eq4_cost(ti, tr, lobe_fit.evaluate_preview(other, l, v), ref) > best
+        assert fit.rrmse_glossy < 0.25, fit
