@@ -55,7 +55,7 @@ class ExportJob:
 
         if model not in self.fits:
             params = self.rgb_parameters(model)
-            self.fits[model] = LobeFit.from_dict(memo("lobe", f"{self.artifact_id}/{model}",
+            self.fits[model] = LobeFit.from_dict(memo("lobe-eq4", f"{self.artifact_id}/{model}",
                                                       lambda: fit_preview_lobe(params, model).to_dict()))
         return self.fits[model]
 
