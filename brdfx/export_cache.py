@@ -82,17 +82,13 @@ def material_artifact(material: str, *, spectral: bool = False, plan: str | None
 
 
 def _load_cached(path: Path):
-    """A cached artifact, checked by the SHA-256 of its graph (it was fully validated when it was written);
-    None when it is damaged."""
-    from .artifact import Artifact, MODEL_FILE, read_document, sha256
+    """A cached artifact, loaded and checked like any other (schema, hashes, metadata); None when it does
+    not load (damaged, or written by an older state of brdfx), so it is rebuilt."""
+    from .artifact import load_artifact
 
     try:
-        doc = read_document(path)
-        data = (path / MODEL_FILE).read_bytes()
-        if doc["onnx"]["file"] != MODEL_FILE or sha256(data) != doc["onnx"]["sha256"]:
-            return None
-        return Artifact(path=path, document=doc, onnx_bytes=data)
-    except (BrdfxError, OSError, KeyError, TypeError):
+        return load_artifact(path)
+    except (BrdfxError, OSError):
         return None
 
 
