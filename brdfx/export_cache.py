@@ -5,8 +5,9 @@ A built-in material (``gold``, ``merl/<n>``, ...) or a measurement file is fitte
 a published set (``loew2012/<n>``) is used as it is. The resulting artifact
 (:func:`brdfx.artifact.write_abc_artifact`) is kept under ``$BRDFX_CACHE`` (default
 ``~/.cache/brdfx``) in ``artifacts/<key>.brdfx``, keyed by material, model kind, plan and brdfx version
-(and the content hash of a file), so a second export skips the fit. A cached artifact is checked by the
-SHA-256 of its graph (the full validation ran when it was written); a damaged one is rebuilt. The measurement's provenance is carried into the artifact unchanged.
+(and the content hash of a file), so a second export skips the fit. A cached artifact is loaded and
+checked like any other (:func:`brdfx.artifact.load_artifact`); one that does not load is rebuilt. The
+measurement's provenance is carried into the artifact unchanged.
 """
 
 from __future__ import annotations
