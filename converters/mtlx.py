@@ -66,10 +66,12 @@ def nodegraph_lobe(params: ABCParameters) -> LobeFit:
                    float(glossy_rrmse_by_incidence(ti, tr, pred, ref)["overall"]), relative_rmse(pred, ref))
 
 
-def _color(v: np.ndarray):
-    import MaterialX as mx
-
-    return mx.Color3(*(float(x) for x in v))
+def _set_input(node, name: str, value) -> None:
+    """Set a float or color3 input with 9 significant digits (MaterialX's own formatting keeps 6, which
+    would round published fits such as B = 3.04e6)."""
+    values = np.atleast_1d(np.asarray(value, dtype=np.float64))
+    node.addInput(name, "float" if len(values) == 1 else "color3").setValueString(
+        ", ".join(f"{x:.9g}" for x in values))
 
 
 def material_document(params: ABCParameters, name: str, *, artifact_ref: str | None = None,
@@ -86,24 +88,18 @@ def material_document(params: ABCParameters, name: str, *, artifact_ref: str | N
     fit = openpbr_fit or fit_preview_lobe(params, "open_pbr")
 
     abc = doc.addNode("abc_bsdf", f"abc_{stem}", "BSDF")
-    abc.setInputValue("kd", _color(params.kd))
-    abc.setInputValue("A", _color(params.A))
-    abc.setInputValue("B", float(params.B))
-    abc.setInputValue("C", float(params.C))
-    abc.setInputValue("eta", float(params.eta))
-    abc.setInputValue("k", float(CONVENTIONS[params.convention]))
+    for key, value in (("kd", params.kd), ("A", params.A), ("B", params.B), ("C", params.C),
+                       ("eta", params.eta), ("k", CONVENTIONS[params.convention])):
+        _set_input(abc, key, value)
     surface = doc.addNode("surface", f"SR_{stem}_abc", "surfaceshader")
     surface.setConnectedNode("bsdf", abc)
     m_abc = doc.addMaterialNode(f"M_{stem}_abc", surface)
 
     pbr = doc.addNode("open_pbr_surface", f"SR_{stem}_openpbr", "surfaceshader")
-    pbr.setInputValue("base_weight", 1.0)
-    pbr.setInputValue("base_color", _color(np.clip(fit.diffuse, 0.0, 1.0)))
-    pbr.setInputValue("base_metalness", 0.0)
-    pbr.setInputValue("specular_weight", fit.specular_weight)
-    pbr.setInputValue("specular_color", _color(fit.specular_color))
-    pbr.setInputValue("specular_roughness", float(fit.roughness))
-    pbr.setInputValue("specular_ior", float(fit.ior))
+    for key, value in (("base_weight", 1.0), ("base_color", fit.diffuse), ("base_metalness", 0.0),
+                       ("specular_weight", fit.specular_weight), ("specular_color", fit.specular_color),
+                       ("specular_roughness", fit.roughness), ("specular_ior", fit.ior)):
+        _set_input(pbr, key, value)
     m_pbr = doc.addMaterialNode(f"M_{stem}_openpbr", pbr)
     m_pbr.setDocString(f"OpenPBR fallback fitted to the ABC lobe in-plane: relative RMSE (Eq. 5) "
                        f"{fit.rrmse_glossy:.3f} glossy, {fit.rrmse_all:.3f} over -60..60 deg")

@@ -223,3 +223,10 @@ def test_nodegraph_fallback_computes_the_documented_lobe(loaded, params):
     spec_ng = evaluate_preview(lobe, l, v) - params.kd / np.pi
     if lobe.roughness ** 2 > 0.001:
         np.testing.assert_allclose(spec_ng, spec_abc, rtol=0.02)
+
+
+def test_parameters_are_written_with_full_precision(loaded):
+    p = loew2012_parameters("gold-metallic-paint")
+    abc = loaded.getNode("abc_gold_metallic_paint")
+    assert abc.getInputValue("B") == pytest.approx(p.B, rel=1e-7)
+    np.testing.assert_allclose(tuple(abc.getInputValue("A")), p.A, rtol=1e-7)
