@@ -32,6 +32,7 @@ ALBEDO_ANGLES = 24
 ALBEDO_SAMPLES = 256  # per strategy and view angle
 GGX_ALPHAS = (0.003, 0.03, 0.15, 0.5)
 BACKGROUND = np.array([0.012, 0.012, 0.015])
+CHUNK = 1 << 20  # rows per onnxruntime call
 EXPOSURE = 2.0
 
 
@@ -113,18 +114,23 @@ def directional_albedo(model, n_angles: int = ALBEDO_ANGLES) -> tuple[np.ndarray
 
 
 def _evaluate_rgb(model, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
-    """Linear sRGB f [N, 3]: RGB models directly, spectral ones per wavelength then Eq. 2."""
-    art = model.artifact
+    """Linear sRGB f [N, 3]: RGB models directly, spectral ones per wavelength then Eq. 2 (in chunks)."""
     if "wavelength_nm" not in model.input_names:
-        return model.evaluate_directions(wi, wo).astype(np.float64)
+        return np.concatenate([model.evaluate_directions(wi[k:k + CHUNK], wo[k:k + CHUNK]).astype(np.float64)
+                               for k in range(0, len(wi), CHUNK)])
     from .converters.exr import model_wavelengths
     from .export_cache import srgb_matrix
 
-    wl = model_wavelengths(art)
-    n = len(wi)
-    spectra = model.evaluate_directions(np.repeat(wi, len(wl), axis=0), np.repeat(wo, len(wl), axis=0),
-                                        np.tile(wl, n)).reshape(n, len(wl))
-    return spectra.astype(np.float64) @ srgb_matrix(wl)
+    wl = model_wavelengths(model.artifact)
+    M = srgb_matrix(wl)
+    step = max(1, CHUNK // len(wl))
+    out = []
+    for k in range(0, len(wi), step):
+        a, b = wi[k:k + step], wo[k:k + step]
+        spectra = model.evaluate_directions(np.repeat(a, len(wl), axis=0), np.repeat(b, len(wl), axis=0),
+                                            np.tile(wl, len(a))).reshape(len(a), len(wl))
+        out.append(spectra.astype(np.float64) @ M)
+    return np.concatenate(out)
 
 
 def tone_map(radiance: np.ndarray, exposure: float = EXPOSURE) -> np.ndarray:
@@ -163,8 +169,8 @@ def render(source: str, out_path: str | os.PathLike, size: int = 256) -> Path:
     """Render ``source`` (a material name, measurement file or artifact folder) to a PNG sphere."""
     from .runtime import Model
 
-    if not 16 <= size <= 4096:
-        raise BrdfxError(f"--size {size}: choose 16..4096 pixels")
+    if not 16 <= size <= 2048:
+        raise BrdfxError(f"--size {size}: choose 16..2048 pixels")
     model = Model(resolve_artifact(source))
     return write_png(out_path, tone_map(sphere_radiance(model, size)))
 
