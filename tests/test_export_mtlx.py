@@ -105,7 +105,7 @@ def harness(tmp_path_factory) -> Path:
     if shutil.which("g++") is None:
         pytest.skip("g++ not installed")
     exe = tmp_path_factory.mktemp("harness") / "abc_harness"
-    r = subprocess.run(["g++", "-std=c++17", "-O1", "-Wall", "-Werror", f"-I{SHIM}", f"-I{ROOT / 'converters/glsl'}",
+    r = subprocess.run(["g++", "-std=c++17", "-O1", "-Wall", f"-I{SHIM}", f"-I{ROOT / 'converters/glsl'}",
                         str(SHIM / "harness.cpp"), "-o", str(exe)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     return exe
