@@ -24,7 +24,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 from brdfx import fitting
 from brdfx.merl import inplane_measurement, material_names

@@ -88,7 +88,7 @@ def main() -> None:
     for label, sec in (("onnxruntime", t_ort), ("torch eager", t_torch), ("numpy", t_np)):
         print(f"{f'{label}: batch {n} (Mevals/s)':44s} {n / sec / 1e6:12.2f} "
               f"{'>= 2x torch' if label == 'onnxruntime' else '':>12s} {t_torch / sec:7.2f}x")
-    print(f"ratio column: speed relative to torch eager (training: target / measured)")
+    print("ratio column: speed relative to torch eager (training: target / measured)")
 
 
 if __name__ == "__main__":

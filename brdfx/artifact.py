@@ -28,8 +28,6 @@ import hashlib
 import json
 import math
 import os
-import shutil
-import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -38,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import BrdfxError
+from .fileio import check_folder_replaceable, write_folder
 
 OPSET = 18
 IR_VERSION = 8
@@ -376,27 +375,6 @@ def _now() -> str:
     return datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
 
 
-def _is_artifact_dir(path: Path) -> bool:
-    return path.is_dir() and not path.is_symlink() and (path / DOCUMENT_FILE).is_file()
-
-
-def _install_dir(tmp: Path, out_dir: Path) -> None:
-    """Move the finished temp dir to ``out_dir``, replacing an existing artifact only once complete."""
-    if not out_dir.exists() and not out_dir.is_symlink():
-        os.rename(tmp, out_dir)
-        return
-    if not _is_artifact_dir(out_dir):
-        raise BrdfxError(f"{out_dir}: exists and is not a brdfx artifact; refusing to overwrite it")
-    old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
-    os.rename(out_dir, old / "a")
-    try:
-        os.rename(tmp, out_dir)
-    except OSError:
-        os.rename(old / "a", out_dir)
-        raise
-    shutil.rmtree(old, ignore_errors=True)
-
-
 def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_bytes: bytes, signature: str,
                    model: dict, metrics: dict, provenance: dict,
                    reference_inputs: dict[str, np.ndarray] | None = None,
@@ -416,8 +394,7 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
     source = str(out_dir)
     if kind not in KINDS:
         raise BrdfxError(f"{source}: unknown artifact kind {kind!r} (known: {', '.join(KINDS)})")
-    if out_dir.exists() and not _is_artifact_dir(out_dir):
-        raise BrdfxError(f"{source}: exists and is not a brdfx artifact; refusing to overwrite it")
+    check_folder_replaceable(out_dir, marker=DOCUMENT_FILE, what="a brdfx artifact")
     parsed = parse_onnx(onnx_bytes, f"{source}: ONNX graph")
     if parsed.ir_version > IR_VERSION + 2 or not any(o.domain in ("", "ai.onnx") and o.version == OPSET
                                                       for o in parsed.opset_import):
@@ -475,9 +452,7 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
 
     check_document(document, schema_name(kind), source)
 
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=out_dir.parent))
-    try:
+    def build(tmp: Path) -> None:
         (tmp / MODEL_FILE).write_bytes(final_bytes)
         for extra, data in extra_files.items():
             (tmp / extra).write_bytes(data)
@@ -485,13 +460,8 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
         for entry in tmp.iterdir():
             with open(entry, "rb") as fh:
                 os.fsync(fh.fileno())
-        _install_dir(tmp, out_dir)
-    except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise BrdfxError(f"{source}: cannot write ({exc.strerror or exc})") from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+    write_folder(out_dir, build, marker=DOCUMENT_FILE, what="a brdfx artifact")
     return out_dir
 
 
@@ -673,7 +643,6 @@ def load_artifact(path: str | os.PathLike) -> Artifact:
     """Load and check an artifact directory: document schema, contained paths, hashes, a self-contained
     graph whose ``metadata_props`` match the document."""
     path = Path(path)
-    source = str(path)
     doc = read_document(path)
     with invalid_artifact():
         return _load_checked(path, doc)

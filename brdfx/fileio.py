@@ -1,14 +1,17 @@
-"""Atomic file writes: a temporary file in the target folder, fsync, then rename.
+"""Atomic writes: a temporary file (or folder) beside the target, fsync, then rename.
 
-Nothing half-written is ever left at the target path, and an existing file there is replaced only once
-the new content is complete.
+Nothing half-written is ever left at the target path, and an existing file or folder there is replaced
+only once the new content is complete.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 from .errors import BrdfxError
 
@@ -48,3 +51,54 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     """Write UTF-8 ``text`` to ``path`` atomically."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+T = TypeVar("T")
+
+
+def check_folder_replaceable(target: str | os.PathLike, *, marker: str, what: str) -> None:
+    """Refuse (one line) a ``target`` that exists and is not empty or a folder holding ``marker`` (one this
+    kind of writer made): never replace what the user did not ask to replace."""
+    target = Path(target)
+    if target.is_symlink() or (target.exists() and (
+            not target.is_dir() or (any(target.iterdir()) and not (target / marker).is_file()))):
+        raise BrdfxError(f"{target}: exists and is not {what}; refusing to overwrite it")
+
+
+def write_folder(target: str | os.PathLike, build: Callable[[Path], T], *, marker: str, what: str) -> T:
+    """Run ``build(tmp)`` on a temporary folder beside ``target``, then rename it into place; returns
+    what ``build`` returns.
+
+    An existing ``target`` (see :func:`check_folder_replaceable`) is swapped out only once the new folder
+    is complete; on any failure the temporary folder is removed and ``target`` is left as it was.
+    """
+    target = Path(target)
+    check_folder_replaceable(target, marker=marker, what=what)
+    parent = target.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent))
+    except OSError as exc:
+        raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc})") from None
+    try:
+        result = build(tmp)
+        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700
+        if target.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=parent))
+            os.rename(target, old / "previous")
+            try:
+                os.rename(tmp, target)
+            except OSError:
+                os.rename(old / "previous", target)
+                raise
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.rename(tmp, target)
+    except OSError as exc:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc})") from None
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return result
+

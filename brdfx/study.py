@@ -22,9 +22,7 @@ import csv
 import io
 import json
 import os
-import shutil
 import sys
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -33,6 +31,7 @@ import numpy as np
 
 from .abc_model import ABCParameters, evaluate_inplane
 from .errors import BrdfxError
+from .fileio import write_folder
 from .fitting import FitResult, fit_abc, fit_metrics
 from .measurement import Measurement
 from .plans import BUILTIN_PLANS
@@ -279,39 +278,6 @@ def _safe_stem(name: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in name).strip(".-") or "material"
 
 
-def write_folder(out_dir: str | os.PathLike, build: Callable[[Path], None]) -> Path:
-    """Build a folder of results in a temp folder beside ``out_dir`` and rename it into place.
-
-    An existing ``out_dir`` is replaced only if it is empty or an earlier study folder (it holds
-    ``study.json``); anything else is refused.
-    """
-    out = Path(out_dir)
-    if out.exists() and (not out.is_dir() or (any(out.iterdir()) and not (out / STUDY_MARKER).is_file())):
-        raise BrdfxError(f"{out}: exists and is not a brdfx study folder; refusing to overwrite it")
-    parent = out.parent if str(out.parent) else Path(".")
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    except OSError as exc:
-        raise BrdfxError(f"{out}: cannot write ({exc.strerror or exc})") from None
-    try:
-        build(tmp)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old.", dir=parent))
-            os.replace(out, old / "x")
-            os.replace(tmp, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, out)
-    except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise BrdfxError(f"{out}: cannot write ({exc.strerror or exc})") from None
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return out
-
-
 def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike) -> Path:
     """Write the ablation's PNG figures, ``ablation.md``, ``ablation.csv`` and ``study.json`` into ``out_dir``."""
     rows = table_rows(studies)
@@ -333,7 +299,8 @@ def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike) -> 
                         for st in studies for f in st.fits]}
         (tmp / STUDY_MARKER).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 
-    return write_folder(out_dir, build)
+    write_folder(out_dir, build, marker=STUDY_MARKER, what="a brdfx study folder")
+    return Path(out_dir)
 
 
 # -- DS1 vs the published full-data fits ---------------------------------------------------------------
@@ -414,7 +381,8 @@ def write_comparison(summary: dict, out_dir: str | os.PathLike) -> Path:
         (tmp / STUDY_MARKER).write_text(json.dumps({"study": "merl-vs-published", **summary}, indent=1) + "\n",
                                         encoding="utf-8")
 
-    return write_folder(out_dir, build)
+    write_folder(out_dir, build, marker=STUDY_MARKER, what="a brdfx study folder")
+    return Path(out_dir)
 
 
 def comparison_text(summary: dict) -> str:

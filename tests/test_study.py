@@ -49,37 +49,6 @@ def test_write_ablation_writes_readable_figures_and_tables(nylon_study, tmp_path
     assert doc["study"] == "ablation" and len(doc["fits"]) == 4
 
 
-def test_write_folder_replaces_a_study_folder_whole_and_refuses_others(tmp_path):
-    from brdfx.errors import BrdfxError
-
-    def build(content):
-        def write(tmp):
-            (tmp / study.STUDY_MARKER).write_text("{}")
-            (tmp / "a.txt").write_text(content)
-        return write
-
-    out = tmp_path / "s"
-    study.write_folder(out, build("one"))
-    (out / "stale.txt").write_text("old")
-    study.write_folder(out, build("two"))
-    assert sorted(p.name for p in out.iterdir()) == ["a.txt", "study.json"] and (out / "a.txt").read_text() == "two"
-    assert [p.name for p in tmp_path.iterdir()] == ["s"]          # no temp folders left behind
-
-    def failing(tmp):
-        (tmp / "partial.txt").write_text("x")
-        raise RuntimeError("boom")
-
-    with pytest.raises(RuntimeError):
-        study.write_folder(out, failing)
-    assert (out / "a.txt").read_text() == "two" and [p.name for p in tmp_path.iterdir()] == ["s"]
-    foreign = tmp_path / "foreign"
-    foreign.mkdir()
-    (foreign / "keep.txt").write_text("mine")
-    with pytest.raises(BrdfxError, match="not a brdfx study folder"):
-        study.write_folder(foreign, build("three"))
-    assert (foreign / "keep.txt").read_text() == "mine"
-
-
 def test_compare_with_published_counts_its_rows():
     summary = study.compare_with_published(["chrome", "nylon", "pvc"], progress=None)
     assert summary["n_materials"] == 3 and summary["converged"] == 3

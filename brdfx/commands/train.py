@@ -100,38 +100,14 @@ def _reduced_csv(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _install(tmp, target) -> None:
-    """Rename the finished folder into place, replacing an earlier ``brdfx train`` output only."""
-    import os
-    import shutil
-    import tempfile
-    from pathlib import Path
-
-    from ..errors import BrdfxError
-
-    if target.exists():
-        if not (target / SUMMARY_FILE).is_file():
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise BrdfxError(f"{target}: exists and is not a 'brdfx train' output folder; refusing to overwrite it")
-        old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old.", dir=target.parent))
-        os.rename(target, old / "previous")
-        os.rename(tmp, target)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.rename(tmp, target)
-
-
 def run(args: argparse.Namespace) -> int:
     import json
-    import shutil
-    import tempfile
     from pathlib import Path
 
     from .. import spectral_figures as figs
     from ..artifact import write_abc_artifact, write_artifact
     from ..catalogue import load_measurement
-    from ..errors import BrdfxError
-    from ..fileio import atomic_write_text
+    from ..fileio import atomic_write_text, check_folder_replaceable, write_folder
     from ..mlp import TrainingConfig, require_spectral, table2_split, train_mlp
     from ..spectral_evaluation import compare_spectral_models, reduced_data_study, score_summary, spectral_scores
 
@@ -142,8 +118,7 @@ def run(args: argparse.Namespace) -> int:
     split = table2_split(m)
     name = _safe_name(m.name)
     target = Path(args.output or Path("out") / f"{name}-mlp")
-    if target.exists() and not (target / SUMMARY_FILE).is_file():
-        raise BrdfxError(f"{target}: exists and is not a 'brdfx train' output folder; refusing to overwrite it")
+    check_folder_replaceable(target, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
 
 
     def on_epoch(rec: dict) -> None:
@@ -170,9 +145,7 @@ def run(args: argparse.Namespace) -> int:
         reduced = reduced_data_study(m, config, on_row=lambda r: _status(
             f"  {r['subset']}: {r['n_pairs']} pairs done"))
 
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
-    try:
+    def build(tmp: Path) -> dict:
         files = []
         _status("exporting the MLP to ONNX ...")
         metrics = {**trained.loss_metrics(), **score_summary(scores["mlp"])}
@@ -223,10 +196,9 @@ def run(args: argparse.Namespace) -> int:
         if reduced is not None:
             summary["reduced_study"] = reduced
         atomic_write_text(tmp / SUMMARY_FILE, json.dumps(summary, indent=1) + "\n")
-        _install(tmp, target)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        return summary
+
+    summary = write_folder(target, build, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
