@@ -65,6 +65,16 @@ def check_folder_replaceable(target: str | os.PathLike, *, marker: str, what: st
         raise BrdfxError(f"{target}: exists and is not {what}; refusing to overwrite it")
 
 
+def staging_folder(target: str | os.PathLike) -> Path:
+    """A new private temporary folder beside ``target`` (same file system, so a rename moves it in)."""
+    target = Path(target)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        return Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
+    except OSError as exc:
+        raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc})") from None
+
+
 def write_folder(target: str | os.PathLike, build: Callable[[Path], T], *, marker: str, what: str) -> T:
     """Run ``build(tmp)`` on a temporary folder beside ``target``, then rename it into place; returns
     what ``build`` returns.
@@ -75,11 +85,7 @@ def write_folder(target: str | os.PathLike, build: Callable[[Path], T], *, marke
     target = Path(target)
     check_folder_replaceable(target, marker=marker, what=what)
     parent = target.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=parent))
-    except OSError as exc:
-        raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc})") from None
+    tmp = staging_folder(target)
     try:
         result = build(tmp)
         os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700

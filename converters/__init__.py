@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from brdfx.errors import BrdfxError
+from brdfx.fileio import staging_folder
 
 FORMATS: dict[str, str] = {
     "artifact": "brdfx.converters.artifact",
@@ -127,12 +128,7 @@ def export(source: str | os.PathLike, formats: Iterable[str], out_dir: str | os.
     out_dir = Path(out_dir) if out_dir is not None else Path("out") / job.stem
     if out_dir.exists() and not out_dir.is_dir():
         raise BrdfxError(f"{out_dir}: exists and is not a folder")
-    parent = out_dir.parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", suffix=".tmp", dir=parent))
-    except OSError as exc:
-        raise BrdfxError(f"{out_dir}: cannot write ({exc.strerror or exc})") from None
+    staging = staging_folder(out_dir)
     try:
         entries: list[str] = []
         for name in todo:

@@ -24,15 +24,6 @@ SPECTRAL = ABCParameters(kd=0.05 + 0.1 * (WL - 400) / 300, A=2.0 + np.sin(WL / 4
 PROVENANCE = {"source": "acquired", "instrument": {"name": "virtual GCMS", "serial_number": "VG-000123"}}
 
 
-@pytest.fixture(scope="module", autouse=True)
-def cache(tmp_path_factory):
-    """Keep the derived-results cache of the exports out of the user's ~/.cache."""
-    mp = pytest.MonkeyPatch()
-    mp.setenv("BRDFX_CACHE", str(tmp_path_factory.mktemp("cache")))
-    yield
-    mp.undo()
-
-
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
     root = tmp_path_factory.mktemp("exr")

@@ -26,14 +26,6 @@ ACQUIRED = {"source": "acquired", "operator": "test", "processing": ["Eq. 13"],
 EXPECTED_UNKNOWN = {"ND_abc_bsdf", "ND_surface", "ND_open_pbr_surface_surfaceshader"}
 
 
-@pytest.fixture(scope="module", autouse=True)
-def cache(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("BRDFX_CACHE", str(tmp_path_factory.mktemp("cache")))
-    yield
-    mp.undo()
-
-
 @pytest.fixture(scope="module")
 def published(tmp_path_factory):
     out = tmp_path_factory.mktemp("usd") / "out"
