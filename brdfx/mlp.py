@@ -10,12 +10,15 @@ nodes, output the BRDF (1/sr). Choices the paper leaves open, fixed here:
   the last layer works in log f, so one network spans the peak and the diffuse floor (two to three
   decades). softplus in place of exp was tried: equal on ``gold`` and ten times worse in the glossy
   region on ``gonio`` with gamma = 0.
-* **Loss**: Eq. 6 on f itself, L = 1/N sum exp(-gamma |theta_i - theta_r|) (f_mea - f_pred)^2 with the
-  angles in degrees and gamma = 3 by default, as the paper states. Taken literally, the weight is
-  e^-3 = 0.05 at 1° from the mirror direction and 3·10^-7 at 5°, so the loss is carried by the samples
-  within about 2° of theta_r = theta_i, and the rest of the glossy region and the diffuse region barely
-  constrain the network. ``gamma_unit="rad"`` measures |theta_i - theta_r| in radians instead
-  (gamma = 3/rad = 0.052/°: weight 0.69 at 7°, 0.04 at 60°); ``gamma=0`` is the plain MSE.
+* **Loss**: Eq. 6 on f itself, L = 1/N sum exp(-gamma |theta_i - theta_r|) (f_mea - f_pred)^2, gamma = 3
+  by default. The unit of |theta_i - theta_r| decides what Eq. 6 does. Eq. 6 prints the angles in
+  degrees; taken literally (``gamma_unit="deg"``) the weight is e^-3 = 0.05 at 1° from the mirror
+  direction and 3·10^-7 at 5°, so only the samples within about 2° of theta_r = theta_i train the
+  network, which is then unconstrained across the rest of the glossy and the whole diffuse region (on
+  the simulated gold: median glossy Eq. 5 of 0.39 at 500 nm, curves far off the data away from the peak).
+  The paper's own result for its Gold (Fig. 11: 12 % at 500 nm, with plausible curves in Fig. 10) is
+  what the radian reading gives (0.09 here), so the default is ``gamma_unit="rad"`` (gamma = 3/rad =
+  0.052/°: weight 0.69 at 7°, 0.04 at 60°); ``gamma=0`` is the plain MSE.
 * **Optimiser**: Adam, learning rate 0.01 decayed exponentially by ``lr_decay`` (0.95) after every
   epoch (0.01 -> 2.3·10^-3 in the 30th epoch); minibatches of 256 shuffled samples; 30 epochs.
 * **Split** (Table 2): test incident angles -50, -35, -20, -5, 10, 25, 40, 55°; training on every other
@@ -60,7 +63,7 @@ class TrainingConfig:
     """Hyper-parameters of one training run (defaults: the paper's, plus the choices listed above)."""
 
     gamma: float = 3.0
-    gamma_unit: str = "deg"
+    gamma_unit: str = "rad"
     epochs: int = 30
     seed: int = 0
     learning_rate: float = 0.01
@@ -127,9 +130,9 @@ def flatten_samples(measurement: Measurement) -> tuple[np.ndarray, np.ndarray, n
     return ti, tr, lam, measurement.values.reshape(-1)
 
 
-def eq6_weights(theta_i_deg: np.ndarray, theta_r_deg: np.ndarray, gamma: float, unit: str = "deg") -> np.ndarray:
+def eq6_weights(theta_i_deg: np.ndarray, theta_r_deg: np.ndarray, gamma: float, unit: str) -> np.ndarray:
     """The Eq. 6 sample weight exp(-gamma |theta_i - theta_r|), the angle difference in ``unit``
-    (``deg`` as the paper states, or ``rad``)."""
+    (``deg`` as Eq. 6 prints it, or ``rad``; see the module docstring)."""
     diff = np.abs(np.asarray(theta_i_deg, np.float64) - np.asarray(theta_r_deg, np.float64))
     return np.exp(-gamma * diff * GAMMA_UNITS[unit])
 

@@ -25,7 +25,7 @@ def sweep(materials: list[str], gammas: list[float], epochs: int = 30, seed: int
         m = simulate(name)
         split = table2_split(m)
         for gamma in gammas:
-            trained = train_mlp(m, TrainingConfig(gamma=gamma, epochs=epochs, seed=seed), split=split)
+            trained = train_mlp(m, TrainingConfig(gamma=gamma, gamma_unit="deg", epochs=epochs, seed=seed), split=split)
             s = spectral_scores(split.test, trained.predict_measurement(split.test))
             rows.append({"material": name, "gamma_per_deg": gamma, "best_epoch": trained.best_epoch,
                          **{k: s[k] for k in ("glossy_median", "glossy_overall", "all_overall")}})

@@ -61,14 +61,14 @@ def test_eq6_loss_matches_a_hand_computation():
     gamma = 3.0
     hand = sum(math.exp(-gamma * abs(a - b)) * (m - p) ** 2 for a, b, m, p in zip(ti, tr, f_mea, f_pred)) / 4
     # weights at 0 and 1 degree from the mirror direction: 1 and e^-3
-    w = mlp.eq6_weights(ti, tr, gamma)
+    w = mlp.eq6_weights(ti, tr, gamma, "deg")
     assert w[0] == 1.0 and w[1] == pytest.approx(math.exp(-3.0), rel=1e-15)
     assert mlp.eq6_weights([0.0], [1.0], 3.0, "rad")[0] == pytest.approx(math.exp(-3.0 * math.pi / 180), rel=1e-15)
     loss = mlp.eq6_loss(torch.tensor(f_pred), torch.tensor(f_mea), torch.tensor(w))
     assert float(loss) == pytest.approx(hand, rel=1e-14)
     assert hand == pytest.approx((1.0 + 0.25 * math.exp(-3) + 0.04 * math.exp(-15) + 0.2025 * math.exp(-135)) / 4,
                                  rel=1e-12)
-    assert float(mlp.eq6_loss(torch.tensor(f_pred), torch.tensor(f_mea), torch.tensor(mlp.eq6_weights(ti, tr, 0.0)))) == \
+    assert float(mlp.eq6_loss(torch.tensor(f_pred), torch.tensor(f_mea), torch.tensor(mlp.eq6_weights(ti, tr, 0.0, "deg")))) == \
         pytest.approx(np.mean((f_mea - f_pred) ** 2), rel=1e-14)
 
 
@@ -103,7 +103,7 @@ def test_short_training_reduces_the_loss_and_keeps_the_best_test_epoch(trained):
     untrained = mlp.build_network(float(split.train.values.max()), seed=0)
     with torch.no_grad():
         pred0 = untrained(*(torch.as_tensor(a.astype(np.float32)) for a in (ti, tr, lam)))[:, 0].numpy()
-    w = mlp.eq6_weights(ti, tr, 3.0)
+    w = mlp.eq6_weights(ti, tr, 3.0, FAST.gamma_unit)
     loss0 = float(np.mean(w * (f - pred0) ** 2))
     assert trained.history[-1]["train_loss"] < 0.5 * loss0
     best = min(trained.history, key=lambda h: h["test_loss"])
@@ -111,7 +111,7 @@ def test_short_training_reduces_the_loss_and_keeps_the_best_test_epoch(trained):
     # the kept weights are those of the best epoch: recompute its test loss from the network
     tt, tr2, tl, tf = mlp.flatten_samples(split.test)
     pred = trained.predict(tt, tr2, tl)
-    loss = float(np.mean(mlp.eq6_weights(tt, tr2, 3.0) * (tf - pred) ** 2))
+    loss = float(np.mean(mlp.eq6_weights(tt, tr2, 3.0, FAST.gamma_unit) * (tf - pred) ** 2))
     assert loss == pytest.approx(best["test_loss"], rel=1e-4)
 
 
@@ -187,3 +187,8 @@ def test_gamma_sweep_example_runs(capsys):
     module.main(["--materials", "gold", "--gammas", "3", "--epochs", "1"])
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 2 and lines[1].split()[:3] == ["gold", "3", "1"]
+
+
+def test_default_eq6_reads_the_angle_difference_in_radians():
+    assert mlp.TrainingConfig().gamma == 3.0 and mlp.TrainingConfig().gamma_unit == "rad"
+    assert mlp.eq6_weights([30.0], [37.0], 3.0, "rad")[0] == pytest.approx(math.exp(-3.0 * math.radians(7.0)))

@@ -22,8 +22,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("material", help="a spectral material: gold, gonio, cn, mag, or a spectral measurement file")
     parser.add_argument("--gamma", type=float, default=3.0,
                         help="Eq. 6 weight exp(-gamma |theta_i - theta_r|) (default 3; 0 = plain MSE)")
-    parser.add_argument("--gamma-unit", choices=["deg", "rad"], default="deg",
-                        help="unit of |theta_i - theta_r| in Eq. 6: deg (the paper's statement, default) or rad")
+    parser.add_argument("--gamma-unit", choices=["deg", "rad"], default="rad",
+                        help="unit of |theta_i - theta_r| in Eq. 6: rad (default; reproduces the paper's reported "
+                             "accuracy) or deg (Eq. 6 as printed: only samples within ~2° of the mirror train)")
     parser.add_argument("--epochs", type=int, default=30, help="training epochs (default 30)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the initial weights and shuffling (default 0)")
     parser.add_argument("--batch-size", type=int, default=256, help="minibatch size (default 256)")
