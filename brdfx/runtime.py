@@ -90,37 +90,58 @@ class Model:
             raise BrdfxError(f"{self.artifact.name}: wavelength {bad:g} nm is outside the model's "
                              f"{lo:g}-{hi:g} nm")
 
+    def _rows(self, **arrays: np.ndarray) -> int:
+        """The common row count of per-row inputs (length 1 broadcasts); a one-line error otherwise."""
+        lengths = {k: len(v) for k, v in arrays.items()}
+        n = max(lengths.values())
+        if any(m not in (1, n) for m in lengths.values()):
+            raise BrdfxError(f"{self.artifact.name}: inputs of different lengths cannot be paired "
+                             f"({', '.join(f'{k} {m}' for k, m in lengths.items())})")
+        return n
+
     def evaluate_directions(self, wi: np.ndarray, wo: np.ndarray, wavelength_nm=None) -> np.ndarray:
-        """f [N, C] for unit directions [N, 3] (direction signature only)."""
+        """f [N, C] for unit directions [N, 3] (direction signature only).
+
+        Rows broadcast: one direction pair with N wavelengths gives a spectrum, one wavelength serves N pairs.
+        """
         if self.artifact.signature != "direction":
             raise BrdfxError(f"{self.artifact.name}: an {self.artifact.signature} model takes angles, not directions "
                              f"(use evaluate_inplane)")
         wi = np.atleast_2d(np.asarray(wi, dtype=np.float32))
         wo = np.atleast_2d(np.asarray(wo, dtype=np.float32))
-        if wi.shape != wo.shape:
-            wi, wo = (np.ascontiguousarray(a) for a in np.broadcast_arrays(wi, wo))
-        inputs = {"wi": wi, "wo": wo}
         if "wavelength_nm" in self.input_names:
             if wavelength_nm is None:
                 raise BrdfxError(f"{self.artifact.name}: a spectral model needs wavelength_nm")
-            inputs["wavelength_nm"] = np.ascontiguousarray(
-                np.broadcast_to(np.asarray(wavelength_nm, dtype=np.float32), (len(wi),)))
+            wl = np.atleast_1d(np.asarray(wavelength_nm, dtype=np.float32))
+            n = self._rows(wi=wi, wo=wo, wavelength_nm=wl)
+            wl = np.ascontiguousarray(np.broadcast_to(wl, (n,)))
         elif wavelength_nm is not None:
             raise BrdfxError(f"{self.artifact.name}: an RGB model takes no wavelength")
+        else:
+            n = self._rows(wi=wi, wo=wo)
+        if wi.ndim == 2 and wo.ndim == 2 and wi.shape[1:] == wo.shape[1:]:
+            wi, wo = (np.ascontiguousarray(np.broadcast_to(a, (n, *a.shape[1:]))) for a in (wi, wo))
+        inputs = {"wi": wi, "wo": wo}
+        if "wavelength_nm" in self.input_names:
+            inputs["wavelength_nm"] = wl
         return self.evaluate(**inputs)
 
     def evaluate_inplane(self, theta_i_deg, theta_r_deg, wavelength_nm=None) -> np.ndarray:
         """f [N, C] at signed in-plane angles in degrees (both signatures)."""
-        ti, tr = np.broadcast_arrays(np.atleast_1d(np.asarray(theta_i_deg, dtype=np.float64)),
-                                     np.atleast_1d(np.asarray(theta_r_deg, dtype=np.float64)))
+        rows = {"theta_i_deg": np.atleast_1d(np.asarray(theta_i_deg, dtype=np.float64)),
+                "theta_r_deg": np.atleast_1d(np.asarray(theta_r_deg, dtype=np.float64))}
+        if wavelength_nm is not None:
+            rows["wavelength_nm"] = np.atleast_1d(np.asarray(wavelength_nm, dtype=np.float64))
+        n = self._rows(**rows)
+        rows = {k: np.ascontiguousarray(np.broadcast_to(v, (n,))) for k, v in rows.items()}
         if self.artifact.signature == "direction":
             from .geometry import inplane_directions
 
-            return self.evaluate_directions(*inplane_directions(ti, tr), wavelength_nm=wavelength_nm)
+            return self.evaluate_directions(*inplane_directions(rows["theta_i_deg"], rows["theta_r_deg"]),
+                                            wavelength_nm=rows.get("wavelength_nm"))
         if wavelength_nm is None:
             raise BrdfxError(f"{self.artifact.name}: an in-plane model needs wavelength_nm")
-        wl = np.ascontiguousarray(np.broadcast_to(np.asarray(wavelength_nm, dtype=np.float64), ti.shape))
-        return self.evaluate(theta_i_deg=ti, theta_r_deg=tr, wavelength_nm=wl)
+        return self.evaluate(**rows)
 
 
 def load(path: str | os.PathLike, threads: int | None = None) -> Model:

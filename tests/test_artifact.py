@@ -133,6 +133,30 @@ def test_spectral_artifact_refuses_wavelengths_outside_its_table(tmp_path):
         model.evaluate_inplane(30, 30)
 
 
+def test_rows_broadcast_between_angles_directions_and_wavelengths(tmp_path):
+    """A single geometry pairs with N wavelengths and vice versa; other length mismatches are BrdfxError."""
+    wl = np.arange(400.0, 701.0, 10.0)
+    params = abc_model.ABCParameters(kd=np.linspace(0.05, 0.4, 31), A=np.linspace(3, 1, 31), B=2e4, C=0.9, eta=1.5,
+                                     channels=tuple(f"{w:g}nm" for w in wl), wavelengths_nm=wl)
+    model = runtime.load(artifact.write_abc_artifact(params, tmp_path / "s.brdfx", name="s"))
+    spectrum = model.evaluate_inplane(30, 30, [400, 550, 700])
+    full = abc_model.evaluate_inplane(params, [30], [30])[0]
+    np.testing.assert_allclose(spectrum[:, 0], full[[0, 15, 30]], rtol=1e-4)
+    np.testing.assert_allclose(model.evaluate_directions([[0, 0, 1]], [[0.6, 0, 0.8]], [400, 550, 700])[:, 0],
+                               abc_model.evaluate(params, [[0, 0, 1]], [[0.6, 0, 0.8]])[0, [0, 15, 30]], rtol=1e-4)
+    for call in (lambda: model.evaluate_inplane([30, 40], 30, [400, 550, 700]),
+                 lambda: model.evaluate_inplane([30, 40], [30, 40, 50], 500),
+                 lambda: model.evaluate_directions([[0, 0, 1]] * 2, [[0, 0, 1]] * 3, 500)):
+        with pytest.raises(BrdfxError, match="cannot be paired"):
+            call()
+    mlp = brdfx.load(artifact.write_artifact(tmp_path / "m.brdfx", name="m", kind="mlp", onnx_bytes=inplane_graph(),
+                                             signature="in-plane", model=MLP_MODEL, metrics={},
+                                             provenance={"source": "simulated"}))
+    np.testing.assert_allclose(mlp.evaluate_inplane(30, 20, [500, 600]), [[0.51], [0.61]], rtol=1e-6)
+    with pytest.raises(BrdfxError, match="cannot be paired"):
+        mlp.evaluate_inplane([30, 40], [20, 30, 40], [500, 600])
+
+
 def test_generic_write_artifact_in_plane_signature(tmp_path):
     out = artifact.write_artifact(tmp_path / "m.brdfx", name="mlp-test", kind="mlp", onnx_bytes=inplane_graph(),
                                   signature="in-plane", model=MLP_MODEL, metrics={"rrmse": 0.05},

@@ -11,7 +11,7 @@ import numpy as np
 import onnx
 import pytest
 
-from brdfx import abc_model, artifact, published, schemas_registry
+from brdfx import abc_model, artifact, geometry, published, schemas_registry
 from brdfx.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -188,6 +188,23 @@ def test_eval_spectral_wavelength(spectral_dir, capsys):
     assert header == "theta_i,theta_r,wavelength_nm,f"
     assert main(["eval", str(spectral_dir), "--theta-i", "30", "--theta-r", "30", "--wavelength", "800"]) == 2
     assert "outside the model's 400-700 nm" in capsys.readouterr().err
+
+
+def test_eval_one_geometry_at_several_wavelengths(spectral_dir, capsys):
+    """One in-plane pair or direction pair with N wavelengths is a spectrum (N rows); unequal lists are exit 2."""
+    art = artifact.load_artifact(spectral_dir)
+    wl = np.array([450.0, 550.0, 650.0])
+    assert main(["eval", str(spectral_dir), "--theta-i", "30", "--theta-r", "30", "--wavelength", "450,550,650"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [line.split(",")[:3] for line in lines[1:]] == [["30", "30", "450"], ["30", "30", "550"], ["30", "30", "650"]]
+    l, v = (np.repeat(d, 3, axis=0) for d in geometry.inplane_directions(np.array([30.0]), np.array([30.0])))
+    np.testing.assert_allclose([float(line.split(",")[-1]) for line in lines[1:]],
+                               artifact.abc_float64(art.abc_parameters(), l, v, wl)[:, 0], rtol=1e-4)
+    assert main(["eval", str(spectral_dir), "--wi", "0,0,1", "--wo", "0.6,0,0.8", "--wavelength", "450,550,650"]) == 0
+    assert len(capsys.readouterr().out.strip().splitlines()) == 4
+    assert main(["eval", str(spectral_dir), "--theta-i", "30,40", "--theta-r", "30", "--wavelength", "450,550,650"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot be paired" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_eval_csv_with_wavelength_column(spectral_dir, tmp_path, capsys):

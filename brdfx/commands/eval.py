@@ -112,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
         raise BrdfxError(f"{args.input}: needs columns {','.join(DIRECTION_COLUMNS)} or {','.join(ANGLE_COLUMNS)}")
     n = len(f)
     if wavelength is not None:
-        inputs["wavelength_nm"] = np.broadcast_to(wavelength, (n,))
+        inputs["wavelength_nm"] = wavelength
+    inputs = {k: np.broadcast_to(v, (n,)) for k, v in inputs.items()}
     channels = model.artifact.document["model"].get("parameters", {}).get("channels", [])
     names = [f"f_{c}" for c in channels] if f.shape[1] > 1 and len(channels) == f.shape[1] else (
         ["f"] if f.shape[1] == 1 else [f"f_{i}" for i in range(f.shape[1])])
