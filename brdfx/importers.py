@@ -289,7 +289,7 @@ def _gcms_from_table(table: _CsvTable) -> Measurement:
     if np.any(samples == ""):
         raise BrdfxError(f"{path}: line {table.lines[np.argmax(samples == '')]}: column 'sample' is empty")
     is_white = np.char.upper(samples) == REFERENCE_WHITE_ID
-    materials = sorted(set(samples[~is_white]))
+    materials = sorted({str(s) for s in samples[~is_white]})
     if not materials:
         raise BrdfxError(f"{path}: only reference-white rows (sample {REFERENCE_WHITE_ID}), no material rows")
     if len(materials) > 1:

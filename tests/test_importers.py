@@ -61,6 +61,8 @@ def test_gcms_crops_to_60_degrees_and_400_700_nm_and_applies_eq13(tmp_path):
     ti, tr = m.theta_i[:, None], m.theta_r[:, None]
     expected = 0.79 / np.pi * beta_material(ti, tr, w) / beta_white(ti, tr, w)  # Eq. 13, same geometry
     np.testing.assert_allclose(m.values, expected, rtol=1e-13)
+    assert type(m.name) is str and repr(m.name) == "'gold'"  # not numpy's str_ (shown by brdfx info)
+    assert type(m.provenance["sample"]["id"]) is str
     prov = m.provenance
     assert prov["source"] == "imported" and prov["file"] == "gold.csv" and prov["format"] == "gcms-csv"
     assert prov["instrument"]["name"] == "Murakami GCMS-3B" and prov["operator"] == "A. Tester"
