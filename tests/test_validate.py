@@ -207,6 +207,17 @@ def test_eval_one_geometry_at_several_wavelengths(spectral_dir, capsys):
     assert "cannot be paired" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
+def test_eval_refuses_an_invalid_artifact_as_unusable_input(abc_dir, tmp_path, capsys):
+    """Like export and render: an artifact that fails validation is bad input, exit 2 (1 is validate's 'invalid')."""
+    bad = copy_of(abc_dir, tmp_path)
+    data = bytearray((bad / "model.onnx").read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    (bad / "model.onnx").write_bytes(bytes(data))
+    assert main(["eval", str(bad), "--theta-i", "30", "--theta-r", "30"]) == 2
+    err = capsys.readouterr().err
+    assert "does not match its SHA-256" in err and len(err.strip().splitlines()) == 1
+
+
 def test_eval_csv_with_wavelength_column(spectral_dir, tmp_path, capsys):
     (tmp_path / "in.csv").write_text("wi_x,wi_y,wi_z,wo_x,wo_y,wo_z,wavelength_nm\n0,0,1,0.6,0,0.8,450\n0,0,1,0,0,1,700\n")
     assert main(["eval", str(spectral_dir), "--input", str(tmp_path / "in.csv")]) == 0

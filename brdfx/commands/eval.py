@@ -82,7 +82,10 @@ def run(args: argparse.Namespace) -> int:
     from ..fileio import atomic_write_text
     from ..runtime import load
 
-    model = load(args.artifact)
+    try:
+        model = load(args.artifact)
+    except BrdfxError as exc:  # an artifact that fails validation is unusable input here (exit 2, as export/render)
+        raise BrdfxError(str(exc)) from None
     wavelength = _numbers(args.wavelength, "--wavelength") if args.wavelength else None
     if args.input:
         if args.wi or args.wo or args.theta_i or args.theta_r:
