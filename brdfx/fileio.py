@@ -65,6 +65,25 @@ def check_folder_replaceable(target: str | os.PathLike, *, marker: str, what: st
         raise BrdfxError(f"{target}: exists and is not {what}; refusing to overwrite it")
 
 
+def check_folder_writable(target: str | os.PathLike, *, marker: str, what: str) -> None:
+    """Before long work: refuse a ``target`` that :func:`write_folder` would refuse or could not create.
+
+    Probes the nearest existing ancestor with a temporary folder (removed at once), so nothing is left
+    behind and a bad ``-o`` is reported in a second, not after the work.
+    """
+    target = Path(target)
+    check_folder_replaceable(target, marker=marker, what=what)
+    ancestor = target.absolute().parent
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise BrdfxError(f"{target}: cannot write ({ancestor} is not a folder)")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".probe", dir=ancestor))
+    except OSError as exc:
+        raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc})") from None
+
+
 def staging_folder(target: str | os.PathLike) -> Path:
     """A new private temporary folder beside ``target`` (same file system, so a rename moves it in)."""
     target = Path(target)

@@ -31,7 +31,7 @@ import numpy as np
 
 from .abc_model import ABCParameters, evaluate_inplane
 from .errors import BrdfxError
-from .fileio import write_folder
+from .fileio import check_folder_writable, write_folder
 from .fitting import FitResult, fit_abc, fit_metrics
 from .measurement import Measurement
 from .plans import BUILTIN_PLANS
@@ -39,6 +39,7 @@ from .plans import BUILTIN_PLANS
 FIGURE_INCIDENT_ANGLES = (0.0, 30.0, 45.0, 60.0)
 PUBLISHED = "loew2012"
 STUDY_MARKER = "study.json"
+STUDY_FOLDER = "a brdfx study folder"
 
 
 @dataclass
@@ -278,6 +279,12 @@ def _safe_stem(name: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in name).strip(".-") or "material"
 
 
+def check_output(out_dir: str | os.PathLike) -> None:
+    """Refuse, before any fitting, an output folder that :func:`write_ablation`/:func:`write_comparison`
+    could not write or must not replace."""
+    check_folder_writable(out_dir, marker=STUDY_MARKER, what=STUDY_FOLDER)
+
+
 def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike) -> Path:
     """Write the ablation's PNG figures, ``ablation.md``, ``ablation.csv`` and ``study.json`` into ``out_dir``."""
     rows = table_rows(studies)
@@ -299,7 +306,7 @@ def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike) -> 
                         for st in studies for f in st.fits]}
         (tmp / STUDY_MARKER).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 
-    write_folder(out_dir, build, marker=STUDY_MARKER, what="a brdfx study folder")
+    write_folder(out_dir, build, marker=STUDY_MARKER, what=STUDY_FOLDER)
     return Path(out_dir)
 
 
@@ -381,7 +388,7 @@ def write_comparison(summary: dict, out_dir: str | os.PathLike) -> Path:
         (tmp / STUDY_MARKER).write_text(json.dumps({"study": "merl-vs-published", **summary}, indent=1) + "\n",
                                         encoding="utf-8")
 
-    write_folder(out_dir, build, marker=STUDY_MARKER, what="a brdfx study folder")
+    write_folder(out_dir, build, marker=STUDY_MARKER, what=STUDY_FOLDER)
     return Path(out_dir)
 
 

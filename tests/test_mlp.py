@@ -168,6 +168,15 @@ def test_no_training_or_no_test_angles_is_refused(tmp_path, capsys):
     _one_line_error(capsys, ["train", str(path), "-o", str(tmp_path / "o")], "nothing to test on")
 
 
+def test_unwritable_output_is_refused_before_training(tmp_path, capsys):
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    assert main(["train", "gold", "-o", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot write" in err and "training" not in err, err  # refused before any epoch (no progress bar)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
+
+
 def test_non_finite_input_and_bad_options_are_refused(tmp_path, capsys):
     csv = tmp_path / "nan.csv"
     csv.write_text("theta_i,theta_r,400nm,410nm\n0,0,0.1,0.2\n10,10,nan,0.2\n")

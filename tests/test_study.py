@@ -91,3 +91,12 @@ def test_study_refuses_an_output_that_is_a_file(tmp_path, capsys):
     assert main(["study", "merl-vs-published", "pvc", "-o", str(target)]) == 2
     assert "not a brdfx study folder" in capsys.readouterr().err
     assert target.read_text() == "x"
+
+
+def test_study_refuses_an_unwritable_output_before_fitting(tmp_path, capsys):
+    blocker = tmp_path / "file.txt"
+    blocker.write_text("x")
+    assert main(["study", "ablation", "merl/nylon", "-o", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot write" in err, err  # no progress lines: no fit was run
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]

@@ -31,6 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from ..plans import get_plan
 
     out = args.output or f"out/study-{args.study}"
+    study.check_output(out)
     if args.study == "ablation":
         if not args.materials:
             raise BrdfxError("study ablation: name at least one material (e.g. gold merl/tungsten-carbide)")

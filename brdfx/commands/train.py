@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     from .. import spectral_figures as figs
     from ..artifact import write_abc_artifact, write_artifact
     from ..catalogue import load_measurement
-    from ..fileio import atomic_write_text, check_folder_replaceable, write_folder
+    from ..fileio import atomic_write_text, check_folder_writable, write_folder
     from ..mlp import TrainingConfig, require_spectral, table2_split, train_mlp
     from ..spectral_evaluation import compare_spectral_models, reduced_data_study, score_summary, spectral_scores
 
@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     split = table2_split(m)
     name = _safe_name(m.name)
     target = Path(args.output or Path("out") / f"{name}-mlp")
-    check_folder_replaceable(target, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
+    check_folder_writable(target, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
 
 
     def on_epoch(rec: dict) -> None:
