@@ -176,14 +176,14 @@ def render(source: str, out_path: str | os.PathLike, size: int = 256) -> Path:
 
 
 def resolve_artifact(source: str):
-    """An artifact folder as it is, or the (cached) RGB ABC artifact of a material name or file."""
+    """An artifact folder (after every check of ``brdfx validate``), or the (cached) RGB ABC artifact of a material name or file."""
     from .export_cache import material_artifact, names_an_artifact
 
     if names_an_artifact(source):
-        from .artifact import load_artifact
+        from .validate import validated_artifact
 
         try:
-            return load_artifact(source)
+            return validated_artifact(source)
         except BrdfxError as exc:
             raise BrdfxError(str(exc)) from None
     return material_artifact(source)

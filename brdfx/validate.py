@@ -116,17 +116,28 @@ def replay(model) -> list[str]:
     return checks
 
 
-def validate_artifact(path: Path) -> Report:
+def validated_artifact(path: str | Path, checks: list[str] | None = None):
+    """The :class:`brdfx.artifact.Artifact` at ``path`` after every check of ``brdfx validate`` (the
+    names of the checks passed are appended to ``checks``); BrdfxError (exit code 1 when invalid) otherwise.
+
+    Converters and the renderer take a user's artifact through this, so files are never made from an
+    artifact whose graph, parameters and reference pairs disagree.
+    """
     from .artifact import invalid_artifact, load_artifact
     from .runtime import Model
 
-    report = Report(str(path))
+    checks = [] if checks is None else checks
     artifact = load_artifact(path)
-    report.kind = artifact.kind
-    report.checks += ["json", "schema", "paths", "sha256"]
+    checks += ["json", "schema", "paths", "sha256"]
     with invalid_artifact():
-        report.checks += check_graph(artifact)
-        report.checks += replay(Model(artifact))
+        checks += check_graph(artifact)
+        checks += replay(Model(artifact))
+    return artifact
+
+
+def validate_artifact(path: Path) -> Report:
+    report = Report(str(path))
+    report.kind = validated_artifact(path, report.checks).kind
     return report
 
 

@@ -82,17 +82,17 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
     """The job for an artifact folder, or for a material name / measurement file (fitted and cached).
 
     With ``require_spectral`` a source without spectral data is refused before anything is fitted.
-    An artifact that fails validation is unusable input here (exit code 2).
+    An artifact that fails validation (any check of ``brdfx validate``) is unusable input here (exit code 2).
     """
     from brdfx import export_cache
 
     options = dict(options or {})
     path = Path(source)
     if export_cache.names_an_artifact(source):
-        from brdfx.artifact import load_artifact
+        from brdfx.validate import validated_artifact
 
         try:
-            art = load_artifact(path)
+            art = validated_artifact(path)
         except BrdfxError as exc:
             raise BrdfxError(str(exc)) from None
         stem = export_cache.material_stem(art.name)

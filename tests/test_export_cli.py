@@ -97,6 +97,43 @@ def test_an_artifact_that_fails_validation(tmp_path, capsys):
     assert "unknown artifact kind" in _err_line(capsys)
 
 
+def test_an_artifact_whose_hash_matches_but_replay_fails_is_refused(tmp_path, capsys):
+    """Every check of brdfx validate applies, not only the hash: a re-hashed altered graph, and parameters
+    edited in the document, are refused by export and render (exit 2, nothing written)."""
+    import hashlib
+
+    import onnx
+    from onnx import numpy_helper
+
+    assert main(["export", "loew2012/nylon", "--format", "artifact", "-o", "src"]) == 0
+    capsys.readouterr()
+    art = tmp_path / "src" / "nylon.brdfx"
+    model = onnx.load(art / "model.onnx")
+    tensor = next(t for t in model.graph.initializer if numpy_helper.to_array(t).dtype == np.float32
+                  and numpy_helper.to_array(t).size >= 3)
+    tensor.CopyFrom(numpy_helper.from_array(numpy_helper.to_array(tensor) * np.float32(1.5), tensor.name))
+    data = model.SerializeToString()
+    (art / "model.onnx").write_bytes(data)
+    doc = json.loads((art / "artifact.json").read_text())
+    doc["onnx"]["sha256"], doc["onnx"]["size_bytes"] = hashlib.sha256(data).hexdigest(), len(data)
+    (art / "artifact.json").write_text(json.dumps(doc))
+    assert main(["export", str(art), "--format", "usd", "-o", "o"]) == 2
+    assert "reference pair" in _err_line(capsys)
+    assert main(["render", str(art), "-o", "x.png", "--size", "32"]) == 2
+    assert "reference pair" in _err_line(capsys)
+    assert not (tmp_path / "o").exists() and not (tmp_path / "x.png").exists()
+
+    assert main(["export", "loew2012/nylon", "--format", "artifact", "-o", "src2"]) == 0
+    capsys.readouterr()
+    art = tmp_path / "src2" / "nylon.brdfx"
+    doc = json.loads((art / "artifact.json").read_text())
+    doc["model"]["parameters"]["B"] *= 3
+    (art / "artifact.json").write_text(json.dumps(doc))
+    assert main(["export", str(art), "--format", "mtlx", "-o", "o"]) == 2
+    assert "float64 ABC model" in _err_line(capsys)
+    assert not (tmp_path / "o").exists()
+
+
 def test_existing_files_are_never_overwritten_without_force(tmp_path, capsys):
     out = tmp_path / "o"
     out.mkdir()
