@@ -9,13 +9,17 @@ the BRDF, the raw band counts are kept in ``Measurement.raw``, and the provenanc
 instrument as the device reported it, the plan, the sample, the operator and the start and end times.
 
 A run stopped by a disconnect, timeout or Ctrl-C leaves its journal; ``resume=True`` checks that the
-same device (serial number), plan and settings are in use and continues with the first reading not on
-disk, so the result equals an uninterrupted run's.
+same device (serial number, description, noise model of a simulated one), plan, settings, sample and
+operator are in use and continues with the first reading not on disk, so the result equals an
+uninterrupted run's. An existing output file is never replaced unless ``overwrite=True`` (or the run
+is a resumed one, whose journal is the output's own), and a bad output path is refused before the
+first reading.
 """
 
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import sys
 import time
 from dataclasses import dataclass
@@ -69,6 +73,20 @@ def _header(instrument: Instrument, plan: Plan, device: str, grid: np.ndarray, s
     }
 
 
+def check_output(output: Path, *, resume: bool, overwrite: bool) -> None:
+    """Refuse, before the first reading, an output the run cannot write or must not replace."""
+    folder = output.parent
+    if not folder.exists():
+        raise BrdfxError(f"{output}: the folder {folder} does not exist")
+    if not folder.is_dir():
+        raise BrdfxError(f"{output}: {folder} is not a folder")
+    if output.is_dir():
+        raise BrdfxError(f"{output}: is a folder; give the measurement a file name, e.g. {output / 'gold.meas'}")
+    if output.exists() and not (resume or overwrite):
+        raise BrdfxError(f"{output}: exists (an earlier measurement?); choose another output or pass "
+                         f"--overwrite to replace it")
+
+
 def _check_resumable(state: JournalState, fresh: dict, path: Path) -> None:
     old = state.header
     for key, what in (("serial_number", "device serial"), ("plan", "plan"), ("pairs", "plan pairs"),
@@ -78,6 +96,18 @@ def _check_resumable(state: JournalState, fresh: dict, path: Path) -> None:
             shown = "" if key in ("pairs", "wavelengths_nm", "pixel_wavelengths_nm") else \
                 f" ({old.get(key)} in the journal, {fresh[key]} now)"
             raise BrdfxError(f"{path}: cannot resume with a different {what}{shown}")
+    for key, what in (("sample_id", "sample id"), ("operator", "operator")):
+        if fresh[key] is not None and old.get(key) != fresh[key]:
+            raise BrdfxError(f"{path}: cannot resume with a different {what} ({old.get(key)} in the journal, "
+                             f"{fresh[key]} now)")
+    before, now = old.get("instrument", {}), json.loads(json.dumps(fresh["instrument"]))
+    if before.get("noise_model") != now.get("noise_model"):
+        raise BrdfxError(f"{path}: cannot resume with a different noise model ({before.get('noise_model')} in "
+                         f"the journal, {now.get('noise_model')} now)")
+    changed = sorted(key for key in before.keys() | now.keys() if before.get(key) != now.get(key))
+    if changed:
+        raise BrdfxError(f"{path}: cannot resume: the instrument describes itself differently now "
+                         f"({', '.join(changed)})")
 
 
 def _read(instrument: Instrument, journal: Journal, resampler: BandResampler, record: dict) -> dict:
@@ -91,9 +121,15 @@ def _read(instrument: Instrument, journal: Journal, resampler: BandResampler, re
 
 def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, device: str,
                     sample_id: str | None = None, operator: str | None = None, resume: bool = False,
-                    wavelengths_nm: np.ndarray = DEFAULT_WAVELENGTHS_NM, progress: bool = True) -> RunResult:
-    """Execute ``plan`` on ``instrument`` and save the Measurement atomically to ``output``."""
+                    overwrite: bool = False, wavelengths_nm: np.ndarray = DEFAULT_WAVELENGTHS_NM,
+                    progress: bool = True) -> RunResult:
+    """Execute ``plan`` on ``instrument`` and save the Measurement atomically to ``output``.
+
+    ``sample_id`` and ``operator`` of a resumed run come from the journal (given, they must match);
+    an existing ``output`` is replaced only with ``overwrite`` or ``resume``.
+    """
     output = Path(output)
+    check_output(output, resume=resume, overwrite=overwrite)
     path = journal_path(output)
     grid = np.asarray(wavelengths_nm, dtype=np.float64)
     resampler = BandResampler(instrument.spectrometer.wavelengths_nm, grid)
@@ -141,7 +177,8 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
             taken += 1
             bar and bar.update()
         if not state.complete:
-            journal.append({"type": "end", "time": _now()})
+            state.finished = _now()
+            journal.append({"type": "end", "time": state.finished})
     except KeyboardInterrupt:
         done = (state.dark is not None) + (state.white is not None) + len(state.samples)
         raise RunInterrupted(f"interrupted after {done} of {total} readings; journal {path} kept "
@@ -154,7 +191,8 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
         if bar is not None:
             bar.close()
         journal.close()
-    measurement = measurement_from_journal(state, name=sample_id or output.stem, finished=_now())
+    measurement = measurement_from_journal(state, name=state.header["sample_id"] or output.stem,
+                                           finished=state.finished or _now())
     measurement.save(output)
     return RunResult(measurement, taken, time.perf_counter() - start)
 

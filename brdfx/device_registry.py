@@ -35,6 +35,10 @@ def _material(spec: str, rest: str) -> str:
     return rest
 
 
+def _noise_model(seed: int) -> str:
+    return f"virtual detector (brdfx.virtual_optics.Detector): shot, read and dark-current noise, seed {seed}"
+
+
 def _no_backend(spec: str) -> BrdfxError:
     return BrdfxError(f"--device {spec}: pyusb finds no USB backend (install libusb-1.0, e.g. "
                       f"'apt-get install libusb-1.0-0'); the virtual instruments sim:<material> need none")
@@ -59,7 +63,7 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
             device = VirtualGoniospectrophotometer(_material(spec, rest), seed=seed, faults=fault_plan,
                                                    delay_scale=delay_scale)
             gsp = GspInstrument.open(VirtualUSBBackend([device]), label=spec)
-            instrument = Instrument(goniometer=gsp, spectrometer=gsp, simulated=True)
+            instrument = Instrument(goniometer=gsp, spectrometer=gsp, simulated=True, noise_model=_noise_model(seed))
         elif kind == "sim-ooi":
             from .ooi import OOISpectrometer
             from .ooi_sim import SimulatedStage, VirtualOOISpectrometer
@@ -67,10 +71,13 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
 
             material, _, model = rest.partition(":")
             bench = VirtualBench(_material(spec, material), seed=seed)
-            device = VirtualOOISpectrometer(model or "usb4000", bench, faults=fault_plan, delay_scale=delay_scale)
+            try:
+                device = VirtualOOISpectrometer(model or "usb4000", bench, faults=fault_plan, delay_scale=delay_scale)
+            except ValueError as exc:  # an unknown model
+                raise BrdfxError(f"--device {spec}: {exc}") from None
             spectrometer = OOISpectrometer.open(VirtualUSBBackend([device]), label=spec)
             instrument = Instrument(goniometer=SimulatedStage(bench, delay_scale), spectrometer=spectrometer,
-                                    simulated=True)
+                                    simulated=True, noise_model=_noise_model(seed))
         elif kind == "ooi":
             from .ooi import OOISpectrometer, OperatorStage
 

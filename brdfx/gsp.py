@@ -135,6 +135,9 @@ class GspInstrument:
 
     # -- Spectrometer ------------------------------------------------------------------------------
     def set_integration_time_us(self, microseconds: int) -> None:
+        lo, hi = gsp.INTEGRATION_RANGE_US
+        if not lo <= microseconds <= hi:
+            raise BrdfxError(f"{self.label}: integration time {microseconds} µs outside the GSP/1's {lo}-{hi} µs")
         self._transact(gsp.SET_INTEGRATION, gsp.U32.pack(int(microseconds)))
         self.integration_time_us = int(microseconds)
 

@@ -70,11 +70,16 @@ class Spectrometer(Protocol):
 
 @dataclass
 class Instrument:
-    """A goniometer and a spectrometer used together (one object may be both)."""
+    """A goniometer and a spectrometer used together (one object may be both).
+
+    ``noise_model`` describes a simulated instrument's noise (its seed included), so a simulated
+    measurement can be reproduced and a resumed run is checked to continue the same noise.
+    """
 
     goniometer: Goniometer
     spectrometer: Spectrometer
     simulated: bool = False
+    noise_model: str | None = None
 
     @property
     def serial_number(self) -> str:
@@ -85,6 +90,8 @@ class Instrument:
         if self.goniometer is not self.spectrometer:
             for key, value in self.goniometer.provenance().items():
                 info.setdefault(key, value)
+        if self.noise_model is not None:
+            info["noise_model"] = self.noise_model
         return info
 
     def close(self) -> None:

@@ -34,6 +34,7 @@ class JournalState:
     white: dict | None = None
     samples: list[dict] = field(default_factory=list)
     complete: bool = False
+    finished: str | None = None  # the end record's time
 
 
 def journal_path(output: str | os.PathLike) -> Path:
@@ -72,7 +73,7 @@ def read_journal(path: str | os.PathLike) -> JournalState:
         elif kind == "sample" and rec.get("index") == len(state.samples):
             state.samples.append(rec)
         elif kind == "end":
-            state.complete = True
+            state.complete, state.finished = True, rec.get("time")
         else:
             raise BrdfxError(f"{path}: record {lineno} ({kind!r}) is out of order (the journal is damaged)")
     return state

@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import json
 import re
+import time
 
 import numpy as np
 import pytest
@@ -82,7 +83,7 @@ def test_acquire_ds4_measures_the_material_with_provenance_and_plot(tmp_path, ca
     raw = m.raw
     f = 0.79 / np.pi * (np.array(raw["sample"]) - raw["dark"]) / (np.array(raw["white"]) - raw["dark"])
     assert np.allclose(m.values, np.maximum(f, 0), rtol=1e-12)
-    png = (tmp_path / "gold.png").read_bytes()
+    png = (tmp_path / "gold.meas.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
     journal = read_journal(tmp_path / "gold.meas.journal")
     assert journal.complete and len(journal.samples) == 6 and journal.header["serial_number"] == "GSP1-GOLD-0001"
@@ -260,3 +261,92 @@ def test_provenance_reaches_the_spectral_exr_header_and_onnx_metadata(tmp_path, 
     header = json.loads(exr.spec().getattribute("brdfx.provenance"))
     exr.close()
     assert header == measured.provenance  # carried unchanged, serial number included
+
+
+def test_an_existing_output_is_never_replaced_without_overwrite(tmp_path, capsys):
+    assert _acquire(tmp_path, "--sample-id", "FIRST") == 0
+    first = (tmp_path / "gold.meas").read_bytes()
+    (tmp_path / "notes.txt").write_text("mine")
+    capsys.readouterr()
+    for out in ("gold.meas", "notes.txt"):
+        assert _acquire(tmp_path, "--sample-id", "SECOND", out=out) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "exists" in err and "--overwrite" in err
+    assert (tmp_path / "gold.meas").read_bytes() == first and (tmp_path / "notes.txt").read_text() == "mine"
+    assert not (tmp_path / "notes.txt.journal").exists()
+    assert _acquire(tmp_path, "--sample-id", "SECOND", "--overwrite") == 0
+    assert Measurement.load(tmp_path / "gold.meas").provenance["sample"]["id"] == "SECOND"
+
+
+def test_the_plot_is_named_after_the_measurement_and_spares_other_pngs(tmp_path):
+    (tmp_path / "gold.png").write_bytes(b"a render the user made")
+    assert _acquire(tmp_path) == 0
+    assert (tmp_path / "gold.png").read_bytes() == b"a render the user made"
+    assert (tmp_path / "gold.meas.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("out, message", [
+    ("missing/gold.meas", "the folder {tmp}/missing does not exist"),
+    ("afile/gold.meas", "{tmp}/afile is not a folder"),
+    ("adir", "{tmp}/adir: is a folder; give the measurement a file name, e.g. {tmp}/adir/gold.meas"),
+])
+def test_a_bad_output_path_is_refused_before_any_reading(tmp_path, capsys, out, message):
+    (tmp_path / "afile").write_text("x")
+    (tmp_path / "adir").mkdir()
+    assert _acquire(tmp_path, out=out) == 2
+    err = capsys.readouterr().err
+    assert message.format(tmp=tmp_path) in err and "after" not in err  # nothing measured
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir", "afile"]  # no stray journal
+
+
+def test_resume_refuses_another_seed_sample_or_operator(tmp_path, capsys):
+    assert _acquire(tmp_path, "--seed", "1", "--sample-id", "S1", "--operator", "Ada",
+                    "--fault", "disconnect@4") == 2
+    capsys.readouterr()
+    for extra, what in ((["--seed", "2"], "noise"), (["--seed", "1", "--sample-id", "S2"], "sample id"),
+                        (["--seed", "1", "--operator", "Bob"], "operator")):
+        assert _acquire(tmp_path, "--resume", *extra) == 2
+        err = capsys.readouterr().err
+        assert f"cannot resume with a different {what}" in err and len(err.strip().splitlines()) == 1
+    assert _acquire(tmp_path, "--resume", "--seed", "1") == 0  # sample and operator come from the journal
+    m = Measurement.load(tmp_path / "gold.meas")
+    assert m.provenance["sample"]["id"] == "S1" and m.provenance["operator"] == "Ada"
+    assert "seed 1" in m.provenance["instrument"]["noise_model"]
+
+
+def test_resuming_a_finished_run_rebuilds_the_same_measurement(tmp_path):
+    assert _acquire(tmp_path) == 0
+    before = (tmp_path / "gold.meas").read_bytes()
+    time.sleep(1.1)  # a new 'finished' time would differ by at least a second
+    assert _acquire(tmp_path, "--resume") == 0
+    assert (tmp_path / "gold.meas").read_bytes() == before
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--integration-ms", "-5"], "--integration-ms: expected a positive number of milliseconds"),
+    (["--integration-ms", "nan"], "--integration-ms: expected a positive number of milliseconds"),
+    (["--integration-ms", "1e9"], "integration time 1000000000000 µs outside"),
+    (["--delay-scale", "-1"], "--delay-scale: expected a number >= 0"),
+])
+def test_bad_settings_are_one_line_errors(tmp_path, capsys, args, message):
+    assert _acquire(tmp_path, *args) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+
+
+def test_unknown_ooi_model_is_a_one_line_error(tmp_path, capsys):
+    assert _acquire(tmp_path, device="sim-ooi:gold:usb9") == 2
+    assert "unknown Ocean Optics model 'usb9' (usb2000, usb4000)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("device", ["sim:mag", "sim-ooi:mag"])
+@pytest.mark.parametrize("fault", ["disconnect", "timeout", "garbage"])
+def test_every_fault_then_resume_is_bit_exact(tmp_path, capsys, device, fault):
+    args = ("--seed", "3", "--no-plot")
+    assert _acquire(tmp_path, *args, device=device, plan="DS3", out="ref.meas") == 0
+    assert _acquire(tmp_path, *args, "--fault", f"{fault}@27", device=device, plan="DS3") == 2
+    assert "after 27 of 55 readings" in capsys.readouterr().err
+    assert _acquire(tmp_path, *args, "--resume", device=device, plan="DS3") == 0
+    done, ref = Measurement.load(tmp_path / "gold.meas"), Measurement.load(tmp_path / "ref.meas")
+    assert np.array_equal(done.values, ref.values) and done.raw == ref.raw
+    assert done.reference_white == ref.reference_white
