@@ -44,6 +44,16 @@ def test_bad_files_fail_with_one_line_and_exit_2(tmp_path, capsys):
         assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
 
 
+def test_problems_found_after_reading_a_file_name_the_file(tmp_path, capsys):
+    rgb = tmp_path / "rgb.csv"
+    rgb.write_text(HEADER + "".join(f"{ti},{tr},0.1,0.2,0.3\n" for ti in (-30, 0, 30) for tr in range(-60, 61, 5)))
+    for args, hint in ((["--spectral"], "a spectral fit needs a spectral measurement"),
+                       (["--plan", "DS1"], "has no sample at")):
+        assert main(["fit", str(rgb), *args]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and f"{rgb}: " in err and hint in err, err
+
+
 @pytest.mark.parametrize("args,hint", [
     (["fit", "no-such-material"], "unknown material"),
     (["fit", "merl/no-such"], "no MERL material"),

@@ -153,6 +153,7 @@ def _one_line_error(capsys, argv, text):
 def test_rgb_measurement_is_refused(tmp_path, capsys):
     path = tmp_path / "rgb.meas"
     synthetic().to_rgb().save(path)
+    _one_line_error(capsys, ["train", str(path), "-o", str(tmp_path / "out")], f"{path}: ")  # names the file
     _one_line_error(capsys, ["train", str(path), "-o", str(tmp_path / "out")], "needs spectral values")
     assert not (tmp_path / "out").exists()
 
@@ -165,6 +166,7 @@ def test_no_training_or_no_test_angles_is_refused(tmp_path, capsys):
         mlp.table2_split(only_test)
     path = tmp_path / "train-only.meas"
     only_train.save(path)
+    _one_line_error(capsys, ["train", str(path), "-o", str(tmp_path / "o")], f"{path}: ")
     _one_line_error(capsys, ["train", str(path), "-o", str(tmp_path / "o")], "nothing to test on")
 
 

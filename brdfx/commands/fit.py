@@ -70,20 +70,20 @@ def format_report(result) -> str:
 def run(args: argparse.Namespace) -> int:
     import json
     import sys
+    from pathlib import Path
 
     from ..catalogue import load_measurement
+    from ..errors import BrdfxError, naming
     from ..fitting import fit_abc
     from ..plans import get_plan
 
     plan = get_plan(args.plan) if args.plan else None
     measurement = load_measurement(args.material)
-    result = fit_abc(measurement, plan, convention=args.convention, spectral=args.spectral)
+    with naming(args.material if Path(args.material).exists() else None):
+        result = fit_abc(measurement, plan, convention=args.convention, spectral=args.spectral)
     doc = result.to_dict()
     if args.output:
-        from pathlib import Path
-
         from ..artifact import write_abc_artifact
-        from ..errors import BrdfxError
 
         name = artifact_name(args.material)
         try:

@@ -108,6 +108,7 @@ def run(args: argparse.Namespace) -> int:
     from .. import spectral_figures as figs
     from ..artifact import write_abc_artifact, write_artifact
     from ..catalogue import load_measurement
+    from ..errors import naming
     from ..fileio import atomic_write_text, check_folder_writable, write_folder
     from ..mlp import TrainingConfig, require_spectral, table2_split, train_mlp
     from ..spectral_evaluation import compare_spectral_models, reduced_data_study, score_summary, spectral_scores
@@ -115,8 +116,10 @@ def run(args: argparse.Namespace) -> int:
     config = TrainingConfig(gamma=args.gamma, gamma_unit=args.gamma_unit, epochs=args.epochs, seed=args.seed,
                             batch_size=args.batch_size)
     m = load_measurement(args.material)
-    require_spectral(m)
-    split = table2_split(m)
+    source = args.material if Path(args.material).exists() else None
+    with naming(source):
+        require_spectral(m)
+        split = table2_split(m)
     name = _safe_name(m.name)
     target = Path(args.output or Path("out") / f"{name}-mlp")
     check_folder_writable(target, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
@@ -131,20 +134,21 @@ def run(args: argparse.Namespace) -> int:
     if args.compare_abc:
         _status(f"training the MLP, then fitting the spectral ABC (Eq. 4) to the same {len(split.train)} pairs")
     bar = _progress(config.epochs, f"training {name}")
-    try:
-        if args.compare_abc:
-            comparison = compare_spectral_models(m, config, split=split, on_epoch=on_epoch)
-            trained, abc, scores = comparison.mlp, comparison.abc, comparison.scores
-        else:
-            trained = train_mlp(m, config, split=split, on_epoch=on_epoch)
-            scores = {"mlp": spectral_scores(test, trained.predict_measurement(test))}
-    finally:
-        bar.close()
-    reduced = None
-    if args.reduced_study:
-        _status("reduced-data study: training and fitting both models on each subset ...")
-        reduced = reduced_data_study(m, config, on_row=lambda r: _status(
-            f"  {r['subset']}: {r['n_pairs']} pairs done"))
+    with naming(source):
+        try:
+            if args.compare_abc:
+                comparison = compare_spectral_models(m, config, split=split, on_epoch=on_epoch)
+                trained, abc, scores = comparison.mlp, comparison.abc, comparison.scores
+            else:
+                trained = train_mlp(m, config, split=split, on_epoch=on_epoch)
+                scores = {"mlp": spectral_scores(test, trained.predict_measurement(test))}
+        finally:
+            bar.close()
+        reduced = None
+        if args.reduced_study:
+            _status("reduced-data study: training and fitting both models on each subset ...")
+            reduced = reduced_data_study(m, config, on_row=lambda r: _status(
+                f"  {r['subset']}: {r['n_pairs']} pairs done"))
 
     def build(tmp: Path) -> dict:
         files = []
