@@ -175,12 +175,30 @@ def write(job, staging: Path) -> list[str]:
     job.files["usd"] = name
     written = [name]
     if job.options.get("usdz"):
-        from pxr import Sdf, UsdUtils
-
-        from brdfx.errors import BrdfxError
-
         usdz = f"{job.stem}.usdz"
-        if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(staging / name)), str(staging / usdz)):
-            raise BrdfxError(f"{usdz}: USD could not package the stage")
+        _package(staging, name, usdz)
         written.append(usdz)
     return written
+
+
+def _package(staging: Path, layer: str, usdz: str) -> None:
+    """``usdz``: the stage ``layer`` first, then every file staged beside it under its relative path.
+
+    ``UsdUtils.CreateNewUsdzPackage`` would take only the files the stage's asset attributes name (the
+    ``model.onnx`` of each artifact), leaving out ``artifact.json`` (hash, reference pairs, provenance) and
+    the ``.mtlx``'s GLSL implementation; ``Sdf.ZipFileWriter`` writes the usdz layout (stored, 64-byte
+    aligned) with all of them, so the package is as complete as the folder.
+    """
+    from pxr import Sdf
+
+    from brdfx.errors import BrdfxError
+
+    sidecars = sorted(str(p.relative_to(staging)) for p in staging.rglob("*")
+                      if p.is_file() and p.name not in (layer, usdz))
+    writer = Sdf.ZipFileWriter.CreateNew(str(staging / usdz))
+    for rel in [layer, *sidecars]:
+        if not writer.AddFile(str(staging / rel), rel):
+            writer.Discard()
+            raise BrdfxError(f"{usdz}: USD could not package {rel}")
+    if not writer.Save():
+        raise BrdfxError(f"{usdz}: USD could not write the package")

@@ -135,6 +135,36 @@ def test_usdz_package_opens(published):
     assert stage.GetPrimAtPath("/gold_metallic_paint/Looks/gold_metallic_paint")
 
 
+def test_usdz_package_is_self_contained(published, tmp_path):
+    """The package holds the stage first and every file beside it: whole artifacts (artifact.json with the
+    hash and reference pairs, not only model.onnx) and the .mtlx's GLSL implementation; unpacked, the
+    artifact validates and every asset path of the packaged stage resolves inside the package."""
+    import zipfile
+
+    from brdfx.validate import validate_path
+
+    out, _ = published
+    package = out / "gold-metallic-paint.usdz"
+    names = Sdf.ZipFile.Open(str(package)).GetFileNames()
+    assert names[0] == "gold-metallic-paint.usda"
+    assert sorted(names[1:]) == ["gold-metallic-paint.brdfx/artifact.json", "gold-metallic-paint.brdfx/model.onnx",
+                                 "gold-metallic-paint.mtlx", "mx_abc_bsdf.glsl"]
+    for name in names[1:]:
+        assert zipfile.ZipFile(package).read(name) == (out / name).read_bytes()
+    stage = Usd.Stage.Open(str(package))
+    attrs = [a for prim in stage.Traverse() for a in prim.GetAttributes() if a.GetTypeName() == Sdf.ValueTypeNames.Asset
+             and a.Get() is not None]
+    assert attrs
+    for a in attrs:
+        resolved = a.Get().resolvedPath
+        assert resolved.startswith(str(package) + "[") and resolved[len(str(package)) + 1:-1] in names, resolved
+    zipfile.ZipFile(package).extractall(tmp_path / "unpacked")
+    assert validate_path(tmp_path / "unpacked" / "gold-metallic-paint.brdfx").ok
+    errors = {(e.GetName(), e.GetMessage().split("'")[1]) for e in _validate(stage)}
+    assert {n for n, _ in errors} == {"MissingShaderIdInRegistry", "UnsupportedFileExtensionInPackage"}
+    assert {f for n, f in errors if n == "UnsupportedFileExtensionInPackage"} == set(names[1:])
+
+
 def test_acquired_provenance_and_serial_number_travel_unchanged(acquired):
     usda = next(p for p in acquired if p.suffix == ".usda")
     stage = Usd.Stage.Open(str(usda))
