@@ -350,3 +350,19 @@ def test_every_fault_then_resume_is_bit_exact(tmp_path, capsys, device, fault):
     done, ref = Measurement.load(tmp_path / "gold.meas"), Measurement.load(tmp_path / "ref.meas")
     assert np.array_equal(done.values, ref.values) and done.raw == ref.raw
     assert done.reference_white == ref.reference_white
+
+
+def test_info_on_a_journal_tells_how_far_the_run_got(tmp_path, capsys):
+    assert _acquire(tmp_path, "--fault", "timeout@3", "--sample-id", "S9") == 2
+    capsys.readouterr()
+    assert main(["info", str(tmp_path / "gold.meas.journal")]) == 0
+    out = capsys.readouterr().out
+    assert "3 of 8 readings" in out and "serial GSP1-GOLD-0001" in out and "sample_id: S9" in out
+    assert f"continue it with: brdfx acquire --device sim:gold --plan DS4 -o {tmp_path / 'gold.meas'} --resume" in out
+    assert _acquire(tmp_path, "--resume") == 0
+    capsys.readouterr()
+    assert main(["info", str(tmp_path / "gold.meas")]) == 0
+    assert "raw readings kept (counts): dark [31], white [31], sample [6 x 31]" in capsys.readouterr().out
+    assert main(["info", str(tmp_path / "gold.meas.journal")]) == 0
+    out = capsys.readouterr().out
+    assert "8 of 8 readings" in out and out.splitlines()[0].endswith("complete")

@@ -1,4 +1,5 @@
-"""``brdfx info ARTIFACT|FILE``: the provenance and a summary of an artifact directory or a measurement."""
+"""``brdfx info ARTIFACT|FILE``: the provenance and a summary of an artifact directory, a measurement or an
+acquisition journal (how far the run got, and the command that continues it)."""
 
 from __future__ import annotations
 
@@ -6,7 +7,8 @@ import argparse
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("path", help="an artifact directory (NAME.brdfx/) or a measurement file (.meas, CSV, ...)")
+    parser.add_argument("path", help="an artifact directory (NAME.brdfx/), a measurement file (.meas, CSV, ...) "
+                                     "or an acquisition journal (OUT.meas.journal)")
     parser.add_argument("--json", action="store_true", help="print the provenance as JSON")
 
 
@@ -43,6 +45,20 @@ def run(args: argparse.Namespace) -> int:
         if art.metrics:
             summary.append("  metrics:")
             summary += _lines(art.metrics, 4)
+    elif path.name.endswith(".journal") and path.is_file():
+        from ..journal import read_journal
+        from ..plans import BUILTIN_PLANS
+
+        state = read_journal(path)
+        h = state.header
+        output = path.parent / path.name[: -len(".journal")]
+        done = (state.dark is not None) + (state.white is not None) + len(state.samples)
+        plan = h["plan"] if h["plan"] in BUILTIN_PLANS else f"<the plan file of '{h['plan']}'>"
+        status = "complete" if state.complete else \
+            f"interrupted; continue it with: brdfx acquire --device {h['device']} --plan {plan} -o {output} --resume"
+        provenance = {key: h[key] for key in ("plan", "started", "sample_id", "operator", "instrument")}
+        summary = [f"{path}: acquisition journal of {output}, {done} of {len(h['pairs']) + 2} readings "
+                   f"(plan {h['plan']}, device {h['device']}, serial {h['serial_number']}), {status}"]
     else:
         from ..catalogue import load_measurement
 
@@ -51,13 +67,23 @@ def run(args: argparse.Namespace) -> int:
         channels = (f"{len(m.channels)} wavelengths {m.wavelengths_nm[0]:g}-{m.wavelengths_nm[-1]:g} nm"
                     if m.is_spectral else "RGB")
         summary = [f"{path}: measurement {m.name!r}, {len(m)} in-plane samples, {len(m.incident_angles)} incident "
-                   f"angles ({m.incident_angles.min():g}..{m.incident_angles.max():g}°), {channels}, "
+                   f"angle{'' if len(m.incident_angles) == 1 else 's'} ({m.incident_angles.min():g}..{m.incident_angles.max():g}°), {channels}, "
                    f"BRDF {m.values.min():.4g}-{m.values.max():.4g} {m.units}"]
         if m.reference_white:
             summary.append(f"  reference white: {m.reference_white['name']}, reflectance "
                            f"{m.reference_white['reflectance']}")
         if m.raw:
-            summary.append(f"  raw readings kept: {', '.join(sorted(m.raw))}")
+            import numpy as np
+
+            def shape(value: list) -> str:
+                try:
+                    return " x ".join(map(str, np.shape(value)))
+                except ValueError:  # ragged
+                    return str(len(value))
+
+            shown = ", ".join(f"{k} [{shape(v)}]" for k, v in m.raw.items() if isinstance(v, list))
+            units = f" ({m.raw['units']})" if isinstance(m.raw.get("units"), str) else ""
+            summary.append(f"  raw readings kept{units}: {shown or 'none'}")
     if args.json:
         print(json.dumps(provenance, indent=2, ensure_ascii=False))
         return 0
