@@ -100,3 +100,12 @@ def test_study_refuses_an_unwritable_output_before_fitting(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot write" in err, err  # no progress lines: no fit was run
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt"]
+
+
+def test_ablation_json_is_one_document(tmp_path, capsys):
+    out = tmp_path / "abl"
+    assert main(["study", "ablation", "merl/nylon", "--plans", "DS1,DS4", "-o", str(out), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["study"] == "ablation" and doc["output"] == str(out)
+    assert [r["fit"] for r in doc["rows"]] == ["DS1", "DS4", "loew2012"]
+    assert json.loads((out / "study.json").read_text())["rows"] == doc["rows"]

@@ -20,7 +20,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plans", default="DS1,DS2,DS3,DS4", help="ablation: comma-separated plans")
     parser.add_argument("--plan", default="DS1", help="merl-vs-published: the plan of the in-plane fit")
     parser.add_argument("--convention", default="chitnis2024", choices=["chitnis2024", "loew2012"])
-    parser.add_argument("--json", action="store_true", help="merl-vs-published: print the summary as JSON")
+    parser.add_argument("--json", action="store_true", help="print the table (ablation) or the summary "
+                                                               "(merl-vs-published) as one JSON document")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,9 +41,12 @@ def run(args: argparse.Namespace) -> int:
             get_plan(p)
         studies = study.ablation(args.materials, plans, convention=args.convention)
         path = study.write_ablation(studies, out)
-        print(study.rows_to_markdown(study.table_rows(studies),
-                                     ("material", "fit", "n_fit_samples", "cost_eq4", "glossy_rrmse",
-                                      "median_rrmse_by_incidence", "converged")), end="")
+        rows = study.table_rows(studies)
+        if args.json:
+            print(json.dumps({"study": "ablation", "output": str(path), "rows": rows}, indent=1))
+            return 0
+        print(study.rows_to_markdown(rows, ("material", "fit", "n_fit_samples", "cost_eq4", "glossy_rrmse",
+                                            "median_rrmse_by_incidence", "converged")), end="")
         print(f"wrote {path}/ (fit-*.png, rrmse-vs-incidence.png, rrmse-boxplots.png, ablation.md, ablation.csv)")
         return 0
     get_plan(args.plan)
