@@ -30,7 +30,7 @@ from typing import Callable
 import numpy as np
 
 from .abc_model import ABCParameters, evaluate_inplane
-from .errors import BrdfxError
+from .errors import BrdfxError, naming
 from .fileio import check_folder_writable, write_folder
 from .fitting import FitResult, fit_abc, fit_metrics
 from .measurement import Measurement
@@ -93,7 +93,8 @@ def ablation(materials: list[str], plans: tuple[str, ...] = BUILTIN_PLANS, *,
         measurement = load_measurement(material).to_rgb()
         fits = []
         for plan in plans:
-            r = fit_abc(measurement, plan, convention=convention)
+            with naming(material if Path(material).exists() else None):
+                r = fit_abc(measurement, plan, convention=convention)
             done += 1
             evaluation = r.metrics.get("all_samples", r.metrics)
             emit(f"[{done}/{total}] {material} {r.plan}: {r.n_samples} samples, Eq. 4 cost {evaluation['cost']:.3g}, "

@@ -109,3 +109,13 @@ def test_ablation_json_is_one_document(tmp_path, capsys):
     assert doc["study"] == "ablation" and doc["output"] == str(out)
     assert [r["fit"] for r in doc["rows"]] == ["DS1", "DS4", "loew2012"]
     assert json.loads((out / "study.json").read_text())["rows"] == doc["rows"]
+
+
+def test_ablation_of_a_file_off_the_plan_names_the_file(tmp_path, capsys):
+    path = tmp_path / "coarse.csv"  # theta_r every 10 degrees: not on DS1's pairs
+    path.write_text("theta_i,theta_r,r,g,b\n" + "".join(f"{ti},{tr},0.1,0.2,0.3\n" for ti in (-30, 0, 30)
+                                                         for tr in range(-60, 61, 10)))
+    assert main(["study", "ablation", str(path), "-o", str(tmp_path / "abl")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{path}: " in err and "has no sample at" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["coarse.csv"]
