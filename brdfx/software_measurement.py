@@ -7,7 +7,7 @@ with provenance ``source: "software-measurement"`` naming the artifact's id. It 
 the rest of brdfx like a measured one.
 
 Wavelengths: a spectral ABC is evaluated at its own bands; an MLP at 400-700 nm in 10 nm steps (the
-instrument's grid) unless others are asked for. Any wavelength outside the model's trained range
+instrument's grid; only the steps inside its trained range) unless others are asked for. Any wavelength outside the model's trained range
 (``wavelength_range_nm`` in the artifact) is refused, never extrapolated (the runtime enforces this);
 an MLP is also not evaluated beyond the largest |theta| among the incident angles it was trained on.
 
@@ -45,7 +45,12 @@ def _spectral_grid(artifact, wavelengths_nm: np.ndarray | None) -> np.ndarray | 
         return np.asarray(wavelengths_nm, dtype=np.float64).reshape(-1)
     if artifact.kind == "spectral-abc":
         return np.asarray(artifact.abc_parameters().wavelengths_nm, dtype=np.float64)
-    return DEFAULT_WAVELENGTHS_NM.copy()
+    lo, hi = artifact.document["model"]["wavelength_range_nm"]
+    grid = DEFAULT_WAVELENGTHS_NM[(DEFAULT_WAVELENGTHS_NM >= lo - 1e-9) & (DEFAULT_WAVELENGTHS_NM <= hi + 1e-9)]
+    if grid.size == 0:
+        raise BrdfxError(f"{artifact.path}: no 10 nm band of 400-700 nm lies in the model's {lo:g}-{hi:g} nm; "
+                         f"give --wavelengths")
+    return grid.copy()
 
 
 def _check_trained_angles(artifact, plan: Plan) -> None:

@@ -91,6 +91,23 @@ def test_wavelengths_outside_the_trained_range_are_refused(mlp_artifact, tmp_pat
     assert not (tmp_path / "x.csv").exists()
 
 
+def test_an_mlp_trained_on_fewer_bands_is_measured_on_the_10nm_grid_inside_its_range(tmp_path):
+    p = get_plan("DS1")
+    lam = np.arange(420.0, 681.0, 20.0)
+    params = spectral_params()
+    keep = np.isin(LAM, lam)
+    narrow = ABCParameters(kd=params.kd[keep], A=params.A[keep], B=params.B, C=params.C, eta=params.eta,
+                           channels=spectral_channel_names(lam), wavelengths_nm=lam)
+    m = Measurement(p.theta_i, p.theta_r, evaluate_inplane(narrow, p.theta_i, p.theta_r), wavelengths_nm=lam,
+                    name="narrow", provenance={"source": "simulated", "simulated": True})
+    trained = mlp.train_mlp(m, mlp.TrainingConfig(epochs=1, batch_size=4096))
+    path = write_artifact(tmp_path / "narrow-mlp.brdfx", name="narrow-mlp", kind="mlp",
+                          onnx_bytes=trained.onnx_bytes(), signature="in-plane", model=trained.model_dict(),
+                          metrics=trained.loss_metrics(), provenance=m.provenance)
+    v = software_measurement(path, "DS4")
+    np.testing.assert_array_equal(v.wavelengths_nm, np.arange(420.0, 681.0, 10.0))
+
+
 def test_angles_beyond_the_trained_ones_are_refused(mlp_artifact, tmp_path, capsys):
     path, _ = mlp_artifact
     plan = tmp_path / "wide.csv"
