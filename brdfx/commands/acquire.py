@@ -85,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
         plot = plot_readings(m, Path(f"{output}.png"),
                              f"{m.name}: {plan.name} from {inst.get('product', '?')} {inst.get('serial_number', '')}")
     peak = int(m.values.mean(axis=1).argmax())
-    print(f"{output}: {len(m)} readings (plan {plan.name}; {result.readings_taken} taken now, dark and white "
-          f"included, in {result.seconds:.1f} s) from {inst.get('product', '?')} serial {inst.get('serial_number', '?')}, "
+    print(f"{output}: {len(m)} readings (plan {plan.name}; {result.readings_taken} taken now of the run's "
+          f"{len(m) + 2} with dark and white, in {result.seconds:.1f} s) from {inst.get('product', '?')} serial {inst.get('serial_number', '?')}, "
           f"{len(m.channels)} bands {m.wavelengths_nm[0]:g}-{m.wavelengths_nm[-1]:g} nm")
     print(f"  BRDF {m.values.min():.4g}-{m.values.max():.4g} 1/sr; brightest at theta_i={m.theta_i[peak]:g}°, "
           f"theta_r={m.theta_r[peak]:g}°" + (f"; plot {plot}" if plot else ""))
