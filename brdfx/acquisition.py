@@ -102,8 +102,8 @@ def _check_resumable(state: JournalState, fresh: dict, path: Path) -> None:
                              f"{fresh[key]} now)")
     before, now = old.get("instrument", {}), json.loads(json.dumps(fresh["instrument"]))
     if before.get("noise_model") != now.get("noise_model"):
-        raise BrdfxError(f"{path}: cannot resume with a different noise model ({before.get('noise_model')} in "
-                         f"the journal, {now.get('noise_model')} now)")
+        raise BrdfxError(f"{path}: cannot resume with a different noise model ('{before.get('noise_model')}' in "
+                         f"the journal, '{now.get('noise_model')}' now: give the same --seed)")
     changed = sorted(key for key in before.keys() | now.keys() if before.get(key) != now.get(key))
     if changed:
         raise BrdfxError(f"{path}: cannot resume: the instrument describes itself differently now "

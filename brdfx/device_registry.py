@@ -36,7 +36,7 @@ def _material(spec: str, rest: str) -> str:
 
 
 def _noise_model(seed: int) -> str:
-    return f"virtual detector (brdfx.virtual_optics.Detector): shot, read and dark-current noise, seed {seed}"
+    return f"brdfx.virtual_optics.Detector shot, read and dark-current noise, seed {seed}"
 
 
 def _no_backend(spec: str) -> BrdfxError:
