@@ -241,7 +241,7 @@ class _InplaneProblem:
         A = np.where(only_A, b2 / np.maximum(a22, 1e-300), A)
         kd = np.where(only_A, 0.0, kd)
         only_kd = A < 0
-        kd = np.where(only_kd, b1 / a11, kd)
+        kd = np.where(only_kd, b1 / np.maximum(a11, 1e-300), kd)
         A = np.where(only_kd, 0.0, A)
         kd, A = np.maximum(kd, 0.0), np.maximum(A, 0.0)
         lin = (-2.0 * (kd * b1 + A * b2) + kd * kd * a11 + 2.0 * kd * A * a12 + A * A * a22).sum(1)

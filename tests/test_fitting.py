@@ -188,6 +188,18 @@ def test_spectral_fit_shares_B_C_eta_and_keeps_wavelengths():
     np.testing.assert_array_equal(p.wavelengths_nm, m.wavelengths_nm)
 
 
+def test_extreme_values_give_no_numpy_warnings():
+    import warnings
+
+    p = get_plan("DS3")
+    for value in (1e300, 1e-300):
+        m = Measurement(p.theta_i, p.theta_r, np.full((len(p), 3), value), name="extreme")
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            r = fit_abc(m)
+        assert np.all(np.isfinite(r.parameters.kd)) and np.isfinite(r.cost)
+
+
 def test_too_few_samples_and_wrong_kind_are_refused():
     m = synthetic(TRUTH, "DS1")
     with pytest.raises(BrdfxError, match="too few"):
