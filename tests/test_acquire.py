@@ -209,7 +209,12 @@ def test_end_to_end_acquire_fit_export_usd_shows_the_instrument_serial(tmp_path,
     assert json.loads((artifact / "artifact.json").read_text())["provenance"] == measured.provenance
     capsys.readouterr()
     assert main(["info", str(artifact)]) == 0
-    assert "serial_number: GSP1-GONIO-0002" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "serial_number: GSP1-GONIO-0002" in out
+    cost = json.loads((artifact / "artifact.json").read_text())["metrics"]["cost"]
+    assert f"cost: {float(f'{cost:.4g}')}\n" in out  # metrics shown for reading, 4 digits
+    assert main(["info", str(tmp_path / "fit")]) == 2  # the folder holding the artifact
+    assert "a folder of artifacts, not one: give one of gonio.brdfx" in capsys.readouterr().err
     assert main(["export", str(artifact), "--format", "usd", "-o", str(tmp_path / "usd")]) == 0
     capsys.readouterr()
     stage = Usd.Stage.Open(str(tmp_path / "usd" / "gonio.usda"))

@@ -30,6 +30,17 @@ def _lines(value, indent: int = 2) -> list[str]:
     return out
 
 
+def _rounded(value):
+    """Floats to 4 significant digits, for reading (metrics; provenance is shown exactly)."""
+    if isinstance(value, float):
+        return float(f"{value:.4g}")
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_rounded(v) for v in value]
+    return value
+
+
 def run(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
@@ -37,6 +48,11 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.path)
     if path.is_dir():
         from ..artifact import load_artifact
+        from ..errors import BrdfxError
+
+        inside = sorted(p.name for p in path.glob("*.brdfx") if p.is_dir())
+        if inside and not (path / "artifact.json").exists():
+            raise BrdfxError(f"{path}: a folder of artifacts, not one: give one of {', '.join(inside)}")
 
         art = load_artifact(path)
         provenance = art.provenance
@@ -44,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
                    f"  onnx: {art.onnx_path.name}, sha256 {art.document['onnx']['sha256'][:16]}..."]
         if art.metrics:
             summary.append("  metrics:")
-            summary += _lines(art.metrics, 4)
+            summary += _lines(_rounded(art.metrics), 4)
     elif path.name.endswith(".journal") and path.is_file():
         from ..journal import read_journal
         from ..plans import BUILTIN_PLANS
