@@ -27,7 +27,8 @@ def plot_readings(measurement: Measurement, path: str | Path, title: str) -> Pat
         columns, labels = [0, 1, 2], list(measurement.channels)
     incident = measurement.incident_angles
     colours = plt.cm.viridis(np.linspace(0, 1, max(len(incident), 2)))
-    fig, axes = plt.subplots(1, len(columns), figsize=(4.2 * len(columns), 3.8), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(columns), figsize=(4.2 * len(columns), 3.8), sharey=True, squeeze=False,
+                             layout="constrained")
     positive = measurement.values[measurement.values > 0]
     floor = positive.min() * 0.5 if positive.size else 1e-6
     for ax, col, label in zip(axes[0], columns, labels):
@@ -43,8 +44,10 @@ def plot_readings(measurement: Measurement, path: str | Path, title: str) -> Pat
     axes[0][0].set_ylabel("BRDF (1/sr)")
     if len(incident) <= 13:
         axes[0][-1].legend(fontsize=7, loc="best")
+    else:  # too many curves for a legend: the colour scale of theta_i
+        scale = plt.cm.ScalarMappable(plt.Normalize(incident.min(), incident.max()), cmap=plt.cm.viridis)
+        fig.colorbar(scale, ax=axes[0].tolist(), label="θi (°)", pad=0.01)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
