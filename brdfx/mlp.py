@@ -268,6 +268,19 @@ class TrainedMLP:
         return export_onnx(self.network)
 
 
+def _check_float32_range(measurement: Measurement, train: Measurement) -> None:
+    """The network (f = s exp(z), s the mean training value) and its ONNX graph are float32: refuse data
+    it cannot hold rather than train on values cast to inf or 0."""
+    f32 = np.finfo(np.float32)
+    low, high = float(f32.tiny) * 1e3, float(f32.max) / 10
+    peak, mean = float(train.values.max()), float(train.values.mean())
+    if peak == 0.0:
+        raise BrdfxError(f"measurement {measurement.name!r}: every training value is 0; there is nothing to learn")
+    if peak > high or mean < low:
+        raise BrdfxError(f"measurement {measurement.name!r}: training values (mean {mean:.3g}, max {peak:.3g} "
+                         f"1/sr) are outside what the float32 network holds (about {low:.0e} to {high:.0e} 1/sr)")
+
+
 def _tensors(measurement: Measurement, config: TrainingConfig):
     """Normalised inputs x [N, 3], targets f [N, 1] and Eq. 6 weights [N, 1], float32."""
     import torch
@@ -314,6 +327,7 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
         raise BrdfxError(f"measurement {measurement.name!r}: {len(train)} training sample(s), too few to train")
     if test.wavelengths_nm is None or not np.array_equal(test.wavelengths_nm, train.wavelengths_nm):
         raise BrdfxError(f"measurement {measurement.name!r}: training and test parts have different wavelengths")
+    _check_float32_range(measurement, train)
     started = time.perf_counter()
     with _Deterministic():
         x, y, w = _tensors(train, config)

@@ -170,6 +170,21 @@ def test_no_training_or_no_test_angles_is_refused(tmp_path, capsys):
     _one_line_error(capsys, ["train", str(path), "-o", str(tmp_path / "o")], "nothing to test on")
 
 
+@pytest.mark.parametrize("scale, message", [(0.0, "every training value is 0"),
+                                            (1e300, "float32"), (1e-300, "float32")])
+def test_values_the_float32_network_cannot_hold_are_refused_before_training(scale, message):
+    import warnings
+
+    m = synthetic()
+    m = Measurement(m.theta_i, m.theta_r, m.values * scale, wavelengths_nm=m.wavelengths_nm, name="scaled")
+    epochs = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(BrdfxError, match=message):
+            mlp.train_mlp(m, mlp.TrainingConfig(epochs=1), on_epoch=epochs.append)
+    assert epochs == []
+
+
 def test_unwritable_output_is_refused_before_training(tmp_path, capsys):
     blocker = tmp_path / "file.txt"
     blocker.write_text("x")
