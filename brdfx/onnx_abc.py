@@ -18,7 +18,8 @@ touch the batch (see ``benchmarks/bench_onnx.py``):
   specular peak (as :func:`brdfx.geometry.half_vector_terms`); S = exp(-C log(1 + B (1 - n.h)));
 * Fresnel (Eq. 8) in d = 2 v.h and e = eta^2 - 1, with g - c = (eta^2 - 1)/(g + c) so nothing cancels:
   F = 32 e^2 (d^2 (d^2 + 2(e - 2)) + 8) / ((q + d)^2 (d q + 4 - d^2))^2, q = sqrt(4e + d^2);
-* G/((n.l)(n.v)) (Eq. 9) = 2 min(1/(2m), Hz/(v.H)) / M with m, M = min, max(n.l, n.v);
+* G/((n.l)(n.v)) (Eq. 9) = 2 min(1/(2m), Hz/(v.H)) / M with m, M = min, max(n.l, n.v); v.H is clamped
+  at 0, so f >= 0 for any float32 input (see :func:`_lobe`);
 * f = [mask, lobe]^T [[kd/pi], [k' A]] (one Gemm; k' holds the convention constant k of
   :data:`brdfx.abc_model.CONVENTIONS` and the folded constants), so f = 0 below the horizon.
 """
@@ -75,7 +76,11 @@ def _lobe(g: _Graph, wi: str, wo: str, params: ABCParameters) -> tuple[str, str]
     hx, hy, hz, vx, vy, vz, nl, nv = g.op("Split", rows, outputs=8, axis=0, num_outputs=8)
     hxy2 = g.op("Add", g.op("Mul", hx, hx), g.op("Mul", hy, hy))
     s = g.op("Add", hxy2, g.op("Mul", hz, hz))
-    v_dot_H = g.op("Add", g.op("Add", g.op("Mul", vx, hx), g.op("Mul", vy, hy)), g.op("Mul", vz, hz))  # v.H
+    # v.H (= 1 + l.v >= 0 for unit vectors); at grazing mirror pairs (l ~ -v, n.l, n.v ~ 1e-5) float32 inputs,
+    # unit only to ~6e-8, can make the sum negative, which gave f < 0; clamped at 0 (then F = 1, G = 1: the
+    # grazing-mirror limit of Eq. 3)
+    v_dot_H = g.op("Max", g.op("Add", g.op("Add", g.op("Mul", vx, hx), g.op("Mul", vy, hy)), g.op("Mul", vz, hz)),
+                   g.const(0.0, "zero"))
     b_hxy2 = g.op("Mul", hxy2, g.const(params.B, "B"))
     r = g.op("Sqrt", s)
     # S / A (Eq. 10) = (1 + B (1 - n.h))^-C with 1 - n.h = (Hx^2 + Hy^2) / (|H|^2 + |H| Hz); exp/log beats Pow

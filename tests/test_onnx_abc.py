@@ -165,3 +165,22 @@ def test_spectral_graph_clamps_outside_the_table():
     at_700 = run(model, wi=l, wo=v, wavelength_nm=np.full(n, 700.0))
     np.testing.assert_array_equal(below, at_400)
     np.testing.assert_array_equal(above, at_700)
+
+
+def test_grazing_mirror_pairs_never_give_negative_values():
+    """At grazing mirror pairs (l ~ -v, n.l, n.v ~ 1e-5) float32 inputs are unit only to ~6e-8, so
+    v.H = |v|^2 + l.v can come out negative; the graph clamps it (f >= kd/pi, finite) instead of f < 0."""
+    rng = np.random.default_rng(3)
+    n = 20000
+    eps = 10.0 ** rng.uniform(-7, -3, n)  # n.l above the horizon
+    phi = rng.uniform(0, 2 * np.pi, n)
+    theta = np.pi / 2 - eps
+    lm = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], axis=1)
+    v = lm * [-1, -1, 1] + rng.normal(size=(n, 3)) * 1e-6
+    v[:, 2] = np.abs(v[:, 2])
+    v /= np.linalg.norm(v, axis=1, keepdims=True)
+    for name in (max(published.material_names(), key=lambda m: published.loew2012_parameters(m).B), "alum-bronze"):
+        params = published.loew2012_parameters(name)
+        f = run(build_abc_graph(params), wi=lm, wo=v)
+        assert np.all(np.isfinite(f))
+        assert np.all(f >= np.float32(params.kd / np.pi) * (1 - 1e-6)), name
