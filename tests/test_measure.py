@@ -174,3 +174,12 @@ def test_reduced_data_study_rows():
     assert rows[1]["n_pairs"] == 6 and rows[1]["train_incident_angles_deg"] == [30.0]
     for r in rows:
         assert r["spectral-abc"]["glossy_median"] < 1e-2 and "glossy_median" in r["mlp"]
+
+
+@pytest.mark.parametrize("name, hint", [("gold", "brdfx train gold"), ("merl/nylon", "brdfx fit merl/nylon -o"),
+                                        ("loew2012/nylon", "brdfx export loew2012/nylon --format artifact")])
+def test_a_material_name_instead_of_an_artifact_says_how_to_make_one(name, hint, tmp_path, capsys):
+    assert main(["measure", name, "-o", str(tmp_path / "x.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "takes an artifact folder, not a material" in err and hint in err, err
+    assert list(tmp_path.iterdir()) == []

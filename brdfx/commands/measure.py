@@ -40,8 +40,18 @@ def _wavelengths(text: str | None):
 
 
 def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ..catalogue import SIMULATED
+    from ..errors import BrdfxError
     from ..software_measurement import software_measurement, write_software_measurement
 
+    name = args.artifact
+    make = {"simulated": f"'brdfx train {name}' (spectral MLP) or 'brdfx fit {name} -o DIR'",
+            "merl": f"'brdfx fit {name} -o DIR'", "loew2012": f"'brdfx export {name} --format artifact'"}
+    kind = "simulated" if name in SIMULATED else name.split("/", 1)[0] if "/" in name else None
+    if kind in make and not Path(name).exists():
+        raise BrdfxError(f"{name}: brdfx measure takes an artifact folder, not a material; make one with {make[kind]}")
     m = software_measurement(args.artifact, args.plan, wavelengths_nm=_wavelengths(args.wavelengths))
     path = write_software_measurement(m, args.output, args.layout)
     what = f"{m.values.shape[1]} wavelengths" if m.is_spectral else "RGB"
