@@ -68,6 +68,7 @@ def _header(instrument: Instrument, plan: Plan, device: str, grid: np.ndarray, s
         "sample_id": sample_id,
         "operator": operator,
         "simulated": instrument.simulated,
+        "noise_seed": instrument.noise_seed,
         "instrument": instrument.provenance(),
         "started": _now(),
     }

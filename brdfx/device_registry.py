@@ -35,10 +35,6 @@ def _material(spec: str, rest: str) -> str:
     return rest
 
 
-def _noise_model(seed: int) -> str:
-    return f"brdfx.virtual_optics.Detector shot, read and dark-current noise, seed {seed}"
-
-
 def _no_backend(spec: str) -> BrdfxError:
     return BrdfxError(f"--device {spec}: pyusb finds no USB backend (install libusb-1.0, e.g. "
                       f"'apt-get install libusb-1.0-0'); the virtual instruments sim:<material> need none")
@@ -63,7 +59,7 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
             device = VirtualGoniospectrophotometer(_material(spec, rest), seed=seed, faults=fault_plan,
                                                    delay_scale=delay_scale)
             gsp = GspInstrument.open(VirtualUSBBackend([device]), label=spec)
-            instrument = Instrument(goniometer=gsp, spectrometer=gsp, simulated=True, noise_model=_noise_model(seed))
+            instrument = Instrument(goniometer=gsp, spectrometer=gsp, simulated=True, noise_seed=seed)
         elif kind == "sim-ooi":
             from .ooi import OOISpectrometer
             from .ooi_sim import SimulatedStage, VirtualOOISpectrometer
@@ -77,7 +73,7 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
                 raise BrdfxError(f"--device {spec}: {exc}") from None
             spectrometer = OOISpectrometer.open(VirtualUSBBackend([device]), label=spec)
             instrument = Instrument(goniometer=SimulatedStage(bench, delay_scale), spectrometer=spectrometer,
-                                    simulated=True, noise_model=_noise_model(seed))
+                                    simulated=True, noise_seed=seed)
         elif kind == "ooi":
             from .ooi import OOISpectrometer, OperatorStage
 

@@ -72,14 +72,14 @@ class Spectrometer(Protocol):
 class Instrument:
     """A goniometer and a spectrometer used together (one object may be both).
 
-    ``noise_model`` describes a simulated instrument's noise (its seed included), so a simulated
-    measurement can be reproduced and a resumed run is checked to continue the same noise.
+    ``noise_seed`` is a simulated instrument's noise seed: recorded in the provenance's ``noise_model``,
+    so a simulated measurement can be reproduced and a resumed run is checked to continue the same noise.
     """
 
     goniometer: Goniometer
     spectrometer: Spectrometer
     simulated: bool = False
-    noise_model: str | None = None
+    noise_seed: int | None = None
 
     @property
     def serial_number(self) -> str:
@@ -90,8 +90,9 @@ class Instrument:
         if self.goniometer is not self.spectrometer:
             for key, value in self.goniometer.provenance().items():
                 info.setdefault(key, value)
-        if self.noise_model is not None:
-            info["noise_model"] = self.noise_model
+        if self.noise_seed is not None:
+            info["noise_model"] = (f"brdfx.virtual_optics.Detector shot, read and dark-current noise, "
+                                   f"seed {self.noise_seed}")
         return info
 
     def close(self) -> None:

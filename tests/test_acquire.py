@@ -363,8 +363,10 @@ def test_info_on_a_journal_tells_how_far_the_run_got(tmp_path, capsys):
     assert main(["info", str(tmp_path / "gold.meas.journal")]) == 0
     out = capsys.readouterr().out
     assert "3 of 8 readings" in out and "serial GSP1-GOLD-0001" in out and "sample_id: S9" in out
-    assert f"continue it with: brdfx acquire --device sim:gold --plan DS4 -o {tmp_path / 'gold.meas'} --resume" in out
-    assert _acquire(tmp_path, "--resume") == 0
+    hint = f"continue it with: brdfx acquire --device sim:gold --plan DS4 -o {tmp_path / 'gold.meas'} " \
+           f"--integration-ms 100 --seed 0 --resume"
+    assert hint in out
+    assert main(hint.split(": ", 1)[1].split()[1:] + ["--delay-scale", "0"]) == 0  # the hint works as given
     capsys.readouterr()
     assert main(["info", str(tmp_path / "gold.meas")]) == 0
     assert "raw readings kept (counts): dark [31], white [31], sample [6 x 31]" in capsys.readouterr().out

@@ -70,8 +70,12 @@ def run(args: argparse.Namespace) -> int:
         output = path.parent / path.name[: -len(".journal")]
         done = (state.dark is not None) + (state.white is not None) + len(state.samples)
         plan = h["plan"] if h["plan"] in BUILTIN_PLANS else f"<the plan file of '{h['plan']}'>"
+        settings = f" --integration-ms {h['integration_time_us'] / 1000:g}"
+        if h.get("noise_seed") is not None:
+            settings += f" --seed {h['noise_seed']}"
         status = "complete" if state.complete else \
-            f"interrupted; continue it with: brdfx acquire --device {h['device']} --plan {plan} -o {output} --resume"
+            f"interrupted; continue it with: brdfx acquire --device {h['device']} --plan {plan} -o {output}" \
+            f"{settings} --resume"
         provenance = {key: h[key] for key in ("plan", "started", "sample_id", "operator", "instrument")}
         summary = [f"{path}: acquisition journal of {output}, {done} of {len(h['pairs']) + 2} readings "
                    f"(plan {h['plan']}, device {h['device']}, serial {h['serial_number']}), {status}"]
