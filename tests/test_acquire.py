@@ -373,3 +373,9 @@ def test_info_on_a_journal_tells_how_far_the_run_got(tmp_path, capsys):
     assert main(["info", str(tmp_path / "gold.meas.journal")]) == 0
     out = capsys.readouterr().out
     assert "8 of 8 readings" in out and out.splitlines()[0].endswith("complete")
+
+
+def test_a_fault_beyond_the_run_is_announced(tmp_path, capsys):
+    assert _acquire(tmp_path, "--fault", "disconnect@8") == 0  # DS4: 8 readings, numbered 0-7
+    assert "--fault disconnect@8 will not happen: the run takes 8 readings" in capsys.readouterr().err
+    assert _acquire(tmp_path, "--fault", "disconnect@7", out="b.meas") == 2

@@ -56,12 +56,17 @@ def run(args: argparse.Namespace) -> int:
     from ..device_registry import open_instrument
     from ..errors import BrdfxError
     from ..plans import get_plan
+    from ..usb_sim import Faults
 
     if args.integration_ms is not None and not (math.isfinite(args.integration_ms) and args.integration_ms > 0):
         raise BrdfxError(f"--integration-ms: expected a positive number of milliseconds, not {args.integration_ms:g}")
     if not (math.isfinite(args.delay_scale) and args.delay_scale >= 0):
         raise BrdfxError(f"--delay-scale: expected a number >= 0, not {args.delay_scale:g}")
     plan = get_plan(args.plan)
+    for kind, n in Faults.parse(args.fault).reading.items():
+        if n >= len(plan) + 2:
+            print(f"brdfx acquire: warning: --fault {kind}@{n} will not happen: the run takes {len(plan) + 2} "
+                  f"readings (dark, white and {len(plan)} samples)", file=sys.stderr)
     output = Path(args.output)
     check_output(output, resume=args.resume, overwrite=args.overwrite)  # before the device is opened
     integration = None if args.integration_ms is None else round(args.integration_ms * 1000)
