@@ -180,7 +180,7 @@ def read_limited(path: Path, limit: int, source: str) -> bytes:
         if path.is_symlink():
             raise BrdfxError(f"{source}: {path.name} is a symbolic link; artifacts may not point outside themselves")
         if not path.is_file():
-            raise BrdfxError(f"{source}: {path.name} is missing")
+            raise BrdfxError(f"{source}: {path.name} " + ("is not a regular file" if path.exists() else "is missing"))
         size = path.stat().st_size
         if size > limit:
             raise BrdfxError(f"{source}: {path.name} is {size} bytes, more than the {limit} allowed")

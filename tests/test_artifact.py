@@ -326,6 +326,17 @@ def test_unusable_paths(tmp_path):
     assert info.value.exit_code == 2
 
 
+def test_a_folder_or_fifo_in_place_of_the_graph_is_named_as_such(abc_dir, tmp_path):
+    """Never read (a FIFO would block): refused as 'not a regular file', not reported as missing."""
+    for i, make in enumerate((os.mkdir, os.mkfifo)):
+        bad = copy(abc_dir, tmp_path, f"bad{i}.brdfx")
+        (bad / "model.onnx").unlink()
+        make(bad / "model.onnx")
+        with pytest.raises(BrdfxError, match="model.onnx is not a regular file") as info:
+            artifact.load_artifact(bad)
+        assert info.value.exit_code == 1
+
+
 def _with_external_tensor_in_subgraph() -> bytes:
     """A real ONNX graph whose If branch holds a Constant tensor stored externally (../secret.bin)."""
     tensor = numpy_helper.from_array(np.array([1.0], np.float32), "c")
