@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
             return 0
         print(study.rows_to_markdown(rows, ("material", "fit", "n_fit_samples", "cost_eq4", "glossy_rrmse",
                                             "median_rrmse_by_incidence", "converged")), end="")
-        print(f"wrote {path}/ (fit-*.png, rrmse-vs-incidence.png, rrmse-boxplots.png, ablation.md, ablation.csv)")
+        print(f"wrote {path}/ (fit-*.png, rrmse-vs-incidence.png, rrmse-boxplots.png, ablation.md, ablation.csv, "
+              f"study.json)")
         return 0
     get_plan(args.plan)
     names = [n.split("/", 1)[1] if n.startswith("merl/") else n for n in args.materials]
@@ -63,5 +64,5 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps({k: v for k, v in summary.items() if k != "rows"}, indent=1))
     else:
         print(study.comparison_text(summary))
-        print(f"wrote {path}/ (merl-vs-published.csv, .md, .png)")
+        print(f"wrote {path}/ (merl-vs-published.csv, .md, .png, study.json)")
     return 0
