@@ -357,10 +357,22 @@ def with_metadata(model, props: dict[str, str]) -> bytes:
     return model.SerializeToString()
 
 
-def run_session(session, inputs: dict[str, np.ndarray]) -> np.ndarray:
-    """Run an onnxruntime session on float32 inputs; the output ``f`` as float32."""
+class GraphRunError(BrdfxError):
+    """onnxruntime failed while running a graph that loaded (e.g. an allocation a hostile graph asks for)."""
+
+
+def run_session(session, inputs: dict[str, np.ndarray], source: str = "") -> np.ndarray:
+    """Run an onnxruntime session on float32 inputs; the output ``f`` as float32.
+
+    A failure inside onnxruntime is a one-line :class:`GraphRunError` naming ``source``.
+    """
     feed = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in inputs.items()}
-    return session.run(["f"], feed)[0]
+    try:
+        return session.run(["f"], feed)[0]
+    except Exception as exc:  # onnxruntime's Fail / RuntimeException / InvalidArgument
+        first = " ".join(str(exc).split())
+        first = first if len(first) <= 300 else f"{first[:120]} ... {first[-170:]}"
+        raise GraphRunError(f"{source + ': ' if source else ''}onnxruntime cannot evaluate the graph: {first}") from None
 
 
 # -- writing ---------------------------------------------------------------------------------------
@@ -432,7 +444,7 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
     onnx.checker.check_model(onnx.load_model_from_string(final_bytes), full_check=True)
     session = _session(final_bytes)
     reference_inputs = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in reference_inputs.items()}
-    outputs = run_session(session, reference_inputs)
+    outputs = run_session(session, reference_inputs, source)
     if not np.all(np.isfinite(outputs)):
         raise BrdfxError(f"{source}: the graph gives non-finite values on the reference inputs")
     document["onnx"] = {"file": MODEL_FILE, "sha256": sha256(final_bytes), "opset": OPSET,
@@ -480,7 +492,7 @@ def _session(onnx_bytes: bytes, threads: int | None = None):
 
     options = ort.SessionOptions()
     options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    options.log_severity_level = 3
+    options.log_severity_level = 4  # fatal only: failures reach the user once, as a one-line BrdfxError
     if threads:
         options.intra_op_num_threads = threads
     try:

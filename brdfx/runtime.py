@@ -18,7 +18,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .artifact import Artifact, _session, invalid_artifact, load_artifact, run_session
+from .artifact import Artifact, GraphRunError, _session, invalid_artifact, load_artifact, run_session
 from .errors import BrdfxError
 
 CHUNK_ROWS = 65536
@@ -62,16 +62,27 @@ class Model:
             self._check_wavelengths(feed["wavelength_nm"])
         rows = n.pop()
         if rows <= CHUNK_ROWS:
-            return run_session(self.session, feed)
+            return self._run(feed, rows)
         return self._run_chunked(feed, rows)
 
+    @property
+    def channels(self) -> int:
+        return self.artifact.document["signature"]["outputs"][0]["shape"][1]
+
+    def _run(self, feed: dict[str, np.ndarray], rows: int) -> np.ndarray:
+        """One ``session.run``; the output must be [rows, C] as the signature says."""
+        f = run_session(self.session, feed, str(self.artifact.path))
+        if f.shape != (rows, self.channels):
+            raise GraphRunError(f"{self.artifact.path}: the graph returned f of shape {list(f.shape)} for "
+                                f"{rows} rows (the signature says [N, {self.channels}])")
+        return f
+
     def _run_chunked(self, feed: dict[str, np.ndarray], rows: int) -> np.ndarray:
-        channels = self.artifact.document["signature"]["outputs"][0]["shape"][1]
-        out = np.empty((rows, channels), dtype=np.float32)
+        out = np.empty((rows, self.channels), dtype=np.float32)
 
         def run_chunk(start: int) -> None:
             stop = min(start + CHUNK_ROWS, rows)
-            out[start:stop] = run_session(self.session, {k: v[start:stop] for k, v in feed.items()})
+            out[start:stop] = self._run({k: v[start:stop] for k, v in feed.items()}, stop - start)
 
         if self._pool is None:
             self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="brdfx-eval")

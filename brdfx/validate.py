@@ -90,10 +90,14 @@ def replay(model) -> list[str]:
     doc = model.artifact.document
     source = str(model.artifact.path)
     ref = doc["reference"]
+    from .artifact import GraphRunError
+
     try:
         inputs = {k: np.asarray(v, dtype=np.float32) for k, v in ref["inputs"].items()}
         expected = np.asarray(ref["outputs"]["f"], dtype=np.float64)
         got = model.evaluate(**inputs).astype(np.float64)
+    except GraphRunError as exc:
+        raise BrdfxError(str(exc), exit_code=1) from None
     except (ValueError, BrdfxError) as exc:
         raise BrdfxError(f"{source}: the reference inputs do not fit the signature ({exc})", exit_code=1) from None
     if got.shape != expected.shape:

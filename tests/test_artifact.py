@@ -337,6 +337,36 @@ def test_a_folder_or_fifo_in_place_of_the_graph_is_named_as_such(abc_dir, tmp_pa
         assert info.value.exit_code == 1
 
 
+def test_a_graph_that_fails_inside_onnxruntime_is_one_line_invalid(abc_dir, tmp_path, capsys):
+    """A re-hashed graph that loads but fails at run time (here a broadcast only N = 2 satisfies; a hostile
+    one may ask for terabytes): validate says invalid (1), eval and export refuse (2), one line each."""
+    import hashlib
+
+    from brdfx.cli import main
+
+    bad = copy(abc_dir, tmp_path)
+    model = onnx.load(bad / "model.onnx")
+    for node in model.graph.node:
+        node.output[:] = ["f0" if o == "f" else o for o in node.output]
+    model.graph.initializer.append(numpy_helper.from_array(np.zeros((2, 3), np.float32), "pad"))
+    model.graph.node.append(helper.make_node("Add", ["f0", "pad"], ["f"]))
+    data = model.SerializeToString()
+    (bad / "model.onnx").write_bytes(data)
+    rewrite(bad, lambda d: d["onnx"].update(sha256=hashlib.sha256(data).hexdigest(), size_bytes=len(data)))
+    three = ["--theta-i", "10,20,30", "--theta-r", "10,20,30"]
+    for args, code, message in ((["validate", str(bad)], 1, "onnxruntime cannot evaluate the graph"),
+                                (["eval", str(bad), *three], 2, "onnxruntime cannot evaluate the graph"),
+                                (["eval", str(bad), "--theta-i", "30", "--theta-r", "30"], 2,
+                                 "the graph returned f of shape [2, 3] for 1 rows"),
+                                (["export", str(bad), "--format", "artifact", "-o", str(tmp_path / "o")], 2,
+                                 "onnxruntime cannot evaluate the graph")):
+        assert main(args) == code
+        out = capsys.readouterr()
+        lines = (out.out + out.err).strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], lines
+    assert not (tmp_path / "o").exists()
+
+
 def _with_external_tensor_in_subgraph() -> bytes:
     """A real ONNX graph whose If branch holds a Constant tensor stored externally (../secret.bin)."""
     tensor = numpy_helper.from_array(np.array([1.0], np.float32), "c")
