@@ -77,6 +77,7 @@ def test_study_commands(tmp_path, capsys):
     (["study", "ablation"], "name at least one material"),
     (["study", "ablation", "nothing-like-this"], "unknown material"),
     (["study", "ablation", "gold", "--plans", "DS1,DS8"], "unknown plan"),
+    (["study", "ablation", "gold", "--plans", ","], "name at least one plan"),
     (["study", "merl-vs-published", "no-such"], "no MERL material"),
 ])
 def test_study_bad_input_exits_2(argv, message, capsys):

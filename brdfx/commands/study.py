@@ -37,6 +37,8 @@ def run(args: argparse.Namespace) -> int:
         if not args.materials:
             raise BrdfxError("study ablation: name at least one material (e.g. gold merl/tungsten-carbide)")
         plans = tuple(p.strip() for p in args.plans.split(",") if p.strip())
+        if not plans:
+            raise BrdfxError(f"--plans {args.plans!r}: name at least one plan (e.g. DS1,DS2,DS3,DS4)")
         for p in plans:
             get_plan(p)
         studies = study.ablation(args.materials, plans, convention=args.convention)
