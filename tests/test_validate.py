@@ -218,6 +218,16 @@ def test_eval_refuses_an_invalid_artifact_as_unusable_input(abc_dir, tmp_path, c
     assert "does not match its SHA-256" in err and len(err.strip().splitlines()) == 1
 
 
+def test_eval_refuses_directions_that_are_not_unit_vectors(abc_dir, tmp_path, capsys):
+    """The model's formula assumes unit vectors; --wi 0,0,2 gave a wrong value without a word."""
+    assert main(["eval", str(abc_dir), "--wi", "0,0,2", "--wo", "0,0,1"]) == 2
+    assert "wi = 0,0,2 has length 2; directions are unit vectors" in capsys.readouterr().err
+    (tmp_path / "d.csv").write_text("wi_x,wi_y,wi_z,wo_x,wo_y,wo_z\n0,0,1,0.6,0,0.8\n0,0,1,1,0,1\n")
+    assert main(["eval", str(abc_dir), "--input", str(tmp_path / "d.csv")]) == 2
+    assert "d.csv: row 2: wo = 1,0,1 has length 1.41421" in capsys.readouterr().err
+    assert main(["eval", str(abc_dir), "--wi", "0,0,1", "--wo", "0.6,0,0.8001"]) == 0  # typed decimals are fine
+
+
 def test_eval_csv_with_wavelength_column(spectral_dir, tmp_path, capsys):
     (tmp_path / "in.csv").write_text("wi_x,wi_y,wi_z,wo_x,wo_y,wo_z,wavelength_nm\n0,0,1,0.6,0,0.8,450\n0,0,1,0,0,1,700\n")
     assert main(["eval", str(spectral_dir), "--input", str(tmp_path / "in.csv")]) == 0

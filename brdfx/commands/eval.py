@@ -1,6 +1,6 @@
 """``brdfx eval ARTIFACT``: evaluate an artifact at directions, in-plane angles or the rows of a CSV file.
 
-Directions: ``--wi x,y,z --wo x,y,z`` (unit vectors, shading frame, z = normal). Angles:
+Directions: ``--wi x,y,z --wo x,y,z`` (unit vectors to 1e-3, shading frame, z = normal; others are refused). Angles:
 ``--theta-i DEG --theta-r DEG`` (signed in-plane, mirror at theta_r = theta_i; comma lists allowed).
 ``--wavelength NM`` for spectral models. A CSV (``--input``) has a header with columns
 ``wi_x,wi_y,wi_z,wo_x,wo_y,wo_z`` or ``theta_i,theta_r`` and optionally ``wavelength_nm``. The result
@@ -13,6 +13,8 @@ import argparse
 
 DIRECTION_COLUMNS = ("wi_x", "wi_y", "wi_z", "wo_x", "wo_y", "wo_z")
 ANGLE_COLUMNS = ("theta_i", "theta_r")
+UNIT_TOLERANCE = 1e-3
+"""How far from 1 the length of a --wi/--wo (or CSV) direction may be (typed-in decimals, float rounding)."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -106,6 +108,13 @@ def run(args: argparse.Namespace) -> int:
     if all(c in cols for c in DIRECTION_COLUMNS):
         wi = np.stack([cols[c] for c in DIRECTION_COLUMNS[:3]], axis=1)
         wo = np.stack([cols[c] for c in DIRECTION_COLUMNS[3:]], axis=1)
+        for name, d in (("wi", wi), ("wo", wo)):
+            length = np.linalg.norm(d, axis=1)
+            if np.any(np.abs(length - 1.0) > UNIT_TOLERANCE):
+                row = int(np.argmax(np.abs(length - 1.0)))
+                where = f"{args.input}: row {row + 1}: " if args.input else ""
+                raise BrdfxError(f"{where}{name} = {','.join(f'{x:g}' for x in d[row])} has length {length[row]:.6g}; "
+                                 f"directions are unit vectors")
         f = model.evaluate_directions(wi, wo, wavelength)
         inputs = {c: cols[c] for c in DIRECTION_COLUMNS}
     elif all(c in cols for c in ANGLE_COLUMNS):
