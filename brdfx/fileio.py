@@ -104,6 +104,7 @@ def write_folder(target: str | os.PathLike, build: Callable[[Path], T], *, marke
     target = Path(target)
     check_folder_replaceable(target, marker=marker, what=what)
     parent = target.parent
+    created = _missing_folders(parent)
     tmp = staging_folder(target)
     try:
         result = build(tmp)
@@ -120,10 +121,29 @@ def write_folder(target: str | os.PathLike, build: Callable[[Path], T], *, marke
         else:
             os.rename(tmp, target)
     except OSError as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
+        _remove_staging(tmp, created)
         raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc})") from None
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        _remove_staging(tmp, created)
         raise
     return result
+
+
+def _missing_folders(folder: Path) -> list[Path]:
+    """``folder`` and its ancestors that do not exist yet, deepest first."""
+    missing, p = [], folder.absolute()
+    while not p.exists() and p != p.parent:
+        missing.append(p)
+        p = p.parent
+    return missing
+
+
+def _remove_staging(tmp: Path, created: list[Path]) -> None:
+    """After a failed write: the temporary folder and the (still empty) parent folders made for it."""
+    shutil.rmtree(tmp, ignore_errors=True)
+    for folder in created:
+        try:
+            folder.rmdir()
+        except OSError:
+            break
 

@@ -84,3 +84,16 @@ def test_a_real_process_prints_no_traceback(tmp_path):
     assert r.returncode == 2
     assert r.stderr.count("\n") == 1 and "bad.csv" in r.stderr and "Traceback" not in r.stderr
     assert r.stdout == ""
+
+
+def test_a_failed_folder_write_leaves_no_new_parent_folders(tmp_path):
+    from brdfx.errors import BrdfxError
+    from brdfx.fileio import write_folder
+
+    def build(tmp):
+        (tmp / "half.png").write_bytes(b"x")
+        raise BrdfxError("build failed")
+
+    with pytest.raises(BrdfxError, match="build failed"):
+        write_folder(tmp_path / "new" / "deeper" / "study", build, marker="study.json", what="a study folder")
+    assert list(tmp_path.iterdir()) == []
