@@ -103,14 +103,32 @@ def _install(staging: Path, out_dir: Path, entries: list[str], force: bool) -> N
         raise BrdfxError(f"{out_dir / clashes[0]}: already exists (use --force to overwrite; nothing was written)")
     out_dir.mkdir(parents=True, exist_ok=True)
     trash = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
+    done: list[str] = []
     try:
         for e in entries:
             target = out_dir / e
-            if target.is_dir() and not target.is_symlink():
-                os.rename(target, trash / e)
-            os.replace(staging / e, target)
+            try:
+                if target.exists() or target.is_symlink():  # file, folder or link: set aside, any type
+                    os.rename(target, trash / e)
+                os.replace(staging / e, target)
+            except OSError as exc:
+                raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc}; nothing was changed)") from None
+            done.append(e)
+    except BrdfxError:
+        for e in reversed(done):  # put the old files back: all or nothing
+            _remove(out_dir / e)
+        for old in trash.iterdir():
+            os.replace(old, out_dir / old.name)
+        raise
     finally:
         shutil.rmtree(trash, ignore_errors=True)
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        shutil.rmtree(path)
+    elif path.exists() or path.is_symlink():
+        path.unlink()
 
 
 def export(source: str | os.PathLike, formats: Iterable[str], out_dir: str | os.PathLike | None = None,

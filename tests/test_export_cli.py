@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -152,6 +153,35 @@ def test_existing_files_are_never_overwritten_without_force(tmp_path, capsys):
     # an existing artifact folder is replaced as a whole with --force
     assert main(["export", "loew2012/nylon", "--format", "artifact", "-o", str(out), "--force"]) == 0
     assert sorted(p.name for p in (out / "nylon.brdfx").iterdir()) == ["artifact.json", "model.onnx"]
+
+
+def test_force_replaces_any_kind_of_entry_and_a_failed_install_changes_nothing(tmp_path, capsys, monkeypatch):
+    """--force puts a folder where a file was (was: 'Not a directory' after the first entries had already
+    been replaced); when moving in fails part-way, every replaced entry is put back."""
+    import os
+
+    assert main(["export", "loew2012/nylon", "--format", "usd", "-o", "o"]) == 0
+    capsys.readouterr()
+    out = tmp_path / "o"
+    shutil.rmtree(out / "nylon.brdfx")
+    (out / "nylon.brdfx").write_text("a file where the artifact folder goes")
+    (out / "nylon.usda").write_text("old stage")
+    before = _tree(out)
+    real_replace = os.replace
+
+    def failing_replace(src, dst):  # a disk that fails when the stage is moved in (the last entry)
+        if Path(dst).absolute() == out / "nylon.usda" and Path(src).parent.name.endswith(".tmp"):
+            raise OSError(28, "No space left on device")
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", failing_replace)
+    assert main(["export", "loew2012/nylon", "--format", "usd", "-o", "o", "--force"]) == 2
+    assert "nylon.usda: cannot write (No space left on device; nothing was changed)" in _err_line(capsys)
+    assert _tree(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert main(["export", "loew2012/nylon", "--format", "usd", "-o", "o", "--force"]) == 0
+    assert (out / "nylon.brdfx" / "model.onnx").is_file() and (out / "nylon.usda").read_text().startswith("#usda")
 
 
 def test_output_path_that_is_a_file(tmp_path, capsys):
