@@ -188,6 +188,8 @@ def test_eval_spectral_wavelength(spectral_dir, capsys):
     assert header == "theta_i,theta_r,wavelength_nm,f"
     assert main(["eval", str(spectral_dir), "--theta-i", "30", "--theta-r", "30", "--wavelength", "800"]) == 2
     assert "outside the model's 400-700 nm" in capsys.readouterr().err
+    assert main(["eval", str(spectral_dir), "--theta-i", "30", "--theta-r", "30"]) == 2
+    assert "a spectral model needs --wavelength NM" in capsys.readouterr().err
 
 
 def test_eval_one_geometry_at_several_wavelengths(spectral_dir, capsys):

@@ -105,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
         cols = {"theta_i": ti, "theta_r": tr}
     else:
         raise BrdfxError("give --wi/--wo, --theta-i/--theta-r, or --input CSV")
+    if "wavelength_nm" in model.input_names and wavelength is None:
+        raise BrdfxError(f"{args.artifact}: a spectral model needs --wavelength NM (or a wavelength_nm column)")
     if all(c in cols for c in DIRECTION_COLUMNS):
         wi = np.stack([cols[c] for c in DIRECTION_COLUMNS[:3]], axis=1)
         wo = np.stack([cols[c] for c in DIRECTION_COLUMNS[3:]], axis=1)
