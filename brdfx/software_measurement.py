@@ -7,8 +7,9 @@ with provenance ``source: "software-measurement"`` naming the artifact's id. It 
 the rest of brdfx like a measured one.
 
 Wavelengths: a spectral ABC is evaluated at its own bands; an MLP at 400-700 nm in 10 nm steps (the
-instrument's grid; only the steps inside its trained range) unless others are asked for. Any wavelength outside the model's trained range
-(``wavelength_range_nm`` in the artifact) is refused, never extrapolated (the runtime enforces this);
+instrument's grid; only the steps inside its trained range) unless others are asked for. Any wavelength
+outside the model's trained range (``wavelength_range_nm`` in the artifact) is refused, never
+extrapolated (the runtime enforces this);
 an MLP is also not evaluated beyond the largest |theta| among the incident angles it was trained on.
 
 Files (:func:`write_software_measurement`, chosen by the extension):
