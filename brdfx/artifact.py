@@ -144,13 +144,14 @@ def _version_tuple(version: object, source: str) -> tuple[int, int, int]:
 
 
 def check_version(doc: dict, source: str) -> None:
-    """Accept this reader's major with an equal or older minor; refuse newer versions and older majors."""
+    """Accept this reader's major with an equal or older minor (and patch); refuse newer versions (a newer
+    patch too: the schema's ``schema_version`` const would refuse it less clearly) and older majors."""
     if "schema_version" not in doc:
         hint = " (a pre-1.0 artifact? run 'brdfx migrate')" if "format_version" in doc else ""
         raise BrdfxError(f"{source}: no schema_version{hint}")
     found = _version_tuple(doc["schema_version"], source)
     mine = _version_tuple(SCHEMA_VERSION, "brdfx")
-    if found[0] > mine[0] or (found[0] == mine[0] and found[1] > mine[1]):
+    if found[0] > mine[0] or (found[0] == mine[0] and found[1:] > mine[1:]):  # a newer minor or patch
         raise BrdfxError(f"{source}: schema version {doc['schema_version']} is newer than this brdfx reads "
                          f"({SCHEMA_VERSION}); upgrade brdfx")
     if found[0] < mine[0]:

@@ -208,6 +208,7 @@ def test_current_version_fixture_still_loads():
 
 
 @pytest.mark.parametrize("version,message", [("1.1.0", "newer than this brdfx reads"),
+                                             ("1.0.1", "newer than this brdfx reads \\(1.0.0\\); upgrade brdfx"),
                                              ("2.0.0", "newer than this brdfx reads"),
                                              ("0.9.0", "older major; run 'brdfx migrate"),
                                              ("one", "not a semantic version")])
