@@ -424,7 +424,8 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     t0 = time.perf_counter()                 # fit time: geometry, starts, optimisation, metrics
     prob = _InplaneProblem(data.theta_i, data.theta_r, data.values, convention)
     if prob.n_effective_residuals <= prob.p:
-        raise BrdfxError(f"measurement {measurement.name!r}: {prob.n_effective_residuals // prob.nc} samples with "
+        n = prob.n_effective_residuals // prob.nc
+        raise BrdfxError(f"measurement {measurement.name!r}: {n} sample{'s' if n != 1 else ''} with "
                          f"non-zero Eq. 4 weight x {prob.nc} channels = {prob.n_effective_residuals} residuals "
                          f"are too few for the {prob.p} ABC parameters")
     nc = prob.nc
