@@ -7,7 +7,7 @@ GCMS's tungsten halogen), summed over the measurement's own wavelengths (colour-
 tabulated CMFs and illuminants, interpolated to that grid). With this k a spectrally flat BRDF f gives
 Y = 100 f; dividing by 100 keeps the result in 1/sr. XYZ is then converted to linear sRGB (IEC
 61966-2-1 primaries) with a Bradford adaptation from the illuminant's white to D65, so a spectrally
-flat BRDF f maps to R = G = B = f.
+flat BRDF f maps to R = G = B = f (to 2e-4, the rounding of sRGB's published matrix).
 """
 
 from __future__ import annotations

@@ -152,6 +152,9 @@ class Measurement:
             raise BrdfxError(f"{source}: not a brdfx measurement document")
         from .schemas_registry import check_document
 
+        if _is_newer(doc.get("schema_version"), SCHEMA_VERSION):
+            raise BrdfxError(f"{source}: measurement schema version {doc['schema_version']} is newer than this "
+                             f"brdfx reads ({SCHEMA_VERSION}); upgrade brdfx")
         check_document(_structure_view(doc), "measurement", source)
         arrays = {}
         for key in ("theta_i_deg", "theta_r_deg", "values"):
@@ -211,3 +214,11 @@ def _structure_view(doc: dict) -> dict:
     if isinstance(view.get("raw"), dict):
         view["raw"] = {}
     return view
+
+
+def _is_newer(version: object, current: str) -> bool:
+    """True for a semantic version string newer than ``current``; anything else is left to the schema."""
+    try:
+        return tuple(int(x) for x in str(version).split(".")) > tuple(int(x) for x in current.split("."))
+    except ValueError:
+        return False

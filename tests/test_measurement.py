@@ -82,3 +82,16 @@ def test_saved_files_get_the_usual_permissions(tmp_path):
     mask = os.umask(0)
     os.umask(mask)
     assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask
+
+
+def test_a_newer_schema_version_asks_for_an_upgrade(tmp_path):
+    doc = spectral().to_document()
+    doc["schema_version"] = "1.1.0"
+    p = tmp_path / "new.meas"
+    p.write_text(json.dumps(doc))
+    with pytest.raises(BrdfxError, match="newer than this brdfx reads .*upgrade brdfx"):
+        Measurement.load(p)
+    doc["schema_version"] = "0.9.0"  # older, and not this schema's const: the schema says so
+    p.write_text(json.dumps(doc))
+    with pytest.raises(BrdfxError, match="measurement schema"):
+        Measurement.load(p)

@@ -36,7 +36,7 @@ def format_report(result) -> str:
     """The human-readable fit report: an aligned parameter table and the metrics."""
     p = result.parameters
     unc = result.uncertainties
-    lines = [f"ABC fit of {result.measurement} on plan {result.plan or 'all samples'} "
+    lines = [f"ABC fit of {result.measurement} on {f'plan {result.plan}' if result.plan else 'all samples'} "
              f"({result.n_samples} samples, {p.n_channels} channels), convention {p.convention}"]
     rows = []
     for i, ch in enumerate(p.channels):

@@ -22,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
         for a, b in plan.pairs():
             print(f"{a:g},{b:g}")
         return 0
-    print(f"{plan.name}: {len(plan)} pairs. {plan.description}")
+    print(f"{plan.name}: {len(plan)} pair{'s' if len(plan) != 1 else ''}. {plan.description}")
     print("theta_r = theta_i is the mirror direction; * marks the glossy region (|theta_r - theta_i| <= 7°)")
     for ti in np.unique(plan.theta_i):
         sel = plan.theta_i == ti
