@@ -43,7 +43,8 @@ class VirtualGoniospectrophotometer(VirtualDevice):
     vendor_id = gsp.VENDOR_ID
     product_id = gsp.PRODUCT_ID
     bcd_device = 0x0103
-    endpoints = (EndpointSpec(gsp.EP_OUT), EndpointSpec(gsp.EP_IN))
+    endpoints = (EndpointSpec(gsp.EP_OUT, max_packet=gsp.MAX_PACKET),
+                 EndpointSpec(gsp.EP_IN, max_packet=gsp.MAX_PACKET))
 
     def __init__(self, material: str, *, seed: int = 0, faults: Faults | None = None, delay_scale: float = 1.0,
                  noise: bool = True, address: int = 2):

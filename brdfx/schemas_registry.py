@@ -12,8 +12,6 @@ from importlib import resources
 
 from .errors import BrdfxError
 
-SCHEMA_BASE = "https://brdfx.dev/schemas/"
-
 
 @lru_cache(maxsize=None)
 def _schemas() -> dict[str, dict]:

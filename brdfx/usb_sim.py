@@ -330,22 +330,23 @@ class VirtualUSBBackend(usb.backend.IBackend):
     def release_interface(self, dev_handle, intf):
         dev_handle.device.claimed.discard(intf)
 
-    def bulk_write(self, dev_handle, ep, intf, data, timeout):
+    def _bulk_endpoint(self, dev_handle, ep, intf):
+        """The device behind a bulk transfer: configured, interface claimed, endpoint not halted."""
         dev = self._live(dev_handle.device)
         if dev.configuration != 1 or intf not in dev.claimed:
             raise usb_error(errno.EIO)
         if ep in dev.halted:
             raise usb_error(errno.EPIPE)
+        return dev
+
+    def bulk_write(self, dev_handle, ep, intf, data, timeout):
+        dev = self._bulk_endpoint(dev_handle, ep, intf)
         payload = bytes(data)
         dev.on_bulk_out(ep, payload)
         return len(payload)
 
     def bulk_read(self, dev_handle, ep, intf, buff, timeout):
-        dev = self._live(dev_handle.device)
-        if dev.configuration != 1 or intf not in dev.claimed:
-            raise usb_error(errno.EIO)
-        if ep in dev.halted:
-            raise usb_error(errno.EPIPE)
+        dev = self._bulk_endpoint(dev_handle, ep, intf)
         chunk = dev.read_in(ep, len(buff) * buff.itemsize, timeout)
         memoryview(buff).cast("B")[:len(chunk)] = chunk
         return len(chunk)
