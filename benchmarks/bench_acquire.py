@@ -3,7 +3,7 @@
 Three timings in one process, same device model and seed:
 
 * baseline -- the virtual instrument's physics and detector called directly (no USB): for each
-  reading, set the bench and compute the spectrum (:class:`brdfx.virtual_optics.Detector`);
+  reading, set the bench and compute the spectrum (:class:`brdfx.acquisition.virtual.optics.Detector`);
 * USB stack -- the same readings through the GSP/1 driver, pyusb and the virtual backend (MOVE +
   READ_SPECTRUM per pair, framing, CRC, descriptors), no journal;
 * full run -- ``run_acquisition`` as ``brdfx acquire`` runs it: USB stack, band resampling, the journal
@@ -19,12 +19,12 @@ import tempfile
 import time
 from pathlib import Path
 
-from brdfx.acquisition import WHITE_GEOMETRY_DEG, run_acquisition
-from brdfx.gonio_sim import VirtualGoniospectrophotometer
-from brdfx.gsp import GspInstrument
-from brdfx.instrument import Instrument
-from brdfx.plans import get_plan
-from brdfx.usb_sim import VirtualUSBBackend
+from brdfx.acquisition.run import WHITE_GEOMETRY_DEG, run_acquisition
+from brdfx.acquisition.gsp.sim import VirtualGoniospectrophotometer
+from brdfx.acquisition.gsp.driver import GspInstrument
+from brdfx.acquisition.instrument import Instrument
+from brdfx.model.plans import get_plan
+from brdfx.acquisition.virtual.usb_backend import VirtualUSBBackend
 
 TARGET_S = 5.0
 MATERIAL = "gold"

@@ -29,8 +29,8 @@ import numpy as np
 
 from brdfx.converters.exr import (bake_inplane, bake_isotropic, inplane_axes, isotropic_axes, model_wavelengths,
                                   rusinkiewicz_directions)
-from brdfx.export_cache import material_artifact
-from brdfx.runtime import Model
+from brdfx.pipeline import material_artifact
+from brdfx.artifact.runtime import Model
 
 BRDFX = str(Path(sys.executable).with_name("brdfx"))
 LOOP_SUBSET = 1500

@@ -3,7 +3,7 @@
 Run on demand: ``.venv/bin/python benchmarks/bench_fit.py [--repeats 5] [--nm-maxfev 20000]``.
 
 * DS1 RGB fit time per built-in material (gold, gonio, cn, mag; spectral measurements converted to RGB
-  once, outside the timing), median of ``--repeats`` wall-clock runs of :func:`brdfx.fitting.fit_abc`
+  once, outside the timing), median of ``--repeats`` wall-clock runs of :func:`brdfx.fitting.abc.fit_abc`
   including its multi-start and metrics. Baseline measured in the same run: scipy's Nelder-Mead on the
   same Eq. 4 cost, same parameterisation and bounds, from the same best grid start; its time and final
   cost are reported beside ours. Target: median <= 20 ms.
@@ -25,9 +25,9 @@ import time
 from pathlib import Path
 
 
-from brdfx import fitting
-from brdfx.merl import inplane_measurement, material_names
-from brdfx.simulated import simulate
+import brdfx.fitting.abc as fitting
+from brdfx.materials.merl_nbrdf import inplane_measurement, material_names
+from brdfx.materials.simulated import simulate
 
 SIMULATED = ("gold", "gonio", "cn", "mag")
 

@@ -19,7 +19,7 @@ import numpy as np
 
 def numpy_forward(network, ti: np.ndarray, tr: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """The network's forward pass in numpy float32 (normalisation, tanh layers, s * exp)."""
-    from brdfx.mlp import ANGLE_SCALE_DEG, WAVELENGTH_CENTER_NM, WAVELENGTH_SCALE_NM
+    from brdfx.fitting.mlp import ANGLE_SCALE_DEG, WAVELENGTH_CENTER_NM, WAVELENGTH_SCALE_NM
 
     x = np.stack([ti / np.float32(ANGLE_SCALE_DEG), tr / np.float32(ANGLE_SCALE_DEG),
                   (lam - np.float32(WAVELENGTH_CENTER_NM)) / np.float32(WAVELENGTH_SCALE_NM)], axis=1)
@@ -49,8 +49,8 @@ def main() -> None:
     import onnxruntime as ort
     import torch
 
-    from brdfx.mlp import TrainingConfig, train_mlp
-    from brdfx.simulated import simulate
+    from brdfx.fitting.mlp import TrainingConfig, train_mlp
+    from brdfx.materials.simulated import simulate
 
     m = simulate("gold")
     train_mlp(m, TrainingConfig(epochs=1))  # warm-up: torch's optimiser import and first-call costs

@@ -3,10 +3,10 @@
     .venv/bin/python benchmarks/bench_onnx.py [--batch 1000000] [--repeats 5]
 
 Targets (issue 3): >= 25 M evaluations/s at batch 1M on this machine's 2 cores and >= 10x the numpy
-model (:func:`brdfx.abc_model.evaluate`) measured in the same run; session load and ``brdfx validate``
+model (:func:`brdfx.model.abc.evaluate`) measured in the same run; session load and ``brdfx validate``
 <= 0.5 s per artifact. Variants: ``brdfx.load(...).evaluate_directions`` (the brdfx graph run in
-chunks of 64K rows on 2 worker threads, :mod:`brdfx.runtime`), one ``session.run`` of the brdfx graph
-(:mod:`brdfx.onnx_abc`) over the whole batch with 1 and 2 intra-op threads, and a straightforward graph built the obvious way with ``onnx.helper`` (``naive_graph``:
+chunks of 64K rows on 2 worker threads, :mod:`brdfx.artifact.runtime`), one ``session.run`` of the brdfx graph
+(:mod:`brdfx.artifact.onnx_abc`) over the whole batch with 1 and 2 intra-op threads, and a straightforward graph built the obvious way with ``onnx.helper`` (``naive_graph``:
 [N, 1] columns, 1 - n.h formed as 1 - Hz/|H|, Pow, textbook Fresnel), which the precision test of
 ``tests/test_onnx_abc.py`` also uses to prove it can fail. Times are the best of ``--repeats`` runs;
 the machine may be shared, so figures vary between runs.
@@ -23,7 +23,7 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from brdfx.abc_model import CONVENTIONS, ABCParameters
+from brdfx.model.abc import CONVENTIONS, ABCParameters
 
 FLOAT = TensorProto.FLOAT
 
@@ -98,10 +98,14 @@ def best_of(fn, repeats: int) -> float:
 def main() -> None:
     import onnxruntime as ort
 
-    from brdfx import artifact, published, runtime
-    from brdfx.abc_model import evaluate
-    from brdfx.onnx_abc import build_abc_graph
-    from brdfx.validate import validate_path
+    import brdfx.artifact.document as artifact
+
+    import brdfx.materials.loew2012 as published
+
+    import brdfx.artifact.runtime as runtime
+    from brdfx.model.abc import evaluate
+    from brdfx.artifact.onnx_abc import build_abc_graph
+    from brdfx.artifact.validate import validate_path
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=1_000_000)

@@ -12,6 +12,6 @@ __version__ = "0.1.0"
 
 def load(path):
     """Load an artifact (validated) and return a model that evaluates it through onnxruntime."""
-    from .runtime import load as _load
+    from brdfx.artifact.runtime import load as _load
 
     return _load(path)

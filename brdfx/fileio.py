@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-from .errors import BrdfxError
+from brdfx.errors import BrdfxError
 
 
 def _umask() -> int:

@@ -1,8 +1,8 @@
 """Software measurements: an artifact evaluated on a sampling plan, written like an instrument's file.
 
 Objective B's aim is "the production of measurements": :func:`software_measurement` evaluates any
-artifact (through :func:`brdfx.runtime.load`, i.e. onnxruntime on its graph) at a plan's in-plane pairs
-and, for spectral models, at each wavelength, and returns a :class:`~brdfx.measurement.Measurement`
+artifact (through :func:`brdfx.artifact.runtime.load`, i.e. onnxruntime on its graph) at a plan's in-plane pairs
+and, for spectral models, at each wavelength, and returns a :class:`~brdfx.measurement.core.Measurement`
 with provenance ``source: "software-measurement"`` naming the artifact's id. It then flows through
 the rest of brdfx like a measured one.
 
@@ -14,7 +14,7 @@ an MLP is also not evaluated beyond the largest |theta| among the incident angle
 
 Files (:func:`write_software_measurement`, chosen by the extension):
 
-* ``.csv`` — the goniospectrophotometer CSV that :func:`brdfx.importers.read_gcms_csv` reads: ``#``
+* ``.csv`` — the goniospectrophotometer CSV that :func:`brdfx.measurement.readers.read_gcms_csv` reads: ``#``
   metadata lines (``source``, ``artifact``, ``plan``, ...), the header ``sample,theta_i,theta_r,400,...``,
   one row of radiance factors beta = pi f per pair, and one Munsell N9 row per pair with
   beta_N9 = 0.79 (a Lambertian of that reflectance), so that the reader's Eq. 13,
@@ -31,10 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import BrdfxError
-from .fileio import atomic_write_text
-from .measurement import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
-from .plans import Plan, get_plan
+from brdfx.errors import BrdfxError
+from brdfx.fileio import atomic_write_text
+from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
+from brdfx.model.plans import Plan, get_plan
 
 
 def _spectral_grid(artifact, wavelengths_nm: np.ndarray | None) -> np.ndarray | None:
@@ -71,8 +71,8 @@ def _check_trained_angles(artifact, plan: Plan) -> None:
 def software_measurement(artifact_path: str | os.PathLike, plan: str | Plan = "DS1", *,
                          wavelengths_nm: np.ndarray | None = None) -> Measurement:
     """The artifact's BRDF on ``plan``'s pairs (and wavelengths) as a Measurement (see the module doc)."""
-    from . import __version__
-    from .runtime import load
+    from brdfx import __version__
+    from brdfx.artifact.runtime import load
 
     model = load(artifact_path)
     art = model.artifact
@@ -117,7 +117,7 @@ def _float(x: float) -> str:
 
 def gcms_csv_text(measurement: Measurement) -> str:
     """The goniospectrophotometer CSV of a spectral measurement (radiance factors and N9 rows)."""
-    from .importers import GCMS_STEP_NM, GCMS_WAVELENGTH_RANGE_NM, REFERENCE_WHITE_ID, REFERENCE_WHITE_REFLECTANCE
+    from brdfx.measurement.readers import GCMS_STEP_NM, GCMS_WAVELENGTH_RANGE_NM, REFERENCE_WHITE_ID, REFERENCE_WHITE_REFLECTANCE
 
     waves = measurement.wavelengths_nm
     lo, hi = GCMS_WAVELENGTH_RANGE_NM
@@ -144,7 +144,7 @@ def gcms_csv_text(measurement: Measurement) -> str:
 
 
 def plain_csv_text(measurement: Measurement) -> str:
-    """The plain CSV of :func:`brdfx.importers.read_plain_csv`: BRDF values in 1/sr."""
+    """The plain CSV of :func:`brdfx.measurement.readers.read_plain_csv`: BRDF values in 1/sr."""
     columns = ["r", "g", "b"] if not measurement.is_spectral else list(spectral_channel_names(measurement.wavelengths_nm))
     lines = [f"# sample: {measurement.name}", f"# source: {measurement.provenance.get('source', '')}",
              f"# notes: {measurement.provenance.get('notes', '')}", ",".join(["theta_i", "theta_r", *columns])]

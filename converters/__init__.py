@@ -4,7 +4,7 @@
 are written too, so every reference resolves) and ``write(job, staging) -> list[str]`` (the relative
 names it wrote). A new format is one new module and one line here.
 
-* ``artifact``: the ABC artifact directory (JSON + ONNX, :mod:`brdfx.artifact`) and, when there is one,
+* ``artifact``: the ABC artifact directory (JSON + ONNX, :mod:`brdfx.artifact.document`) and, when there is one,
   the spectral artifact.
 * ``mtlx``: MaterialX, a custom ``ND_abc_bsdf`` node (GLSL implementation, nodegraph fallback) and a
   fitted OpenPBR fallback.

@@ -1,7 +1,7 @@
 """The ``artifact`` format: the brdfx artifact folders themselves (``artifact.json`` + ``model.onnx``).
 
 The RGB ABC artifact is written as ``<stem>.brdfx`` and a spectral model as ``<stem>-spectral.brdfx``
-(both made by :func:`brdfx.artifact.write_abc_artifact`, or copied from the artifact being converted),
+(both made by :func:`brdfx.artifact.document.write_abc_artifact`, or copied from the artifact being converted),
 so the other formats can point at them by relative paths.
 """
 

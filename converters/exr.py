@@ -2,12 +2,12 @@
 
 Two float32 tables, each with one reflective channel ``T.<lambda>nm`` per wavelength (comma decimal,
 e.g. ``T.550,000000nm``), an ``R, G, B`` preview (linear sRGB of the spectrum by Eq. 2, CIE A,
-:func:`brdfx.colorimetry.spectral_to_linear_srgb`, as a cached matrix) and ``spectralLayoutVersion = "1.0"``. Values are
+:func:`brdfx.model.colour.spectral_to_linear_srgb`, as a cached matrix) and ``spectralLayoutVersion = "1.0"``. Values are
 the BRDF in 1/sr (not a reflectance), evaluated in one batch through onnxruntime
-(:func:`brdfx.runtime.load`).
+(:func:`brdfx.artifact.runtime.load`).
 
 * ``<stem>_inplane.exr``: x = theta_r, y = theta_i, both -60..60 deg at 1 deg (121 x 121; the range the
-  instruments measure), signed in-plane angles of :mod:`brdfx.geometry` (mirror at theta_r = theta_i).
+  instruments measure), signed in-plane angles of :mod:`brdfx.model.geometry` (mirror at theta_r = theta_i).
   Any spectral model (spectral ABC or MLP).
 * ``<stem>_isotropic.exr``: x = theta_d (0..89 deg, linear, 1 deg), y = theta_h on MERL's mapping
   theta_h = 90 deg (j / 90)^2, j = 0..89, which puts most rows near the specular peak; Rusinkiewicz
@@ -28,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.export_cache import srgb_matrix
-from brdfx.measurement import DEFAULT_WAVELENGTHS_NM
+from brdfx.pipeline import srgb_matrix
+from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM
 
 REQUIRES: tuple[str, ...] = ("artifact",)
 LAYOUT_VERSION = "1.0"
@@ -135,7 +135,7 @@ def write(job, staging: Path) -> list[str]:
     """Write the in-plane table and (direction-signature models) the isotropic table into ``staging``."""
     import sys
 
-    from brdfx.runtime import Model
+    from brdfx.artifact.runtime import Model
 
     job.require_spectral()
     artifact = job.spectral

@@ -4,7 +4,7 @@ Renderers without a custom ABC node get a GGX microfacet lobe over a Lambertian 
 are chosen by minimising the paper's own fitting cost, Eq. 4 (log-compressed, cosine- and
 |sin theta_r|-weighted, as Objective A fits the ABC model), against the ABC model (Eq. 3) over the
 in-plane range the measurements cover (theta_i, theta_r in -60..60 deg, 2 deg steps, convention of
-:mod:`brdfx.geometry`). Eq. 4 follows the lobe where the light is (the peak and its flanks) rather than
+:mod:`brdfx.model.geometry`). Eq. 4 follows the lobe where the light is (the peak and its flanks) rather than
 the relative error of the dim tails. The fit error is reported as the paper's relative RMSE (Eq. 5),
 in the glossy region (|theta_r - theta_i| <= 7 deg) and over the whole range (where the dim tails,
 which GGX cannot follow, dominate it).
@@ -32,9 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from brdfx.abc_model import ABCParameters, evaluate, fresnel
-from brdfx.geometry import half_vector_terms, inplane_directions
-from brdfx.metrics import glossy_rrmse_by_incidence, relative_rmse
+from brdfx.model.abc import ABCParameters, evaluate, fresnel
+from brdfx.model.geometry import half_vector_terms, inplane_directions
+from brdfx.model.metrics import glossy_rrmse_by_incidence, relative_rmse
 
 MODELS = ("usd_preview", "open_pbr")
 FIT_RANGE_DEG = 60.0
@@ -168,7 +168,7 @@ def fit_preview_lobe(params: ABCParameters, model: str = "usd_preview") -> LobeF
     """Fit ``model`` (``usd_preview`` or ``open_pbr``) to the RGB ABC ``params`` in-plane (see module doc)."""
     from scipy.optimize import minimize_scalar
 
-    from brdfx.metrics import eq4_weights
+    from brdfx.model.metrics import eq4_weights
 
     if model not in MODELS:
         raise ValueError(f"unknown preview model {model!r}")

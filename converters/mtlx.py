@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.abc_model import CONVENTIONS, ABCParameters
+from brdfx.model.abc import CONVENTIONS, ABCParameters
 
 from .lobe_fit import LobeFit, fit_preview_lobe
 
@@ -47,8 +47,8 @@ def nodegraph_lobe(params: ABCParameters) -> LobeFit:
     half-maximum width), tint = 4 pi alpha^2 k A (its peak height), a Fresnel of index eta and a
     Lambertian kd: the ``open_pbr`` preview model with roughness sqrt(alpha).
     """
-    from brdfx.geometry import inplane_directions
-    from brdfx.metrics import glossy_rrmse_by_incidence, relative_rmse
+    from brdfx.model.geometry import inplane_directions
+    from brdfx.model.metrics import glossy_rrmse_by_incidence, relative_rmse
 
     from .lobe_fit import FIT_RANGE_DEG, FIT_STEP_DEG, evaluate_preview
 
@@ -59,7 +59,7 @@ def nodegraph_lobe(params: ABCParameters) -> LobeFit:
     a = np.arange(-FIT_RANGE_DEG, FIT_RANGE_DEG + FIT_STEP_DEG / 2, FIT_STEP_DEG)
     ti, tr = (x.reshape(-1) for x in np.meshgrid(a, a, indexing="ij"))
     l, v = inplane_directions(ti, tr)
-    from brdfx.abc_model import evaluate
+    from brdfx.model.abc import evaluate
 
     ref, pred = evaluate(params, l, v), evaluate_preview(lobe, l, v)
     return LobeFit("nodegraph", params.kd, tint, lobe.roughness, lobe.ior,

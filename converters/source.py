@@ -20,8 +20,8 @@ from brdfx.errors import BrdfxError
 class ExportJob:
     name: str
     stem: str
-    rgb: object | None  # brdfx.artifact.Artifact of kind "abc"
-    spectral: object | None  # brdfx.artifact.Artifact of kind "spectral-abc" or "mlp"
+    rgb: object | None  # brdfx.artifact.document.Artifact of kind "abc"
+    spectral: object | None  # brdfx.artifact.document.Artifact of kind "spectral-abc" or "mlp"
     options: dict = field(default_factory=dict)
     files: dict[str, str] = field(default_factory=dict)
     fits: dict = field(default_factory=dict)
@@ -49,7 +49,7 @@ class ExportJob:
 
     def lobe_fit(self, model: str):
         """The preview lobe ``model`` fitted to this job's RGB ABC (cached by artifact id)."""
-        from brdfx.export_cache import memo
+        from brdfx.pipeline import memo
 
         from .lobe_fit import LobeFit, fit_preview_lobe
 
@@ -70,8 +70,8 @@ class ExportJob:
 
 def spectral_to_rgb_parameters(params):
     """The RGB ABC (Eq. 2 applied to kd and A) of a spectral ABC; exact, see the module doc."""
-    from brdfx.abc_model import ABCParameters
-    from brdfx.colorimetry import spectral_to_linear_srgb
+    from brdfx.model.abc import ABCParameters
+    from brdfx.model.colour import spectral_to_linear_srgb
 
     return ABCParameters(kd=spectral_to_linear_srgb(params.kd, params.wavelengths_nm),
                          A=spectral_to_linear_srgb(params.A, params.wavelengths_nm),
@@ -84,12 +84,12 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
     With ``require_spectral`` a source without spectral data is refused before anything is fitted.
     An artifact that fails validation (any check of ``brdfx validate``) is unusable input here (exit code 2).
     """
-    from brdfx import export_cache
+    import brdfx.pipeline as export_cache
 
     options = dict(options or {})
     path = Path(source)
     if export_cache.names_an_artifact(source):
-        from brdfx.validate import validated_artifact
+        from brdfx.artifact.validate import validated_artifact
 
         try:
             art = validated_artifact(path)
@@ -101,7 +101,7 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
         if require_spectral:
             job.require_spectral()
         return job
-    from brdfx.catalogue import SIMULATED
+    from brdfx.materials import SIMULATED
 
     spectral = source in SIMULATED or (path.is_file() and _file_is_spectral(path))
     job = ExportJob(source, export_cache.material_stem(source), None, None, options)
@@ -114,6 +114,6 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
 
 
 def _file_is_spectral(path: Path) -> bool:
-    from brdfx.catalogue import load_measurement
+    from brdfx.materials import load_measurement
 
     return load_measurement(str(path)).is_spectral

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.abc_model import CONVENTIONS
+from brdfx.model.abc import CONVENTIONS
 
 from .lobe_fit import LobeFit
 

@@ -2,8 +2,8 @@
 
     .venv/bin/python examples/gallery.py [OUT_DIR]      (default docs/gallery)
 
-Each material is fitted with the ABC model once (cached, see brdfx.export_cache), rendered by
-``brdfx.render.render`` through onnxruntime to ``<OUT_DIR>/<name>.png`` (160 px), and all tiles are
+Each material is fitted with the ABC model once (cached, see brdfx.pipeline), rendered by
+``brdfx.render.quick.render`` through onnxruntime to ``<OUT_DIR>/<name>.png`` (160 px), and all tiles are
 combined with their names into ``<OUT_DIR>/gallery.png``.
 """
 
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.export_cache import material_stem
-from brdfx.render import BACKGROUND, render, tone_map
+from brdfx.pipeline import material_stem
+from brdfx.render.quick import BACKGROUND, render, tone_map
 
 MATERIALS = ["gold", "gonio", "cn", "mag", "merl/blue-acrylic", "merl/gold-metallic-paint", "merl/red-fabric",
              "merl/chrome-steel", "loew2012/gold-metallic-paint"]

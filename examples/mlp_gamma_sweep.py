@@ -13,9 +13,9 @@ from __future__ import annotations
 import argparse
 import math
 
-from brdfx.mlp import TrainingConfig, table2_split, train_mlp
-from brdfx.simulated import simulate
-from brdfx.spectral_evaluation import spectral_scores
+from brdfx.fitting.mlp import TrainingConfig, table2_split, train_mlp
+from brdfx.materials.simulated import simulate
+from brdfx.fitting.spectral import spectral_scores
 
 
 def sweep(materials: list[str], gammas: list[float], epochs: int = 30, seed: int = 0) -> list[dict]:

@@ -4,8 +4,8 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from brdfx.abc_model import ABCParameters, evaluate, evaluate_inplane
-from brdfx.published import loew2012_parameters
+from brdfx.model.abc import ABCParameters, evaluate, evaluate_inplane
+from brdfx.materials.loew2012 import loew2012_parameters
 
 mp.mp.dps = 50
 

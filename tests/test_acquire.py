@@ -11,20 +11,20 @@ import time
 import numpy as np
 import pytest
 
-from brdfx import simulated
-from brdfx.acquisition import RunInterrupted, run_acquisition
-from brdfx.cli import main
-from brdfx.gonio_sim import VirtualGoniospectrophotometer
-from brdfx.geometry import inplane_directions
-from brdfx.gsp import GspInstrument
-from brdfx.instrument import Instrument
-from brdfx.journal import read_journal
-from brdfx.measurement import Measurement
-from brdfx.ooi import OOISpectrometer, OperatorStage
-from brdfx.ooi_sim import VirtualOOISpectrometer
-from brdfx.plans import get_plan
-from brdfx.usb_sim import VirtualUSBBackend
-from brdfx.virtual_optics import VirtualBench
+import brdfx.materials.simulated as simulated
+from brdfx.acquisition.run import RunInterrupted, run_acquisition
+from brdfx.cli.main import main
+from brdfx.acquisition.gsp.sim import VirtualGoniospectrophotometer
+from brdfx.model.geometry import inplane_directions
+from brdfx.acquisition.gsp.driver import GspInstrument
+from brdfx.acquisition.instrument import Instrument
+from brdfx.acquisition.journal import read_journal
+from brdfx.measurement.core import Measurement
+from brdfx.acquisition.ooi.driver import OOISpectrometer, OperatorStage
+from brdfx.acquisition.ooi.sim import VirtualOOISpectrometer
+from brdfx.model.plans import get_plan
+from brdfx.acquisition.virtual.usb_backend import VirtualUSBBackend
+from brdfx.acquisition.virtual.optics import VirtualBench
 
 
 def _acquire(tmp_path, *extra, device="sim:gold", plan="DS4", out="gold.meas"):

@@ -11,7 +11,10 @@ import pytest
 from onnx import TensorProto, helper, numpy_helper
 
 import brdfx
-from brdfx import abc_model, artifact, published, runtime
+import brdfx.model.abc as abc_model
+import brdfx.artifact.document as artifact
+import brdfx.materials.loew2012 as published
+import brdfx.artifact.runtime as runtime
 from brdfx.errors import BrdfxError
 
 FIXTURES = Path(__file__).parent / "fixtures" / "artifacts"
@@ -93,7 +96,7 @@ def test_runtime_evaluates_like_the_float64_model(abc_dir):
     ti, tr = np.meshgrid(np.arange(-80, 81, 5.0), np.arange(-80, 81, 5.0))
     f = model.evaluate_inplane(ti.ravel(), tr.ravel())
     np.testing.assert_allclose(f, abc_model.evaluate_inplane(params, ti.ravel(), tr.ravel()), rtol=1e-4)
-    from brdfx.geometry import inplane_directions
+    from brdfx.model.geometry import inplane_directions
 
     l, v = inplane_directions([30.0], [30.0])
     np.testing.assert_allclose(model.evaluate_directions(l, v), model.evaluate_inplane(30, 30))
@@ -343,7 +346,7 @@ def test_a_graph_that_fails_inside_onnxruntime_is_one_line_invalid(abc_dir, tmp_
     one may ask for terabytes): validate says invalid (1), eval and export refuse (2), one line each."""
     import hashlib
 
-    from brdfx.cli import main
+    from brdfx.cli.main import main
 
     bad = copy(abc_dir, tmp_path)
     model = onnx.load(bad / "model.onnx")

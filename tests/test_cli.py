@@ -1,11 +1,11 @@
 import subprocess
 import sys
 
-from brdfx.cli import main
+from brdfx.cli.main import main
 
 
 def test_help_is_fast_and_imports_nothing_heavy():
-    code = ("import sys, time; t=time.perf_counter(); from brdfx.cli import main\n"
+    code = ("import sys, time; t=time.perf_counter(); from brdfx.cli.main import main\n"
             "try:\n    main(['--help'])\nexcept SystemExit: pass\n"
             "heavy=[m for m in ('torch','pxr','OpenImageIO','onnxruntime','scipy','colour','numpy') if m in sys.modules]\n"
             "print('HEAVY', heavy)")

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from brdfx.cli import main
+from brdfx.cli.main import main
 
 HEADER = "theta_i,theta_r,r,g,b\n"
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from brdfx.cli import main
+from brdfx.cli.main import main
 
 
 @pytest.fixture(autouse=True)
@@ -193,7 +193,7 @@ def test_output_path_that_is_a_file(tmp_path, capsys):
 def test_render_writes_a_png_of_the_lit_sphere(tmp_path, capsys):
     import OpenImageIO as oiio
 
-    from brdfx.render import BACKGROUND, tone_map
+    from brdfx.render.quick import BACKGROUND, tone_map
 
     assert main(["render", "loew2012/gold-metallic-paint", "-o", "s.png", "--size", "64"]) == 0
     assert capsys.readouterr().out.strip() == "s.png"
@@ -215,9 +215,9 @@ def test_render_bad_input(tmp_path, capsys):
 def test_a_measurement_file_is_fitted_cached_and_its_provenance_travels(tmp_path, capsys):
     from pxr import Usd
 
-    from brdfx.abc_model import ABCParameters, evaluate_inplane
-    from brdfx.measurement import Measurement
-    from brdfx.plans import get_plan
+    from brdfx.model.abc import ABCParameters, evaluate_inplane
+    from brdfx.measurement.core import Measurement
+    from brdfx.model.plans import get_plan
 
     p = get_plan("DS3")
     truth = ABCParameters(kd=[0.1, 0.05, 0.02], A=[2.0, 1.5, 1.0], B=200.0, C=1.5, eta=1.8)
@@ -251,11 +251,11 @@ def test_gallery_script_renders_tiles_and_the_combined_image(tmp_path, monkeypat
 def test_environment_term_is_the_directional_albedo(tmp_path):
     """The uniform-environment term integrates f cos over the hemisphere: kd for a Lambertian surface,
     and for a sharp published lobe (B ~ 1e4) the MIS estimate agrees with a dense half-vector quadrature."""
-    from brdfx.abc_model import ABCParameters, evaluate
-    from brdfx.artifact import write_abc_artifact
-    from brdfx.published import loew2012_parameters
-    from brdfx.render import directional_albedo
-    from brdfx.runtime import load
+    from brdfx.model.abc import ABCParameters, evaluate
+    from brdfx.artifact.document import write_abc_artifact
+    from brdfx.materials.loew2012 import loew2012_parameters
+    from brdfx.render.quick import directional_albedo
+    from brdfx.artifact.runtime import load
 
     lambert = ABCParameters(kd=[0.5, 0.3, 0.1], A=[0.0, 0.0, 0.0], B=1.0, C=1.0, eta=1.5)
     cos_o, a = directional_albedo(load(write_abc_artifact(lambert, tmp_path / "l.brdfx", name="l")))

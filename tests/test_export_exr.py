@@ -10,13 +10,13 @@ import pytest
 
 import OpenEXR
 
-from brdfx.abc_model import ABCParameters, evaluate, evaluate_inplane
-from brdfx.artifact import write_abc_artifact
+from brdfx.model.abc import ABCParameters, evaluate, evaluate_inplane
+from brdfx.artifact.document import write_abc_artifact
 from brdfx.converters import export
 from brdfx.converters.exr import channel_name, isotropic_axes, rusinkiewicz_directions
-from brdfx.measurement import DEFAULT_WAVELENGTHS_NM
-from brdfx.merl import half_diff_vectors
-from brdfx.runtime import load
+from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM
+from brdfx.materials.merl_nbrdf import half_diff_vectors
+from brdfx.artifact.runtime import load
 
 WL = DEFAULT_WAVELENGTHS_NM
 SPECTRAL = ABCParameters(kd=0.05 + 0.1 * (WL - 400) / 300, A=2.0 + np.sin(WL / 40.0), B=300.0, C=1.3, eta=1.7,
@@ -75,7 +75,7 @@ def test_inplane_table_reads_back_by_name_and_matches_onnxruntime(exported):
 
 
 def test_rgb_preview_is_eq2_of_the_spectrum(exported):
-    from brdfx.colorimetry import spectral_to_linear_srgb
+    from brdfx.model.colour import spectral_to_linear_srgb
 
     _, files = exported
     _, ch = _read(files["spec_inplane.exr"])
@@ -114,10 +114,10 @@ def test_isotropic_table_matches_the_model_at_its_axes(exported):
 
 def test_an_mlp_artifact_gives_the_inplane_table_only(tmp_path, capsys):
     """An in-plane-signature model (the spectral MLP) bakes the in-plane table; `all` skips what needs ABC."""
-    from brdfx import mlp
-    from brdfx.artifact import write_artifact
-    from brdfx.measurement import Measurement
-    from brdfx.plans import get_plan
+    import brdfx.fitting.mlp as mlp
+    from brdfx.artifact.document import write_artifact
+    from brdfx.measurement.core import Measurement
+    from brdfx.model.plans import get_plan
 
     p = get_plan("DS1")
     bands = slice(None, None, 5)  # 400, 450, ..., 700 nm: a quick training is all this test needs
@@ -140,10 +140,10 @@ def test_an_mlp_artifact_gives_the_inplane_table_only(tmp_path, capsys):
 
 
 def test_rendering_a_spectral_artifact_matches_its_exact_rgb_conversion(exported, tmp_path):
-    """brdfx.render evaluates a spectral model per wavelength and applies Eq. 2; the RGB ABC of the
+    """brdfx.render.quick evaluates a spectral model per wavelength and applies Eq. 2; the RGB ABC of the
     same parameters (exact, the lobe shape being shared) must give the same picture."""
     from brdfx.converters.source import spectral_to_rgb_parameters
-    from brdfx.render import sphere_radiance
+    from brdfx.render.quick import sphere_radiance
 
     art, _ = exported
     rgb = write_abc_artifact(spectral_to_rgb_parameters(SPECTRAL), tmp_path / "rgb.brdfx", name="rgb")

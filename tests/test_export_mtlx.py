@@ -1,5 +1,5 @@
 """MaterialX export: the document validates, GLSL/OSL/MDL generate, the GLSL compiles, and the GLSL ABC
-closure (compiled unchanged with a C++ harness) agrees with brdfx.abc_model.evaluate."""
+closure (compiled unchanged with a C++ harness) agrees with brdfx.model.abc.evaluate."""
 
 from __future__ import annotations
 
@@ -16,10 +16,10 @@ from MaterialX import PyMaterialXGenMdl as mx_mdl
 from MaterialX import PyMaterialXGenOsl as mx_osl
 from MaterialX import PyMaterialXGenShader as mx_gen
 
-from brdfx.abc_model import ABCParameters, evaluate
+from brdfx.model.abc import ABCParameters, evaluate
 from brdfx.converters import lobe_fit
 from brdfx.converters.mtlx import GLSL_FILE, glsl_source, material_document
-from brdfx.published import loew2012_parameters
+from brdfx.materials.loew2012 import loew2012_parameters
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIM = Path(__file__).resolve().parent / "glsl_shim"
@@ -112,7 +112,7 @@ def harness(tmp_path_factory) -> Path:
 
 
 def _run_harness(exe: Path, p: ABCParameters, l: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from brdfx.abc_model import CONVENTIONS
+    from brdfx.model.abc import CONVENTIONS
 
     head = " ".join(f"{x:.9g}" for x in [*p.kd, *p.A, p.B, p.C, p.eta, CONVENTIONS[p.convention]])
     rows = "\n".join(" ".join(f"{x:.9g}" for x in row) for row in np.concatenate([l, v], axis=1))
@@ -130,7 +130,7 @@ def _directions(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
         w[:, 2] = np.abs(w[:, 2]) + 0.02
         return w / np.linalg.norm(w, axis=1, keepdims=True)
 
-    from brdfx.geometry import inplane_directions
+    from brdfx.model.geometry import inplane_directions
 
     ti = rng.uniform(-80, 80, n // 2)
     li, vi = inplane_directions(ti, ti + rng.normal(0, 1.0, n // 2))
@@ -200,7 +200,7 @@ def _evaluate_nodegraph(doc, interface: dict) -> dict:
 @pytest.mark.parametrize("params", [GOLD_LIKE, loew2012_parameters("gold-metallic-paint"),
                                     loew2012_parameters("nylon")], ids=["chitnis2024", "loew-gold", "loew-nylon"])
 def test_nodegraph_fallback_computes_the_documented_lobe(loaded, params):
-    from brdfx.abc_model import CONVENTIONS
+    from brdfx.model.abc import CONVENTIONS
     from brdfx.converters.mtlx import nodegraph_lobe
 
     values = _evaluate_nodegraph(loaded, {"A": np.asarray(params.A), "B": params.B, "C": params.C,
@@ -216,7 +216,7 @@ def test_nodegraph_fallback_computes_the_documented_lobe(loaded, params):
     assert diffuse.getInput("color").getInterfaceName() == "kd"
     # the closed form matches the ABC lobe's peak height at normal incidence
     from brdfx.converters.lobe_fit import evaluate_preview
-    from brdfx.geometry import inplane_directions
+    from brdfx.model.geometry import inplane_directions
 
     l, v = inplane_directions([0.0], [0.0])
     spec_abc = evaluate(params, l, v) - params.kd / np.pi

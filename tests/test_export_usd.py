@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from pxr import Sdf, Usd, UsdGeom, UsdShade, UsdValidation
 
-from brdfx.abc_model import ABCParameters, evaluate
-from brdfx.artifact import write_abc_artifact
-from brdfx.colorimetry import spectral_to_linear_srgb
+from brdfx.model.abc import ABCParameters, evaluate
+from brdfx.artifact.document import write_abc_artifact
+from brdfx.model.colour import spectral_to_linear_srgb
 from brdfx.converters import export
 from brdfx.converters.source import spectral_to_rgb_parameters
-from brdfx.measurement import DEFAULT_WAVELENGTHS_NM
+from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM
 
 WL = DEFAULT_WAVELENGTHS_NM
 SPECTRAL = ABCParameters(kd=0.04 + 0.12 * ((WL - 400) / 300) ** 2, A=1.5 + 0.5 * np.cos(WL / 50.0), B=150.0, C=1.6,
@@ -87,7 +87,7 @@ def test_material_carries_preview_and_materialx_networks(published):
     assert surface.GetIdAttr().Get() == "ND_surface"
     bsdf = UsdShade.Shader(surface.GetInput("bsdf").GetConnectedSources()[0][0].source.GetPrim())
     assert bsdf.GetIdAttr().Get() == "ND_abc_bsdf"
-    from brdfx.published import loew2012_parameters
+    from brdfx.materials.loew2012 import loew2012_parameters
 
     p = loew2012_parameters("gold-metallic-paint")
     assert bsdf.GetInput("B").Get() == pytest.approx(p.B, rel=1e-6)
@@ -141,7 +141,7 @@ def test_usdz_package_is_self_contained(published, tmp_path):
     artifact validates and every asset path of the packaged stage resolves inside the package."""
     import zipfile
 
-    from brdfx.validate import validate_path
+    from brdfx.artifact.validate import validate_path
 
     out, _ = published
     package = out / "gold-metallic-paint.usdz"
@@ -189,8 +189,8 @@ def test_spectral_abc_converts_to_rgb_exactly():
 def test_preview_lobe_fit_is_bounded_and_beats_its_neighbours():
     """The written colours respect the renderers' ranges, and nudging any fitted value raises the Eq. 4 cost."""
     from brdfx.converters import lobe_fit
-    from brdfx.geometry import inplane_directions
-    from brdfx.metrics import eq4_cost
+    from brdfx.model.geometry import inplane_directions
+    from brdfx.model.metrics import eq4_cost
 
     p = spectral_to_rgb_parameters(SPECTRAL)
     a = np.arange(-60.0, 61.0, 2.0)

@@ -4,16 +4,16 @@ import math
 import numpy as np
 import pytest
 
-from brdfx import fitting
-from brdfx.abc_model import ABCParameters, evaluate_inplane, fresnel
-from brdfx.cli import main
+import brdfx.fitting.abc as fitting
+from brdfx.model.abc import ABCParameters, evaluate_inplane, fresnel
+from brdfx.cli.main import main
 from brdfx.errors import BrdfxError
-from brdfx.fitting import fit_abc, fit_metrics
-from brdfx.measurement import Measurement
-from brdfx.merl import inplane_measurement, material_names
-from brdfx.metrics import eq4_cost, glossy_rrmse_by_incidence, relative_rmse
-from brdfx.plans import get_plan
-from brdfx.published import loew2012_parameters
+from brdfx.fitting.abc import fit_abc, fit_metrics
+from brdfx.measurement.core import Measurement
+from brdfx.materials.merl_nbrdf import inplane_measurement, material_names
+from brdfx.model.metrics import eq4_cost, glossy_rrmse_by_incidence, relative_rmse
+from brdfx.model.plans import get_plan
+from brdfx.materials.loew2012 import loew2012_parameters
 
 TRUTH = ABCParameters(kd=[0.12, 0.06, 0.02], A=[2.0, 1.5, 0.8], B=300.0, C=1.2, eta=1.6)
 
@@ -158,7 +158,7 @@ def test_every_plan_converges_on_merl(name):
 
 @pytest.mark.parametrize("name", ["gold", "gonio", "cn", "mag"])
 def test_every_plan_converges_on_the_simulated_materials(name):
-    from brdfx.simulated import simulate
+    from brdfx.materials.simulated import simulate
 
     m = simulate(name).to_rgb()
     for plan in ("DS1", "DS2", "DS3", "DS4"):
@@ -179,7 +179,7 @@ def test_all_100_merl_ds1_fits_converge_and_beat_the_published_cost():
 
 
 def test_spectral_fit_shares_B_C_eta_and_keeps_wavelengths():
-    from brdfx.simulated import simulate
+    from brdfx.materials.simulated import simulate
 
     m = get_plan("DS2").select(simulate("mag"))
     r = fit_abc(m, None, spectral=True)
@@ -234,7 +234,7 @@ def test_fit_report_lists_parameters_and_metrics(capsys):
 
 
 def test_fit_writes_an_artifact(tmp_path, capsys):
-    from brdfx.artifact import load_artifact
+    from brdfx.artifact.document import load_artifact
 
     assert main(["fit", "merl/pvc", "--plan", "DS3", "-o", str(tmp_path)]) == 0
     art = load_artifact(tmp_path / "merl-pvc.brdfx")

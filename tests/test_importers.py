@@ -5,11 +5,11 @@ import time
 import numpy as np
 import pytest
 
-from brdfx import catalogue
+import brdfx.materials as catalogue
 from brdfx.errors import BrdfxError
-from brdfx.importers import read_gcms_csv, read_measurement, read_plain_csv
-from brdfx.measurement import DEFAULT_WAVELENGTHS_NM, Measurement
-from brdfx.plans import get_plan
+from brdfx.measurement.readers import read_gcms_csv, read_measurement, read_plain_csv
+from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
+from brdfx.model.plans import get_plan
 
 GCMS_WAVES = np.arange(390.0, 731.0, 10.0)  # the instrument's 35 bands
 FULL_ANGLES = np.arange(-80.0, 81.0, 5.0)  # the instrument's 33 angles
@@ -91,7 +91,7 @@ def test_gcms_import_round_trips_through_meas_with_schema_valid_provenance(tmp_p
 def test_gcms_export_of_the_simulated_gold_reads_back_as_the_simulation(tmp_path):
     """The virtual instrument's readings (beta = pi f beta_N9 / 0.79, N9 read once at 45°/0°) written in the
     instrument's full shape (390-730 nm, grazing rows to crop) import to the simulated BRDF itself."""
-    from brdfx.simulated import simulate
+    from brdfx.materials.simulated import simulate
 
     m = simulate("gold")
     rw = m.reference_white

@@ -5,14 +5,14 @@ import json
 import numpy as np
 import pytest
 
-from brdfx import mlp
-from brdfx.abc_model import ABCParameters, evaluate_inplane
-from brdfx.artifact import load_artifact, write_abc_artifact, write_artifact
-from brdfx.cli import main
-from brdfx.importers import read_measurement
-from brdfx.measurement import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
-from brdfx.plans import get_plan
-from brdfx.runtime import load
+import brdfx.fitting.mlp as mlp
+from brdfx.model.abc import ABCParameters, evaluate_inplane
+from brdfx.artifact.document import load_artifact, write_abc_artifact, write_artifact
+from brdfx.cli.main import main
+from brdfx.measurement.readers import read_measurement
+from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
+from brdfx.model.plans import get_plan
+from brdfx.artifact.runtime import load
 from brdfx.software_measurement import software_measurement
 
 LAM = DEFAULT_WAVELENGTHS_NM
@@ -130,9 +130,9 @@ def test_train_command_writes_a_valid_artifact_figures_and_json(tmp_path, capsys
     assert set(s["glossy_by_wavelength"]) == {f"{w:g}" for w in LAM}
     assert s["glossy_matrix"]["theta_i_deg"] == list(mlp.TABLE2_TEST_INCIDENT_DEG)
     # the Fig. 11 matrix entries are Eq. 5 recomputed here from the artifact itself
-    from brdfx.catalogue import load_measurement
-    from brdfx.metrics import relative_rmse
-    from brdfx.plans import glossy_mask
+    from brdfx.materials import load_measurement
+    from brdfx.model.metrics import relative_rmse
+    from brdfx.model.plans import glossy_mask
 
     m = load_measurement("gold")
     rows = (m.theta_i == -50) & glossy_mask(m.theta_i, m.theta_r)
@@ -162,7 +162,7 @@ def test_compare_abc_recovers_an_abc_material_and_exports_it(tmp_path, capsys):
 
 
 def test_reduced_data_study_rows():
-    from brdfx.spectral_evaluation import REDUCED_SUBSETS, reduced_data_study
+    from brdfx.fitting.spectral import REDUCED_SUBSETS, reduced_data_study
 
     p = get_plan("DS1")
     m = Measurement(p.theta_i, p.theta_r, evaluate_inplane(spectral_params(), p.theta_i, p.theta_r),

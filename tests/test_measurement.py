@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from brdfx.errors import BrdfxError
-from brdfx.measurement import DEFAULT_WAVELENGTHS_NM, Measurement
+from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
 
 
 def spectral(n=5):

@@ -6,12 +6,14 @@ import time
 import numpy as np
 import pytest
 
-from brdfx import catalogue, merl
-from brdfx import merl_binary as mb
+import brdfx.materials as catalogue
+
+import brdfx.materials.merl_nbrdf as merl
+import brdfx.measurement.merl_binary as mb
 from brdfx.errors import BrdfxError
-from brdfx.geometry import inplane_directions
-from brdfx.importers import read_measurement
-from brdfx.plans import get_plan, glossy_mask
+from brdfx.model.geometry import inplane_directions
+from brdfx.measurement.readers import read_measurement
+from brdfx.model.plans import get_plan, glossy_mask
 
 MATERIAL = "gold-metallic-paint"
 N = 90 * 90 * 180

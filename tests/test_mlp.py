@@ -8,13 +8,13 @@ import onnxruntime as ort
 import pytest
 import torch
 
-from brdfx import mlp
-from brdfx.abc_model import ABCParameters, evaluate_inplane
-from brdfx.artifact import IR_VERSION, OPSET
-from brdfx.cli import main
+import brdfx.fitting.mlp as mlp
+from brdfx.model.abc import ABCParameters, evaluate_inplane
+from brdfx.artifact.document import IR_VERSION, OPSET
+from brdfx.cli.main import main
 from brdfx.errors import BrdfxError
-from brdfx.measurement import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
-from brdfx.plans import get_plan
+from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
+from brdfx.model.plans import get_plan
 
 FAST = mlp.TrainingConfig(epochs=3, batch_size=1024)
 

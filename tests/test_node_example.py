@@ -8,7 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from brdfx import abc_model, artifact, published
+import brdfx.model.abc as abc_model
+
+import brdfx.artifact.document as artifact
+
+import brdfx.materials.loew2012 as published
 
 NODE_DIR = Path(__file__).resolve().parents[1] / "examples" / "node"
 

@@ -8,9 +8,11 @@ import onnx
 import onnxruntime as ort
 import pytest
 
-from brdfx import abc_model, published
-from brdfx.artifact import IR_VERSION, OPSET, abc_float64
-from brdfx.onnx_abc import build_abc_graph
+import brdfx.model.abc as abc_model
+
+import brdfx.materials.loew2012 as published
+from brdfx.artifact.document import IR_VERSION, OPSET, abc_float64
+from brdfx.artifact.onnx_abc import build_abc_graph
 
 ROOT = Path(__file__).resolve().parents[1]
 RTOL = 1e-4
@@ -118,7 +120,7 @@ def test_precision_test_can_fail_on_a_naive_graph():
 
 def test_inplane_mirror_and_below_horizon():
     params = published.loew2012_parameters("alum-bronze")
-    from brdfx.geometry import inplane_directions
+    from brdfx.model.geometry import inplane_directions
 
     l, v = inplane_directions([0, 30, 60, 89.9, 30, -30, 30], [0, 30, 60, 89.9, 95, -91, -90.5])
     f = run(build_abc_graph(params), wi=l, wo=v)
@@ -154,7 +156,7 @@ def test_spectral_graph_interpolates_linearly_between_tabulated_wavelengths():
 
 
 def test_spectral_graph_clamps_outside_the_table():
-    """Documented behaviour: the graph clamps to the end wavelengths (brdfx.runtime refuses such input)."""
+    """Documented behaviour: the graph clamps to the end wavelengths (brdfx.artifact.runtime refuses such input)."""
     params = spectral_params()
     l, v = hard_directions(n=200)
     model = build_abc_graph(params)

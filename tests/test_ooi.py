@@ -12,11 +12,11 @@ import pytest
 import usb.core
 
 from brdfx.errors import BrdfxError
-from brdfx.instrument import BandResampler
-from brdfx.ooi import USB2000, USB4000, OOISpectrometer, OperatorStage, decode_spectrum
-from brdfx.ooi_sim import VirtualOOISpectrometer
-from brdfx.usb_sim import Faults, VirtualUSBBackend
-from brdfx.virtual_optics import VirtualBench
+from brdfx.acquisition.instrument import BandResampler
+from brdfx.acquisition.ooi.driver import USB2000, USB4000, OOISpectrometer, OperatorStage, decode_spectrum
+from brdfx.acquisition.ooi.sim import VirtualOOISpectrometer
+from brdfx.acquisition.virtual.usb_backend import Faults, VirtualUSBBackend
+from brdfx.acquisition.virtual.optics import VirtualBench
 
 
 def _open(model: str, target: str = "white", **kw):
@@ -135,10 +135,10 @@ def test_operator_stage_prompts_and_stops_on_q():
 
 
 def test_acquire_with_an_emulated_usb2000(tmp_path, capsys):
-    from brdfx import simulated
-    from brdfx.cli import main
-    from brdfx.geometry import inplane_directions
-    from brdfx.measurement import Measurement
+    import brdfx.materials.simulated as simulated
+    from brdfx.cli.main import main
+    from brdfx.model.geometry import inplane_directions
+    from brdfx.measurement.core import Measurement
 
     out = tmp_path / "cn.meas"
     assert main(["acquire", "--device", "sim-ooi:cn:usb2000", "--plan", "DS4", "-o", str(out), "--delay-scale", "0",

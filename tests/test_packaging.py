@@ -39,11 +39,11 @@ def test_installed_wheel_runs_outside_the_source_tree(wheel, tmp_path):
     env = dict(os.environ, PYTHONPATH=str(target))
     code = ("import brdfx, sys; from pathlib import Path\n"
             f"assert Path(brdfx.__file__).is_relative_to({str(target)!r}), brdfx.__file__\n"
-            "from brdfx.merl import inplane_measurement\n"
+            "from brdfx.materials.merl_nbrdf import inplane_measurement\n"
             "m = inplane_measurement('blue-acrylic'); p = m.save('x.meas')\n"
-            "from brdfx.measurement import Measurement\n"
+            "from brdfx.measurement.core import Measurement\n"
             "assert Measurement.load(p) == m\n"
-            "from brdfx.published import loew2012_parameters; loew2012_parameters('nylon')\n"
+            "from brdfx.materials.loew2012 import loew2012_parameters; loew2012_parameters('nylon')\n"
             "import brdfx.converters\n"
             "print('OK', len(m))")
     r = subprocess.run([sys.executable, "-c", code], cwd=work, env=env, capture_output=True, text=True)

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from brdfx.errors import BrdfxError
-from brdfx.plans import get_plan, glossy_mask
+from brdfx.model.plans import get_plan, glossy_mask
 
 
 def test_ds1_matches_table_1():

@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from brdfx import simulated
-from brdfx.abc_model import fresnel
+import brdfx.materials.simulated as simulated
+from brdfx.model.abc import fresnel
 from brdfx.errors import BrdfxError
-from brdfx.geometry import inplane_directions
-from brdfx.measurement import DEFAULT_WAVELENGTHS_NM, Measurement
-from brdfx.plans import glossy_mask
-from brdfx.schemas_registry import schema_errors
+from brdfx.model.geometry import inplane_directions
+from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
+from brdfx.model.plans import glossy_mask
+from brdfx.artifact.schemas import schema_errors
 
 W = DEFAULT_WAVELENGTHS_NM
 

@@ -4,12 +4,12 @@ import json
 import numpy as np
 import pytest
 
-from brdfx import study
-from brdfx.abc_model import evaluate_inplane
-from brdfx.cli import main
-from brdfx.merl import inplane_measurement
-from brdfx.metrics import eq4_cost, glossy_rrmse_by_incidence
-from brdfx.published import loew2012_parameters
+import brdfx.studies.ablation as study
+from brdfx.model.abc import evaluate_inplane
+from brdfx.cli.main import main
+from brdfx.materials.merl_nbrdf import inplane_measurement
+from brdfx.model.metrics import eq4_cost, glossy_rrmse_by_incidence
+from brdfx.materials.loew2012 import loew2012_parameters
 
 
 @pytest.fixture(scope="module")

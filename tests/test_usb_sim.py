@@ -11,12 +11,12 @@ import pytest
 import usb.core
 import usb.util
 
-from brdfx import usb_protocol as gsp
+import brdfx.acquisition.gsp.protocol as gsp
 from brdfx.errors import BrdfxError
-from brdfx.gonio_sim import CALIBRATION_NM, PIXELS, VirtualGoniospectrophotometer
-from brdfx.gsp import GspInstrument
-from brdfx.usb_sim import Faults, VirtualUSBBackend
-from brdfx.virtual_optics import VirtualBench
+from brdfx.acquisition.gsp.sim import CALIBRATION_NM, PIXELS, VirtualGoniospectrophotometer
+from brdfx.acquisition.gsp.driver import GspInstrument
+from brdfx.acquisition.virtual.usb_backend import Faults, VirtualUSBBackend
+from brdfx.acquisition.virtual.optics import VirtualBench
 
 
 def _backend(**kw):

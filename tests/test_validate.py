@@ -11,8 +11,16 @@ import numpy as np
 import onnx
 import pytest
 
-from brdfx import abc_model, artifact, geometry, published, schemas_registry
-from brdfx.cli import main
+import brdfx.model.abc as abc_model
+
+import brdfx.artifact.document as artifact
+
+import brdfx.model.geometry as geometry
+
+import brdfx.materials.loew2012 as published
+
+import brdfx.artifact.schemas as schemas_registry
+from brdfx.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMAS = ROOT / "schemas"
@@ -271,9 +279,9 @@ def test_ci_workflow_and_pre_commit_hook(abc_dir, capsys):
 def test_builtin_materials_and_published_fits_validate(tmp_path):
     """Artifacts of fits to the four built-in materials (RGB, and gold spectral) and of published
     parameter sets (a spread over the table, including the extreme B, C and eta) all validate."""
-    from brdfx.fitting import fit_abc
-    from brdfx.simulated import simulate
-    from brdfx.validate import validate_path
+    from brdfx.fitting.abc import fit_abc
+    from brdfx.materials.simulated import simulate
+    from brdfx.artifact.validate import validate_path
 
     paths = []
     for name in ("gold", "gonio", "cn", "mag"):

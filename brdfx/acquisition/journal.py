@@ -1,0 +1,145 @@
+"""The acquisition journal: every reading on disk the moment it arrives, so a run can resume.
+
+``<output>.journal`` is JSON lines, append-only. The first line is the header (format, device serial,
+plan and its pairs, settings, instrument provenance); then one record per reading -- ``dark``,
+``white``, and ``sample`` records carrying their plan index -- each written and flushed to the
+operating system before the next reading starts (so it survives the process dying: a disconnect, a
+Ctrl-C, a crash) and fsync'd to the disk by a background thread (group commit: one fsync covers every
+record written before it started), so the disk's sync latency overlaps the next reading instead of
+adding to it; closing the journal waits for the last fsync. An ``end`` record closes a completed run. A line cut short by a crash
+(no trailing newline) is ignored and overwritten on resume; anything else that does not parse is an
+error, never silently dropped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from brdfx.errors import BrdfxError
+
+FORMAT = "brdfx-acquisition-journal"
+VERSION = 1
+
+
+@dataclass
+class JournalState:
+    """What a journal holds: its header and the readings recorded so far."""
+
+    header: dict
+    dark: dict | None = None
+    white: dict | None = None
+    samples: list[dict] = field(default_factory=list)
+    complete: bool = False
+    finished: str | None = None  # the end record's time
+
+
+def journal_path(output: str | os.PathLike) -> Path:
+    return Path(f"{output}.journal")
+
+
+def read_journal(path: str | os.PathLike) -> JournalState:
+    """Parse a journal; a one-line BrdfxError if it is not one or is inconsistent."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise BrdfxError(f"{path}: no journal to resume (start the run without --resume)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BrdfxError(f"{path}: cannot read the journal ({exc.__class__.__name__})") from None
+    lines = text.split("\n")
+    if lines and lines[-1] != "":
+        lines = lines[:-1]  # a record cut short by a crash: never acknowledged, taken again
+    records = []
+    for lineno, line in enumerate(lines, start=1):
+        if not line:
+            continue
+        try:
+            records.append(json.loads(line))
+        except json.JSONDecodeError:
+            raise BrdfxError(f"{path}: line {lineno} is not valid JSON (the journal is damaged)") from None
+    if not records or records[0].get("type") != "header" or records[0].get("format") != FORMAT:
+        raise BrdfxError(f"{path}: not a brdfx acquisition journal")
+    if records[0].get("version") != VERSION:
+        raise BrdfxError(f"{path}: journal version {records[0].get('version')} (this brdfx reads {VERSION})")
+    state = JournalState(header=records[0])
+    for lineno, rec in enumerate(records[1:], start=2):
+        kind = rec.get("type")
+        if kind in ("dark", "white") and getattr(state, kind) is None:
+            setattr(state, kind, rec)
+        elif kind == "sample" and rec.get("index") == len(state.samples):
+            state.samples.append(rec)
+        elif kind == "end":
+            state.complete, state.finished = True, rec.get("time")
+        else:
+            raise BrdfxError(f"{path}: record {lineno} ({kind!r}) is out of order (the journal is damaged)")
+    return state
+
+
+class Journal:
+    """An open journal: :meth:`append` writes and flushes, a background thread fsyncs."""
+
+    def __init__(self, path: str | os.PathLike, header: dict | None = None):
+        """Start a new journal with ``header`` (replacing any file there), or reopen one for appending."""
+        self.path = Path(path)
+        try:
+            if header is None:
+                self._truncate_partial_line()
+            self._fh = self.path.open("w" if header is not None else "a", encoding="utf-8")
+        except OSError as exc:
+            raise BrdfxError(f"{self.path}: cannot write the journal ({exc.strerror or exc})") from None
+        self._written = self._synced = 0
+        self._error: OSError | None = None
+        self._wake = threading.Condition()
+        self._closing = False
+        self._syncer = threading.Thread(target=self._sync_loop, name="brdfx-journal-fsync", daemon=True)
+        self._syncer.start()
+        if header is not None:
+            self.append({"type": "header", "format": FORMAT, "version": VERSION, **header})
+
+    def _sync_loop(self) -> None:
+        while True:
+            with self._wake:
+                while self._synced == self._written and not self._closing:
+                    self._wake.wait()
+                if self._synced == self._written and self._closing:
+                    return
+                target = self._written
+            try:
+                os.fsync(self._fh.fileno())
+            except OSError as exc:
+                self._error = exc
+            with self._wake:
+                self._synced = target
+                self._wake.notify_all()
+
+    def _truncate_partial_line(self) -> None:
+        data = self.path.read_bytes()
+        keep = data.rfind(b"\n") + 1
+        if keep != len(data):
+            with self.path.open("r+b") as fh:
+                fh.truncate(keep)
+
+    def append(self, record: dict) -> None:
+        """Write and flush one record; its fsync follows in the background."""
+        if self._error is not None:
+            raise BrdfxError(f"{self.path}: cannot sync the journal ({self._error.strerror or self._error})")
+        try:
+            self._fh.write(json.dumps(record, separators=(",", ":")) + "\n")
+            self._fh.flush()
+        except OSError as exc:
+            raise BrdfxError(f"{self.path}: cannot write the journal ({exc.strerror or exc})") from None
+        with self._wake:
+            self._written += 1
+            self._wake.notify_all()
+
+    def close(self) -> None:
+        """Wait for the last fsync, then close."""
+        with self._wake:
+            self._closing = True
+            self._wake.notify_all()
+        self._syncer.join()
+        self._fh.close()

@@ -1,0 +1,729 @@
+"""Artifacts: a fitted or trained material model as a versioned JSON document plus its ONNX graph.
+
+An artifact is a directory ``<name>.brdfx/`` holding
+
+* ``artifact.json``: the document (schema ``schemas/<kind>-artifact.schema.json``): schema version,
+  kind, the model (ABC parameters and convention, or the MLP's architecture and training), units, the
+  evaluation signature, the ONNX file's name and SHA-256, fit metrics, the source measurement's
+  provenance (unchanged), reference input -> output pairs, creation time, brdfx version and an id;
+* ``model.onnx``: the graph (opset :data:`OPSET`, ``ir_version`` :data:`IR_VERSION`, float32, dynamic
+  batch), whose ``metadata_props`` repeat the id, schema version, kind, name and signature.
+
+Two evaluation signatures are shared by every kind (:data:`SIGNATURES`): ``direction`` (``wi``, ``wo``
+[N, 3] (+ ``wavelength_nm`` [N] for spectral models) -> ``f`` [N, C]) and ``in-plane`` (``theta_i_deg``,
+``theta_r_deg``, ``wavelength_nm`` [N] -> ``f`` [N, 1]). Reference pairs are computed by onnxruntime
+when the artifact is written (and, for ABC kinds, checked against the float64 model of
+:mod:`brdfx.model.abc`); any runtime replays them within :data:`REPLAY_RTOL` / :data:`REPLAY_ATOL`.
+
+Readers trust nothing in a document: JSON must be an object of finite numbers, every file name is a
+plain name inside the artifact folder (no absolute paths, ``..``, or symlinks), the graph may not
+reference external data, and the hash must match. Versions follow semver: a reader accepts its own
+and older minor versions of its major, refuses newer ones, and older majors go through
+:func:`migrate_artifact` (``brdfx migrate``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from contextlib import contextmanager
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from brdfx.errors import BrdfxError
+from brdfx.fileio import check_folder_replaceable, write_folder
+
+OPSET = 18
+IR_VERSION = 8
+SCHEMA_VERSION = "1.0.0"
+DOCUMENT_FILE = "artifact.json"
+MODEL_FILE = "model.onnx"
+KINDS = ("abc", "spectral-abc", "mlp")
+MAX_DOCUMENT_BYTES = 32 * 1024 * 1024
+MAX_MODEL_BYTES = 512 * 1024 * 1024
+REPLAY_RTOL = 1e-4
+"""Replay tolerance: |f - f_ref| <= REPLAY_RTOL |f_ref| + REPLAY_ATOL (1/sr), the precision contract."""
+REPLAY_ATOL = 1e-6
+FLOAT64_RTOL = 1e-4
+"""At write time an ABC graph must match the float64 model to this relative tolerance."""
+METADATA_PREFIX = "brdfx."
+
+SIGNATURES = {
+    "direction": "inputs wi, wo float32 [N,3] (unit vectors, shading frame, z = normal, wi toward the light; "
+                 "+ wavelength_nm float32 [N] for spectral models); output f float32 [N,C] in 1/sr, 0 below the horizon",
+    "in-plane": "inputs theta_i_deg, theta_r_deg, wavelength_nm float32 [N] (signed in-plane angles, mirror at "
+                "theta_r = theta_i); output f float32 [N,1] in 1/sr",
+}
+
+
+def signature_spec(signature: str, n_channels: int, spectral: bool) -> dict:
+    """The JSON description of a signature: input/output names, dtypes and shapes."""
+    def tensor(name, shape):
+        return {"name": name, "dtype": "float32", "shape": shape}
+
+    if signature == "direction":
+        inputs = [tensor("wi", ["N", 3]), tensor("wo", ["N", 3])]
+        if spectral:
+            inputs.append(tensor("wavelength_nm", ["N"]))
+        return {"name": "direction", "inputs": inputs, "outputs": [tensor("f", ["N", n_channels])],
+                "frame": "local shading frame, z = normal; wi toward the light, wo toward the viewer"}
+    if signature == "in-plane":
+        return {"name": "in-plane",
+                "inputs": [tensor("theta_i_deg", ["N"]), tensor("theta_r_deg", ["N"]), tensor("wavelength_nm", ["N"])],
+                "outputs": [tensor("f", ["N", 1])],
+                "frame": "signed in-plane angles in degrees, l = (-sin ti, 0, cos ti), v = (sin tr, 0, cos tr)"}
+    raise BrdfxError(f"unknown signature {signature!r} (known: {', '.join(SIGNATURES)})")
+
+
+def default_reference_inputs(signature: str, wavelengths_nm: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """A small set of inputs that exercise a model: normal, specular, off-specular, grazing, below the horizon."""
+    from brdfx.model.geometry import inplane_directions
+
+    ti = np.array([0.0, 15.0, 30.0, 30.0, 45.0, -60.0, 60.0, 75.0, 89.0, 30.0])
+    tr = np.array([0.0, 15.0, 30.0, 36.0, 25.0, -50.0, 0.0, 75.0, 89.0, -95.0])
+    if signature == "in-plane":
+        lo, hi = (400.0, 700.0) if wavelengths_nm is None else (float(wavelengths_nm[0]), float(wavelengths_nm[-1]))
+        wl = np.linspace(lo, hi, len(ti))
+        keep = np.abs(tr) <= 90
+        return {"theta_i_deg": ti[keep].astype(np.float32), "theta_r_deg": tr[keep].astype(np.float32),
+                "wavelength_nm": wl[keep].astype(np.float32)}
+    l, v = inplane_directions(ti, tr)
+    # an out-of-plane pair and a pair 1e-6 rad off the mirror direction
+    l = np.vstack([l, [[0.3, -0.4, np.sqrt(0.75)]], inplane_directions([40.0], [40.0])[0]])
+    tilt = np.radians(40.0) + 1e-6
+    v = np.vstack([v, [[-0.2, 0.5, np.sqrt(0.71)]], [[np.sin(tilt), 0.0, np.cos(tilt)]]])
+    out = {"wi": l.astype(np.float32), "wo": v.astype(np.float32)}
+    if wavelengths_nm is not None:
+        out["wavelength_nm"] = np.linspace(float(wavelengths_nm[0]), float(wavelengths_nm[-1]),
+                                           len(l)).astype(np.float32)
+    return out
+
+
+# -- reading JSON safely ---------------------------------------------------------------------------
+
+def _refuse_constant(token: str):
+    raise ValueError(f"non-finite number {token}")
+
+
+def _finite_float(token: str) -> float:
+    value = float(token)
+    if not math.isfinite(value):
+        raise ValueError(f"number {token[:40]} is out of the float range")
+    return value
+
+
+def parse_json(text: str, source: str) -> dict:
+    """A JSON object with finite numbers only (NaN, Infinity and 1e400 are refused), one-line errors."""
+    try:
+        doc = json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
+    except json.JSONDecodeError as exc:
+        raise BrdfxError(f"{source}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    except (ValueError, RecursionError) as exc:
+        raise BrdfxError(f"{source}: unusable JSON ({str(exc)[:120] or exc.__class__.__name__})") from None
+    if not isinstance(doc, dict):
+        raise BrdfxError(f"{source}: the document is a JSON {type(doc).__name__}, not an object")
+    return doc
+
+
+def dump_json(doc: dict) -> str:
+    """Canonical JSON text (sorted keys, no NaN) of a document."""
+    return json.dumps(doc, indent=1, sort_keys=True, allow_nan=False, ensure_ascii=False) + "\n"
+
+
+def _version_tuple(version: object, source: str) -> tuple[int, int, int]:
+    try:
+        major, minor, patch = (int(x) for x in str(version).split("."))
+        return major, minor, patch
+    except ValueError:
+        raise BrdfxError(f"{source}: schema_version {str(version)[:40]!r} is not a semantic version") from None
+
+
+def check_version(doc: dict, source: str) -> None:
+    """Accept this reader's major with an equal or older minor (and patch); refuse newer versions (a newer
+    patch too: the schema's ``schema_version`` const would refuse it less clearly) and older majors."""
+    if "schema_version" not in doc:
+        hint = " (a pre-1.0 artifact? run 'brdfx migrate')" if "format_version" in doc else ""
+        raise BrdfxError(f"{source}: no schema_version{hint}")
+    found = _version_tuple(doc["schema_version"], source)
+    mine = _version_tuple(SCHEMA_VERSION, "brdfx")
+    if found[0] > mine[0] or (found[0] == mine[0] and found[1:] > mine[1:]):  # a newer minor or patch
+        raise BrdfxError(f"{source}: schema version {doc['schema_version']} is newer than this brdfx reads "
+                         f"({SCHEMA_VERSION}); upgrade brdfx")
+    if found[0] < mine[0]:
+        raise BrdfxError(f"{source}: schema version {doc['schema_version']} is an older major; "
+                         f"run 'brdfx migrate {source} -o NEW' first")
+
+
+# -- paths -----------------------------------------------------------------------------------------
+
+def contained_file(folder: Path, name: object, source: str) -> Path:
+    """``folder/name`` for a plain file name inside ``folder``; refuses absolute paths, '..', symlinks."""
+    if not isinstance(name, str) or not name or name in (".", ".."):
+        raise BrdfxError(f"{source}: file name {str(name)[:80]!r} is not a plain file name")
+    if "/" in name or "\\" in name or "\x00" in name or os.path.isabs(name) or ":" in name:
+        raise BrdfxError(f"{source}: file name {name[:80]!r} is a path; only plain names inside the artifact are allowed")
+    path = folder / name
+    if path.is_symlink():
+        raise BrdfxError(f"{source}: {name} is a symbolic link; artifacts may not point outside themselves")
+    if path.resolve().parent != folder.resolve():
+        raise BrdfxError(f"{source}: {name} escapes the artifact folder")
+    return path
+
+
+def read_limited(path: Path, limit: int, source: str) -> bytes:
+    """The bytes of a regular file no larger than ``limit``; one-line errors otherwise."""
+    try:
+        if path.is_symlink():
+            raise BrdfxError(f"{source}: {path.name} is a symbolic link; artifacts may not point outside themselves")
+        if not path.is_file():
+            raise BrdfxError(f"{source}: {path.name} " + ("is not a regular file" if path.exists() else "is missing"))
+        size = path.stat().st_size
+        if size > limit:
+            raise BrdfxError(f"{source}: {path.name} is {size} bytes, more than the {limit} allowed")
+        return path.read_bytes()
+    except OSError as exc:
+        raise BrdfxError(f"{source}: cannot read {path.name} ({exc.strerror or exc})") from None
+
+
+def sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+# -- ONNX ------------------------------------------------------------------------------------------
+
+def parse_onnx(data: bytes, source: str):
+    """An ``onnx.ModelProto`` from bytes; refuses unparsable data and external-data references."""
+    import onnx
+
+    try:
+        model = onnx.load_model_from_string(data)
+    except Exception as exc:  # protobuf raises DecodeError or RuntimeError on garbage
+        raise BrdfxError(f"{source}: not an ONNX model ({exc.__class__.__name__})") from None
+    if not model.HasField("graph") or not model.graph.output:
+        raise BrdfxError(f"{source}: not an ONNX model (no graph)")
+    for tensor in _all_tensors(model):
+        if tensor.data_location == onnx.TensorProto.EXTERNAL or len(tensor.external_data):
+            raise BrdfxError(f"{source}: tensor {tensor.name[:60]!r} references external data; "
+                             f"artifacts must be self-contained")
+    return model
+
+
+def _all_tensors(model):
+    """Every TensorProto in a model: initializers, sparse initializers, constant attributes, subgraphs."""
+    import onnx
+
+    def graph_tensors(graph):
+        yield from graph.initializer
+        for sparse in graph.sparse_initializer:
+            yield sparse.values
+            yield sparse.indices
+        for node in graph.node:
+            yield from node_tensors(node)
+
+    def node_tensors(node):
+        for attr in node.attribute:
+            if attr.type == onnx.AttributeProto.TENSOR:
+                yield attr.t
+            elif attr.type == onnx.AttributeProto.TENSORS:
+                yield from attr.tensors
+            elif attr.type == onnx.AttributeProto.SPARSE_TENSOR:
+                yield attr.sparse_tensor.values
+            elif attr.type == onnx.AttributeProto.GRAPH:
+                yield from graph_tensors(attr.g)
+            elif attr.type == onnx.AttributeProto.GRAPHS:
+                for g in attr.graphs:
+                    yield from graph_tensors(g)
+
+    yield from graph_tensors(model.graph)
+    for function in model.functions:
+        for node in function.node:
+            yield from node_tensors(node)
+
+
+# Protobuf scan of an ONNX file without importing onnx (whose import costs ~1 s here): for each message
+# kind, the length-delimited fields that hold sub-messages which may contain TensorProtos.
+_ONNX_SUBMESSAGES = {
+    "model": {7: "graph", 20: "training", 25: "function"},        # ModelProto
+    "training": {1: "graph", 2: "graph"},                         # TrainingInfoProto
+    "graph": {1: "node", 5: "tensor", 15: "sparse"},              # GraphProto
+    "function": {7: "node"},                                      # FunctionProto
+    "node": {5: "attribute"},                                     # NodeProto
+    "attribute": {5: "tensor", 6: "graph", 10: "tensor", 11: "graph", 22: "sparse", 23: "sparse"},
+    "sparse": {1: "tensor", 2: "tensor"},                         # SparseTensorProto
+    "tensor": {},                                                 # TensorProto
+}
+_TENSOR_EXTERNAL_DATA, _TENSOR_DATA_LOCATION, _EXTERNAL, _MODEL_METADATA_PROPS = 13, 14, 1, 14
+
+
+def _varint(data: bytes, pos: int, end: int, source: str) -> tuple[int, int]:
+    value = shift = 0
+    while True:
+        if pos >= end or shift > 63:
+            raise BrdfxError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
+        byte = data[pos]
+        pos += 1
+        value |= (byte & 0x7F) << shift
+        shift += 7
+        if byte < 0x80:
+            return value, pos
+
+
+def scan_onnx(data: bytes, source: str) -> dict[str, str]:
+    """The ``metadata_props`` of an ONNX protobuf; refuses bytes that are not a well-formed ONNX protobuf
+    with a graph, or whose tensors (initializers, constants, subgraphs, functions) reference external
+    data. :func:`parse_onnx`'s checks without importing ``onnx``; onnxruntime then parses the graph."""
+    stack = [("model", 0, len(data), 0)]
+    has_graph = False
+    metadata = {}
+    while stack:
+        kind, pos, end, depth = stack.pop()
+        if depth > 64:
+            raise BrdfxError(f"{source}: ONNX graph nested too deeply")
+        while pos < end:
+            key, pos = _varint(data, pos, end, source)
+            field, wire = key >> 3, key & 7
+            if field == 0:
+                raise BrdfxError(f"{source}: not an ONNX model (malformed protobuf)")
+            if wire == 0:
+                value, pos = _varint(data, pos, end, source)
+                if kind == "tensor" and field == _TENSOR_DATA_LOCATION and value == _EXTERNAL:
+                    raise BrdfxError(f"{source}: a tensor references external data; artifacts must be self-contained")
+            elif wire in (1, 5):
+                pos += 8 if wire == 1 else 4
+            elif wire == 2:
+                length, pos = _varint(data, pos, end, source)
+                if pos + length > end:
+                    raise BrdfxError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
+                if kind == "tensor" and field == _TENSOR_EXTERNAL_DATA:
+                    raise BrdfxError(f"{source}: a tensor references external data; artifacts must be self-contained")
+                if kind == "model" and field == _MODEL_METADATA_PROPS:
+                    key_value = _string_entry(data, pos, pos + length, source)
+                    metadata[key_value[0]] = key_value[1]
+                sub = _ONNX_SUBMESSAGES[kind].get(field)
+                if sub:
+                    has_graph |= kind == "model" and field == 7
+                    stack.append((sub, pos, pos + length, depth + 1))
+                pos += length
+            else:
+                raise BrdfxError(f"{source}: not an ONNX model (protobuf wire type {wire})")
+            if pos > end:
+                raise BrdfxError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
+    if not has_graph:
+        raise BrdfxError(f"{source}: not an ONNX model (no graph)")
+    return metadata
+
+
+def _string_entry(data: bytes, pos: int, end: int, source: str) -> tuple[str, str]:
+    """(key, value) of a StringStringEntryProto."""
+    out = ["", ""]
+    while pos < end:
+        key, pos = _varint(data, pos, end, source)
+        if key & 7 != 2:
+            raise BrdfxError(f"{source}: not an ONNX model (malformed metadata_props)")
+        length, pos = _varint(data, pos, end, source)
+        if key >> 3 in (1, 2):
+            try:
+                out[(key >> 3) - 1] = data[pos:pos + length].decode("utf-8")
+            except UnicodeDecodeError:
+                raise BrdfxError(f"{source}: not an ONNX model (metadata_props are not UTF-8)") from None
+        pos += length
+    return out[0], out[1]
+
+
+def metadata_of(document: dict) -> dict[str, str]:
+    """The ``metadata_props`` an artifact's graph carries (self-description of the graph alone)."""
+    return {
+        METADATA_PREFIX + "artifact_id": document["id"],
+        METADATA_PREFIX + "schema_version": document["schema_version"],
+        METADATA_PREFIX + "kind": document["kind"],
+        METADATA_PREFIX + "name": document["name"],
+        METADATA_PREFIX + "signature": document["signature"]["name"],
+        METADATA_PREFIX + "provenance": json.dumps(document.get("provenance") or {}, sort_keys=True,
+                                                   ensure_ascii=False),
+    }
+
+
+def with_metadata(model, props: dict[str, str]) -> bytes:
+    """Serialized ``model`` with brdfx metadata_props replaced by ``props``; other props kept."""
+    kept = [(p.key, p.value) for p in model.metadata_props if not p.key.startswith(METADATA_PREFIX)]
+    del model.metadata_props[:]
+    for key, value in kept + sorted(props.items()):
+        entry = model.metadata_props.add()
+        entry.key, entry.value = key, value
+    return model.SerializeToString()
+
+
+class GraphRunError(BrdfxError):
+    """onnxruntime failed while running a graph that loaded (e.g. an allocation a hostile graph asks for)."""
+
+
+def run_session(session, inputs: dict[str, np.ndarray], source: str = "") -> np.ndarray:
+    """Run an onnxruntime session on float32 inputs; the output ``f`` as float32.
+
+    A failure inside onnxruntime is a one-line :class:`GraphRunError` naming ``source``.
+    """
+    feed = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in inputs.items()}
+    try:
+        return session.run(["f"], feed)[0]
+    except Exception as exc:  # onnxruntime's Fail / RuntimeException / InvalidArgument
+        first = " ".join(str(exc).split())
+        first = first if len(first) <= 300 else f"{first[:120]} ... {first[-170:]}"
+        raise GraphRunError(f"{source + ': ' if source else ''}onnxruntime cannot evaluate the graph: {first}") from None
+
+
+# -- writing ---------------------------------------------------------------------------------------
+
+def _brdfx_version() -> str:
+    from brdfx import __version__
+
+    return __version__
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+
+
+def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_bytes: bytes, signature: str,
+                   model: dict, metrics: dict, provenance: dict,
+                   reference_inputs: dict[str, np.ndarray] | None = None,
+                   extra_files: dict[str, bytes] | None = None, migrated_from: str | None = None) -> Path:
+    """Write the artifact directory ``out_dir`` (atomically) and return its path.
+
+    Embeds the id, schema version, kind, name, signature and the provenance (unchanged) into the graph's
+    ``metadata_props``, hashes the graph, runs onnxruntime on ``reference_inputs`` (a default set for
+    the signature when None) to record reference pairs, validates the document against its schema and
+    the graph with the ONNX checker, and writes both files into a temp dir beside ``out_dir`` that is
+    renamed into place. An existing artifact at ``out_dir`` is replaced; any other existing path refuses.
+    ``migrated_from`` records the schema version of the artifact this one was migrated from.
+    """
+    import onnx
+
+    out_dir = Path(out_dir)
+    source = str(out_dir)
+    if kind not in KINDS:
+        raise BrdfxError(f"{source}: unknown artifact kind {kind!r} (known: {', '.join(KINDS)})")
+    check_folder_replaceable(out_dir, marker=DOCUMENT_FILE, what="a brdfx artifact")
+    parsed = parse_onnx(onnx_bytes, f"{source}: ONNX graph")
+    if parsed.ir_version > IR_VERSION + 2 or not any(o.domain in ("", "ai.onnx") and o.version == OPSET
+                                                      for o in parsed.opset_import):
+        opsets = ", ".join(f"{o.domain or 'ai.onnx'}:{o.version}" for o in parsed.opset_import)
+        raise BrdfxError(f"{source}: the graph must use opset {OPSET} (found {opsets})")
+    wavelengths = model.get("parameters", {}).get("wavelengths_nm") if kind != "mlp" else None
+    n_channels = _output_channels(parsed)
+    spec = signature_spec(signature, n_channels, spectral=kind == "spectral-abc")
+    if reference_inputs is None:
+        wl_range = np.asarray(wavelengths) if wavelengths else (
+            np.asarray(model["wavelength_range_nm"]) if "wavelength_range_nm" in model else None)
+        reference_inputs = default_reference_inputs(signature, wl_range)
+    extra_files = dict(extra_files or {})
+    for extra in extra_files:
+        if extra in (DOCUMENT_FILE, MODEL_FILE):
+            raise BrdfxError(f"{source}: extra file {extra!r} clashes with the artifact's own files")
+        contained_file(out_dir, extra, source)
+
+    document = {
+        "schema_version": SCHEMA_VERSION,
+        "kind": kind,
+        "id": "",
+        "name": name,
+        "created": _now(),
+        "brdfx_version": _brdfx_version(),
+        "units": {"f": "1/sr", "wavelength": "nm", "angle": "deg"},
+        "signature": spec,
+        "model": model,
+        "metrics": metrics,
+        "provenance": provenance,
+    }
+    document["id"] = "sha256:" + sha256(onnx_bytes + dump_json({k: document[k] for k in
+                                                                  ("kind", "name", "model", "signature")}).encode())[:32]
+    final_bytes = with_metadata(parsed, metadata_of(document))
+    onnx.checker.check_model(onnx.load_model_from_string(final_bytes), full_check=True)
+    session = _session(final_bytes)
+    reference_inputs = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in reference_inputs.items()}
+    outputs = run_session(session, reference_inputs, source)
+    if not np.all(np.isfinite(outputs)):
+        raise BrdfxError(f"{source}: the graph gives non-finite values on the reference inputs")
+    document["onnx"] = {"file": MODEL_FILE, "sha256": sha256(final_bytes), "opset": OPSET,
+                        "ir_version": int(parsed.ir_version), "size_bytes": len(final_bytes)}
+    document["reference"] = {
+        "inputs": {k: v.tolist() for k, v in reference_inputs.items()},
+        "outputs": {"f": outputs.astype(np.float64).tolist()},
+        "rtol": REPLAY_RTOL, "atol": REPLAY_ATOL,
+    }
+    if migrated_from:
+        document["migrated_from"] = migrated_from
+    if extra_files:
+        document["files"] = [{"name": n, "sha256": sha256(b), "size_bytes": len(b)} for n, b in sorted(extra_files.items())]
+    if kind in ("abc", "spectral-abc"):
+        check_against_float64(document, outputs, source)
+    from brdfx.artifact.schemas import check_document
+
+    check_document(document, schema_name(kind), source)
+
+    def build(tmp: Path) -> None:
+        (tmp / MODEL_FILE).write_bytes(final_bytes)
+        for extra, data in extra_files.items():
+            (tmp / extra).write_bytes(data)
+        (tmp / DOCUMENT_FILE).write_text(dump_json(document), encoding="utf-8")
+        for entry in tmp.iterdir():
+            with open(entry, "rb") as fh:
+                os.fsync(fh.fileno())
+
+    write_folder(out_dir, build, marker=DOCUMENT_FILE, what="a brdfx artifact")
+    return out_dir
+
+
+def _output_channels(model) -> int:
+    """C of the output ``f`` [N, C] (1 when the graph does not say)."""
+    for out in model.graph.output:
+        if out.name == "f":
+            dims = out.type.tensor_type.shape.dim
+            return int(dims[1].dim_value) if len(dims) == 2 and dims[1].dim_value > 0 else 1
+    raise BrdfxError("ONNX graph: no output named 'f'")
+
+
+def _session(onnx_bytes: bytes, threads: int | None = None):
+    """An onnxruntime CPU session over in-memory bytes (never a path, so nothing beside it is read)."""
+    import onnxruntime as ort
+
+    options = ort.SessionOptions()
+    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    options.log_severity_level = 4  # fatal only: failures reach the user once, as a one-line BrdfxError
+    if threads:
+        options.intra_op_num_threads = threads
+    try:
+        return ort.InferenceSession(onnx_bytes, options, providers=["CPUExecutionProvider"])
+    except Exception as exc:
+        raise BrdfxError(f"onnxruntime cannot load the graph: {str(exc).splitlines()[0][:200]}") from None
+
+
+def schema_name(kind: str) -> str:
+    return f"{kind}-artifact"
+
+
+def check_against_float64(document: dict, outputs: np.ndarray, source: str) -> None:
+    """ABC kinds: the recorded onnxruntime outputs match the float64 model within FLOAT64_RTOL."""
+    from brdfx.model.abc import ABCParameters
+
+    params = ABCParameters.from_dict(document["model"]["parameters"])
+    inputs = {k: np.asarray(v, dtype=np.float64) for k, v in document["reference"]["inputs"].items()}
+    expected = abc_float64(params, inputs["wi"], inputs["wo"], inputs.get("wavelength_nm"))
+    bad = np.abs(outputs - expected) > FLOAT64_RTOL * np.abs(expected) + 1e-30
+    if bad.any():
+        row = int(np.argwhere(bad)[0, 0])
+        raise BrdfxError(f"{source}: the ONNX graph differs from the float64 ABC model at reference pair {row} "
+                         f"({outputs[row].tolist()} vs {expected[row].tolist()})")
+
+
+def abc_float64(params, wi: np.ndarray, wo: np.ndarray, wavelength_nm: np.ndarray | None = None) -> np.ndarray:
+    """The float64 ABC model (:func:`brdfx.model.abc.evaluate`) with the spectral graph's interpolation."""
+    from brdfx.model.abc import evaluate
+
+    f = evaluate(params, wi, wo)
+    if params.wavelengths_nm is None:
+        return f
+    wl = params.wavelengths_nm
+    lam = np.clip(np.asarray(wavelength_nm, dtype=np.float64), wl[0], wl[-1])
+    if len(wl) == 1:
+        return f[:, :1]
+    # f is linear in (kd, A) at fixed directions, so interpolating kd and A interpolates f
+    j = np.clip(np.searchsorted(wl, lam, side="right") - 1, 0, len(wl) - 2)
+    t = (lam - wl[j]) / (wl[j + 1] - wl[j])
+    rows = np.arange(len(lam))
+    return ((1 - t) * f[rows, j] + t * f[rows, j + 1])[:, None]
+
+
+def write_abc_artifact(params, out_dir: str | os.PathLike, *, name: str, metrics: dict | None = None,
+                       provenance: dict | None = None) -> Path:
+    """Write an ABC artifact: kind ``abc`` for RGB parameters, ``spectral-abc`` when wavelengths are set."""
+    from brdfx.artifact.onnx_abc import build_abc_graph
+
+    spectral = params.wavelengths_nm is not None
+    model = {"equation": "Eq. 3 (ABC: Eqs. 8-10), f in 1/sr", "parameters": params.to_dict()}
+    return write_artifact(out_dir, name=name, kind="spectral-abc" if spectral else "abc",
+                          onnx_bytes=build_abc_graph(params).SerializeToString(), signature="direction",
+                          model=model, metrics=metrics or {}, provenance=provenance or {})
+
+
+# -- reading ---------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Artifact:
+    """A loaded, checked artifact (schema, version, paths, hash, no external data)."""
+
+    path: Path
+    document: dict
+    onnx_bytes: bytes
+
+    @property
+    def onnx_path(self) -> Path:
+        return self.path / self.document["onnx"]["file"]
+
+    @property
+    def kind(self) -> str:
+        return self.document["kind"]
+
+    @property
+    def signature(self) -> str:
+        return self.document["signature"]["name"]
+
+    @property
+    def id(self) -> str:
+        return self.document["id"]
+
+    @property
+    def name(self) -> str:
+        return self.document["name"]
+
+    @property
+    def provenance(self) -> dict:
+        return self.document["provenance"]
+
+    @property
+    def metrics(self) -> dict:
+        return self.document["metrics"]
+
+    @property
+    def wavelength_range_nm(self) -> tuple[float, float] | None:
+        """The wavelengths the model is defined on (spectral kinds), else None."""
+        if self.kind == "spectral-abc":
+            wl = self.document["model"]["parameters"]["wavelengths_nm"]
+            return float(wl[0]), float(wl[-1])
+        if self.kind == "mlp" and "wavelength_range_nm" in self.document["model"]:
+            lo, hi = self.document["model"]["wavelength_range_nm"]
+            return float(lo), float(hi)
+        return None
+
+    def abc_parameters(self):
+        """The :class:`~brdfx.model.abc.ABCParameters` of an ABC artifact."""
+        if self.kind not in ("abc", "spectral-abc"):
+            raise BrdfxError(f"{self.path}: a {self.kind} artifact has no ABC parameters")
+        from brdfx.model.abc import ABCParameters
+
+        return ABCParameters.from_dict(self.document["model"]["parameters"])
+
+
+def read_document(path: Path) -> dict:
+    """The parsed ``artifact.json`` of an artifact directory (no schema check yet)."""
+    source = str(path)
+    if not path.exists():
+        raise BrdfxError(f"{source}: no such file or directory")
+    if not path.is_dir():
+        raise BrdfxError(f"{source}: not an artifact directory (expected a folder holding {DOCUMENT_FILE})")
+    doc_path = path / DOCUMENT_FILE
+    if not doc_path.exists() and not doc_path.is_symlink():
+        raise BrdfxError(f"{source}: not an artifact ({DOCUMENT_FILE} is missing)")
+    with invalid_artifact():
+        contained_file(path, DOCUMENT_FILE, source)
+        raw = read_limited(doc_path, MAX_DOCUMENT_BYTES, source)
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise BrdfxError(f"{source}: {DOCUMENT_FILE} is not UTF-8 text") from None
+        return parse_json(text, f"{source}/{DOCUMENT_FILE}")
+
+
+@contextmanager
+def invalid_artifact():
+    """Errors raised inside an existing artifact mean 'invalid' (exit code 1), not 'unusable input'."""
+    try:
+        yield
+    except BrdfxError as exc:
+        exc.exit_code = 1
+        raise
+
+
+def check_document(doc: dict, source: str) -> None:
+    """Version, kind and schema of an artifact document (exit code 1 when it is readable but invalid)."""
+    check_version(doc, source)
+    kind = doc.get("kind")
+    if kind not in KINDS:
+        raise BrdfxError(f"{source}: unknown artifact kind {str(kind)[:40]!r}")
+    from brdfx.artifact.schemas import schema_errors
+
+    errors = schema_errors(doc, schema_name(kind))
+    if errors:
+        more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise BrdfxError(f"{source}: does not match the {schema_name(kind)} schema: {errors[0]}{more}")
+
+
+def load_artifact(path: str | os.PathLike) -> Artifact:
+    """Load and check an artifact directory: document schema, contained paths, hashes, a self-contained
+    graph whose ``metadata_props`` match the document."""
+    path = Path(path)
+    doc = read_document(path)
+    with invalid_artifact():
+        return _load_checked(path, doc)
+
+
+def _load_checked(path: Path, doc: dict) -> Artifact:
+    source = str(path)
+    check_document(doc, source)
+    onnx_path = contained_file(path, doc["onnx"]["file"], source)
+    data = read_limited(onnx_path, MAX_MODEL_BYTES, source)
+    if sha256(data) != doc["onnx"]["sha256"]:
+        raise BrdfxError(f"{source}: {onnx_path.name} does not match its SHA-256 in {DOCUMENT_FILE}")
+    for entry in doc.get("files", []):
+        extra = read_limited(contained_file(path, entry["name"], source), MAX_MODEL_BYTES, source)
+        if sha256(extra) != entry["sha256"]:
+            raise BrdfxError(f"{source}: {entry['name']} does not match its SHA-256 in {DOCUMENT_FILE}")
+    props = scan_onnx(data, f"{source}/{onnx_path.name}")
+    for key, value in metadata_of(doc).items():
+        if props.get(key) != value:
+            raise BrdfxError(f"{source}: the graph's metadata {key} = {str(props.get(key))[:80]!r} differs from "
+                             f"the document ({value[:80]!r})")
+    return Artifact(path=path, document=doc, onnx_bytes=data)
+
+
+# -- versions and migration ------------------------------------------------------------------------
+
+def _from_0_9(doc: dict, source: str) -> dict:
+    """0.9.0 (the pre-release layout) -> 1.0.0 fields: ``format_version`` became ``schema_version``,
+    ``params`` moved to ``model.parameters``, ``onnx_file``/``onnx_sha256`` became the ``onnx`` record."""
+    try:
+        return {"name": doc["name"], "kind": doc["kind"], "signature": doc["signature"]["name"],
+                "model": {"equation": "Eq. 3 (ABC: Eqs. 8-10), f in 1/sr", "parameters": doc["params"]},
+                "metrics": doc.get("metrics", {}), "provenance": doc.get("provenance", {}),
+                "file": doc["onnx_file"], "sha256": doc["onnx_sha256"],
+                "reference_inputs": doc["reference"]["inputs"]}
+    except (KeyError, TypeError) as exc:
+        raise BrdfxError(f"{source}: not a 0.9.0 artifact (missing {exc})") from None
+
+
+MIGRATIONS = {"0.9": _from_0_9}
+"""Older (major.minor) -> a function giving the parts a current artifact is written from."""
+
+
+def migrate_artifact(old: str | os.PathLike, new: str | os.PathLike) -> Path:
+    """Rewrite an artifact of an older schema version as a current one at ``new``.
+
+    The graph's computation is kept byte for byte apart from its brdfx ``metadata_props``; the model,
+    metrics and provenance are carried over unchanged; reference outputs are recomputed by onnxruntime
+    on the old reference inputs (and, for ABC kinds, checked against the float64 model). A current
+    artifact is refused (nothing to migrate).
+    """
+    old = Path(old)
+    source = str(old)
+    doc = read_document(old)
+    version = str(doc.get("schema_version", doc.get("format_version", "")))
+    major, minor, _ = _version_tuple(version, source)
+    if (major, minor) == _version_tuple(SCHEMA_VERSION, "brdfx")[:2]:
+        raise BrdfxError(f"{source}: already at schema version {version}; nothing to migrate")
+    step = MIGRATIONS.get(f"{major}.{minor}")
+    if step is None:
+        raise BrdfxError(f"{source}: no migration from schema version {version} "
+                         f"(known: {', '.join(MIGRATIONS)})")
+    parts = step(doc, source)
+    data = read_limited(contained_file(old, parts["file"], source), MAX_MODEL_BYTES, source)
+    if sha256(data) != parts["sha256"]:
+        raise BrdfxError(f"{source}: {parts['file']} does not match its SHA-256; refusing to migrate")
+    inputs = {k: np.asarray(v, dtype=np.float32) for k, v in parts["reference_inputs"].items()}
+    return write_artifact(new, name=parts["name"], kind=parts["kind"], onnx_bytes=data,
+                          signature=parts["signature"], model=parts["model"], metrics=parts["metrics"],
+                          provenance=parts["provenance"], reference_inputs=inputs,
+                          migrated_from=version)

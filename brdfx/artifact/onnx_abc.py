@@ -1,0 +1,175 @@
+"""The ABC model (Eq. 3 with Eqs. 8-10) as an ONNX graph, built with ``onnx.helper``.
+
+One float32 graph per parameter set, dynamic batch ``N``, opset :data:`brdfx.artifact.document.OPSET`:
+
+* RGB (kind ``abc``): inputs ``wi``, ``wo`` [N, 3] (unit vectors, shading frame, z = normal, ``wi``
+  toward the light), output ``f`` [N, 3] in 1/sr.
+* spectral (kind ``spectral-abc``): the same plus ``wavelength_nm`` [N]; output ``f`` [N, 1]. kd and A
+  are tabulated per wavelength and linearly interpolated; outside the table the graph clamps to the
+  nearest tabulated wavelength (:mod:`brdfx.artifact.runtime` refuses such wavelengths before they get here).
+
+The graph evaluates the formula of :func:`brdfx.model.abc.evaluate` (same half-vector terms, v.h =
+v.H/|H|), rearranged so that float32 keeps 1e-4 relative accuracy up to B ~ 1e7 and few operators
+touch the batch (see ``benchmarks/bench_onnx.py``):
+
+* the batch runs along the last axis: two Gemms give the rows Hx, Hy, Hz (H = l + v), vx, vy, vz,
+  n.l, n.v [1, N] (onnxruntime broadcasts a [1, N] row against a constant ~50x faster than [N, 1]);
+* 1 - n.h = (Hx^2 + Hy^2) / (|H|^2 + |H| Hz), free of the cancellation of 1 - Hz/|H| at the
+  specular peak (as :func:`brdfx.model.geometry.half_vector_terms`); S = exp(-C log(1 + B (1 - n.h)));
+* Fresnel (Eq. 8) in d = 2 v.h and e = eta^2 - 1, with g - c = (eta^2 - 1)/(g + c) so nothing cancels:
+  F = 32 e^2 (d^2 (d^2 + 2(e - 2)) + 8) / ((q + d)^2 (d q + 4 - d^2))^2, q = sqrt(4e + d^2);
+* G/((n.l)(n.v)) (Eq. 9) = 2 min(1/(2m), Hz/(v.H)) / M with m, M = min, max(n.l, n.v); v.H is clamped
+  at 0, so f >= 0 for any float32 input (see :func:`_lobe`);
+* f = [mask, lobe]^T [[kd/pi], [k' A]] (one Gemm; k' holds the convention constant k of
+  :data:`brdfx.model.abc.CONVENTIONS` and the folded constants), so f = 0 below the horizon.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import onnx
+from onnx import TensorProto, helper, numpy_helper
+
+from brdfx.model.abc import CONVENTIONS, ABCParameters
+
+FLOAT = TensorProto.FLOAT
+
+
+class _Graph:
+    """A small accumulator of nodes and constant initializers with generated names."""
+
+    def __init__(self) -> None:
+        self.nodes: list[onnx.NodeProto] = []
+        self.initializers: list[onnx.TensorProto] = []
+        self._count = 0
+
+    def _name(self, stem: str) -> str:
+        self._count += 1
+        return f"{stem}_{self._count}"
+
+    def const(self, value, stem: str = "c", dtype=np.float32) -> str:
+        name = self._name(stem)
+        self.initializers.append(numpy_helper.from_array(np.asarray(value, dtype=dtype), name))
+        return name
+
+    def op(self, op_type: str, *inputs: str, outputs: int = 1, out: str | list[str] | None = None,
+           **attrs) -> str | list[str]:
+        names = [out] if isinstance(out, str) else (out or [self._name(op_type.lower()) for _ in range(outputs)])
+        self.nodes.append(helper.make_node(op_type, list(inputs), names, **attrs))
+        return names[0] if len(names) == 1 else names
+
+
+def _lobe(g: _Graph, wi: str, wo: str, params: ABCParameters) -> tuple[str, str]:
+    """(mask, lobe) rows [1, N]: mask = 1 where n.l > 0 and n.v > 0, else 0; lobe = F G S / (A (n.l)(n.v)) / scale
+    there, else 0 (``scale`` = :func:`_lobe_scale`).
+
+    The batch runs along the last axis ([1, N] rows) so that every broadcast against a constant takes
+    onnxruntime's contiguous fast path (a [N, 1] layout is ~50x slower there).
+    """
+    e = float(params.eta) ** 2 - 1.0
+    # rows [8, N] = Sl @ wi^T + Sv @ wo^T: Hx, Hy, Hz (H = l + v), vx, vy, vz, n.l, n.v (exact in float32)
+    sel_l, sel_v = np.zeros((8, 3)), np.zeros((8, 3))
+    sel_l[:3] = sel_v[:3] = sel_v[3:6] = np.eye(3)
+    sel_l[6, 2] = sel_v[7, 2] = 1.0
+    rows = g.op("Gemm", g.const(sel_l, "select_wi"), wi, g.op("Gemm", g.const(sel_v, "select_wo"), wo, transB=1),
+                transB=1)
+    hx, hy, hz, vx, vy, vz, nl, nv = g.op("Split", rows, outputs=8, axis=0, num_outputs=8)
+    hxy2 = g.op("Add", g.op("Mul", hx, hx), g.op("Mul", hy, hy))
+    s = g.op("Add", hxy2, g.op("Mul", hz, hz))
+    # v.H (= 1 + l.v >= 0 for unit vectors); at grazing mirror pairs (l ~ -v, n.l, n.v ~ 1e-5) float32 inputs,
+    # unit only to ~6e-8, can make the sum negative, which gave f < 0; clamped at 0 (then F = 1, G = 1: the
+    # grazing-mirror limit of Eq. 3)
+    v_dot_H = g.op("Max", g.op("Add", g.op("Add", g.op("Mul", vx, hx), g.op("Mul", vy, hy)), g.op("Mul", vz, hz)),
+                   g.const(0.0, "zero"))
+    b_hxy2 = g.op("Mul", hxy2, g.const(params.B, "B"))
+    r = g.op("Sqrt", s)
+    # S / A (Eq. 10) = (1 + B (1 - n.h))^-C with 1 - n.h = (Hx^2 + Hy^2) / (|H|^2 + |H| Hz); exp/log beats Pow
+    t = g.op("Add", g.op("Div", b_hxy2, g.op("Add", s, g.op("Mul", r, hz))), g.const(1.0, "one"))
+    spec = g.op("Exp", g.op("Mul", g.op("Log", t), g.const(-params.C, "minus_C")))
+    # Fresnel (Eq. 8) in d = 2 v.h: with q = sqrt(4e + d^2) (= 2g), p = q + d (= 2p),
+    # w = d q + 4 - d^2 (= 4 (c g - c^2 + 1)), poly = d^2 (d^2 + 2(e - 2)) + 8 (= 8 (2c^4 + (e-2)c^2 + 1)):
+    # F = 32 e^2 poly / (p^2 w)^2
+    d = g.op("Div", g.op("Mul", v_dot_H, g.const(2.0, "two")), r)
+    d2 = g.op("Mul", d, d)
+    q = g.op("Sqrt", g.op("Add", d2, g.const(4.0 * e, "four_e")))
+    p = g.op("Add", q, d)
+    w = g.op("Add", g.op("Mul", d, q), g.op("Sub", g.const(4.0, "four"), d2))
+    poly = g.op("Add", g.op("Mul", g.op("Add", d2, g.const(2.0 * (e - 2.0), "two_e_minus_4")), d2), g.const(8.0, "eight"))
+    den = g.op("Mul", g.op("Mul", p, p), w)
+    # G / ((n.l)(n.v)) (Eq. 9) = min(1/m, 2 n.h / v.h) / M = 2 min(1/(2m), Hz / v.H) / M,  m, M = min, max(n.l, n.v)
+    m = g.op("Min", nl, nv)
+    M = g.op("Max", nl, nv)
+    geo = g.op("Min", g.op("Div", g.const(0.5, "half"), m), g.op("Div", hz, v_dot_H))
+    lobe = g.op("Div", g.op("Mul", g.op("Mul", poly, geo), spec), g.op("Mul", g.op("Mul", den, den), M))
+    above = g.op("Greater", m, g.const(0.0, "zero"))
+    lobe = g.op("Where", above, lobe, g.const(0.0, "zero"))
+    mask = g.op("Cast", above, to=FLOAT)
+    return mask, lobe
+
+
+def _lobe_scale(params: ABCParameters) -> float:
+    """The constant folded out of ``lobe``: k (convention) * 32 e^2 (Fresnel) * 2 (G)."""
+    e = float(params.eta) ** 2 - 1.0
+    return CONVENTIONS[params.convention] * 32.0 * e * e * 2.0
+
+
+def _model(g: _Graph, inputs: list, output: onnx.ValueInfoProto, doc: str) -> onnx.ModelProto:
+    from brdfx.artifact.document import IR_VERSION, OPSET
+
+    graph = helper.make_graph(g.nodes, "abc_brdf", inputs, [output], initializer=g.initializers, doc_string=doc)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="brdfx",
+                              ir_version=IR_VERSION)
+    onnx.checker.check_model(model, full_check=True)
+    return model
+
+
+def _direction_inputs() -> list:
+    return [helper.make_tensor_value_info("wi", FLOAT, ["N", 3]), helper.make_tensor_value_info("wo", FLOAT, ["N", 3])]
+
+
+def build_abc_rgb(params: ABCParameters) -> onnx.ModelProto:
+    """The direction-signature graph of an RGB (any C, no wavelengths) ABC parameter set: f [N, C]."""
+    g = _Graph()
+    mask, lobe = _lobe(g, "wi", "wo", params)
+    # f = [mask, lobe]^T @ [[kd/pi], [scale * A]]  -> [N, C]
+    table = np.stack([params.kd / np.pi, _lobe_scale(params) * params.A])
+    g.op("Gemm", g.op("Concat", mask, lobe, axis=0), g.const(table, "kd_A"), transA=1, out="f")
+    out = helper.make_tensor_value_info("f", FLOAT, ["N", params.n_channels])
+    return _model(g, _direction_inputs(), out,
+                  f"ABC BRDF (Eq. 3), convention {params.convention}, f in 1/sr, channels {','.join(params.channels)}")
+
+
+def build_abc_spectral(params: ABCParameters) -> onnx.ModelProto:
+    """The direction-signature graph of a spectral ABC: inputs wi, wo, wavelength_nm [N]; f [N, 1].
+
+    kd(lambda), A(lambda) are piecewise linear in the tabulated wavelengths: with knots l_0 < ... < l_K,
+    value(lambda) = value_0 + sum_j slope_j * clamp(lambda - l_j, 0, l_{j+1} - l_j), which also clamps
+    lambda to [l_0, l_K].
+    """
+    wl = np.asarray(params.wavelengths_nm, dtype=np.float64)
+    g = _Graph()
+    mask, lobe = _lobe(g, "wi", "wo", params)
+    values = np.stack([params.kd / np.pi, _lobe_scale(params) * params.A])  # [2, L]
+    lam = g.op("Unsqueeze", "wavelength_nm", g.const([0], "axis0", dtype=np.int64))  # [1, N]
+    base = g.const(values[:, :1], "table_0")
+    if len(wl) > 1:
+        widths = np.diff(wl)
+        slopes = np.diff(values, axis=1) / widths  # [2, L-1]
+        d = g.op("Sub", lam, g.const(wl[:-1, None], "knots"))  # [L-1, N]
+        d = g.op("Min", g.op("Max", d, g.const(0.0, "zero")), g.const(widths[:, None], "widths"))
+        table = g.op("Add", g.op("MatMul", g.const(slopes, "slopes"), d), base)  # [2, N]
+    else:
+        table = base
+    weighted = g.op("Mul", g.op("Concat", mask, lobe, axis=0), table)
+    g.op("Transpose", g.op("ReduceSum", weighted, g.const([0], "axis0", dtype=np.int64), keepdims=1),
+         perm=[1, 0], out="f")
+    inputs = _direction_inputs() + [helper.make_tensor_value_info("wavelength_nm", FLOAT, ["N"])]
+    out = helper.make_tensor_value_info("f", FLOAT, ["N", 1])
+    return _model(g, inputs, out,
+                  f"spectral ABC BRDF (Eq. 3), convention {params.convention}, f in 1/sr, "
+                  f"{len(wl)} wavelengths {wl[0]:g}-{wl[-1]:g} nm, linear interpolation, clamped outside")
+
+
+def build_abc_graph(params: ABCParameters) -> onnx.ModelProto:
+    """The ONNX graph of ``params``: spectral when ``params.wavelengths_nm`` is set, else RGB."""
+    return build_abc_spectral(params) if params.wavelengths_nm is not None else build_abc_rgb(params)

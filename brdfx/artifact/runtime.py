@@ -1,0 +1,163 @@
+"""Evaluating artifacts with onnxruntime: ``brdfx.load(path)`` returns a :class:`Model`.
+
+The session is built from the checked bytes of the artifact's graph (never from a path), with graph
+optimisation level ALL on the CPU provider. Inputs are converted to float32 and checked against the
+signature; spectral models refuse wavelengths outside the range they are defined on (the graph itself
+would clamp to the nearest tabulated wavelength).
+
+Large batches run in chunks of :data:`CHUNK_ROWS` rows spread over ``threads`` worker threads, each
+``session.run`` single-threaded: a chunk's intermediate tensors stay in the core's cache, which on the
+project's 2-core machine doubles throughput per core compared with one 1M-row run, and the workers use
+both cores (see ``benchmarks/bench_onnx.py``).
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from brdfx.artifact.document import Artifact, GraphRunError, _session, invalid_artifact, load_artifact, run_session
+from brdfx.errors import BrdfxError
+
+CHUNK_ROWS = 65536
+"""Rows per ``session.run`` for large batches (cache-sized intermediate tensors)."""
+
+
+class Model:
+    """An artifact with an onnxruntime session: ``evaluate``, ``evaluate_directions``, ``evaluate_inplane``."""
+
+    def __init__(self, artifact: Artifact, threads: int | None = None):
+        self.artifact = artifact
+        self.threads = max(1, threads or os.cpu_count() or 1)
+        with invalid_artifact():
+            self.session = _session(artifact.onnx_bytes, 1)
+        self._pool: ThreadPoolExecutor | None = None
+        self.input_names = [i.name for i in self.session.get_inputs()]
+        expected = [t["name"] for t in artifact.document["signature"]["inputs"]]
+        if self.input_names != expected:
+            raise BrdfxError(f"{artifact.path}: the graph's inputs {self.input_names} differ from the "
+                             f"signature's {expected}", exit_code=1)
+
+    def __repr__(self) -> str:
+        return f"Model({self.artifact.name!r}, kind={self.artifact.kind}, signature={self.artifact.signature})"
+
+    def evaluate(self, **inputs: np.ndarray) -> np.ndarray:
+        """f (float32 [N, C]) for the signature's named inputs."""
+        missing = set(self.input_names) - set(inputs)
+        extra = set(inputs) - set(self.input_names)
+        if missing or extra:
+            raise BrdfxError(f"{self.artifact.name}: inputs must be exactly {', '.join(self.input_names)}")
+        feed = {k: np.asarray(inputs[k], dtype=np.float32) for k in self.input_names}
+        n = {len(v) if v.ndim else -1 for v in feed.values()}
+        if len(n) != 1:
+            raise BrdfxError(f"{self.artifact.name}: inputs have different lengths")
+        for spec in self.artifact.document["signature"]["inputs"]:
+            shape = feed[spec["name"]].shape
+            if len(shape) != len(spec["shape"]) or tuple(shape[1:]) != tuple(spec["shape"][1:]):
+                raise BrdfxError(f"{self.artifact.name}: input {spec['name']} has shape {list(shape)}, "
+                                 f"expected {spec['shape']}")
+        if "wavelength_nm" in feed:
+            self._check_wavelengths(feed["wavelength_nm"])
+        rows = n.pop()
+        if rows <= CHUNK_ROWS:
+            return self._run(feed, rows)
+        return self._run_chunked(feed, rows)
+
+    @property
+    def channels(self) -> int:
+        return self.artifact.document["signature"]["outputs"][0]["shape"][1]
+
+    def _run(self, feed: dict[str, np.ndarray], rows: int) -> np.ndarray:
+        """One ``session.run``; the output must be [rows, C] as the signature says."""
+        f = run_session(self.session, feed, str(self.artifact.path))
+        if f.shape != (rows, self.channels):
+            raise GraphRunError(f"{self.artifact.path}: the graph returned f of shape {list(f.shape)} for "
+                                f"{rows} rows (the signature says [N, {self.channels}])")
+        return f
+
+    def _run_chunked(self, feed: dict[str, np.ndarray], rows: int) -> np.ndarray:
+        out = np.empty((rows, self.channels), dtype=np.float32)
+
+        def run_chunk(start: int) -> None:
+            stop = min(start + CHUNK_ROWS, rows)
+            out[start:stop] = self._run({k: v[start:stop] for k, v in feed.items()}, stop - start)
+
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="brdfx-eval")
+        for _ in self._pool.map(run_chunk, range(0, rows, CHUNK_ROWS)):
+            pass
+        return out
+
+    def _check_wavelengths(self, wavelength_nm: np.ndarray) -> None:
+        span = self.artifact.wavelength_range_nm
+        if span is None:
+            return
+        lo, hi = span
+        outside = (wavelength_nm < np.float32(lo)) | (wavelength_nm > np.float32(hi)) | ~np.isfinite(wavelength_nm)
+        if outside.any():
+            bad = float(wavelength_nm[np.argmax(outside)])
+            raise BrdfxError(f"{self.artifact.name}: wavelength {bad:g} nm is outside the model's "
+                             f"{lo:g}-{hi:g} nm")
+
+    def _rows(self, **arrays: np.ndarray) -> int:
+        """The common row count of per-row inputs (length 1 broadcasts); a one-line error otherwise."""
+        lengths = {k: len(v) for k, v in arrays.items()}
+        n = max(lengths.values())
+        if any(m not in (1, n) for m in lengths.values()):
+            raise BrdfxError(f"{self.artifact.name}: inputs of different lengths cannot be paired "
+                             f"({', '.join(f'{k} {m}' for k, m in lengths.items())})")
+        return n
+
+    def evaluate_directions(self, wi: np.ndarray, wo: np.ndarray, wavelength_nm=None) -> np.ndarray:
+        """f [N, C] for unit directions [N, 3] (direction signature only).
+
+        Rows broadcast: one direction pair with N wavelengths gives a spectrum, one wavelength serves N pairs.
+        """
+        if self.artifact.signature != "direction":
+            raise BrdfxError(f"{self.artifact.name}: an {self.artifact.signature} model takes angles, not directions "
+                             f"(use evaluate_inplane)")
+        wi = np.atleast_2d(np.asarray(wi, dtype=np.float32))
+        wo = np.atleast_2d(np.asarray(wo, dtype=np.float32))
+        if "wavelength_nm" in self.input_names:
+            if wavelength_nm is None:
+                raise BrdfxError(f"{self.artifact.name}: a spectral model needs wavelength_nm")
+            wl = np.atleast_1d(np.asarray(wavelength_nm, dtype=np.float32))
+            n = self._rows(wi=wi, wo=wo, wavelength_nm=wl)
+            wl = np.ascontiguousarray(np.broadcast_to(wl, (n,)))
+        elif wavelength_nm is not None:
+            raise BrdfxError(f"{self.artifact.name}: an RGB model takes no wavelength")
+        else:
+            n = self._rows(wi=wi, wo=wo)
+        if wi.ndim == 2 and wo.ndim == 2 and wi.shape[1:] == wo.shape[1:]:
+            wi, wo = (np.ascontiguousarray(np.broadcast_to(a, (n, *a.shape[1:]))) for a in (wi, wo))
+        inputs = {"wi": wi, "wo": wo}
+        if "wavelength_nm" in self.input_names:
+            inputs["wavelength_nm"] = wl
+        return self.evaluate(**inputs)
+
+    def evaluate_inplane(self, theta_i_deg, theta_r_deg, wavelength_nm=None) -> np.ndarray:
+        """f [N, C] at signed in-plane angles in degrees (both signatures)."""
+        rows = {"theta_i_deg": np.atleast_1d(np.asarray(theta_i_deg, dtype=np.float64)),
+                "theta_r_deg": np.atleast_1d(np.asarray(theta_r_deg, dtype=np.float64))}
+        if wavelength_nm is not None:
+            rows["wavelength_nm"] = np.atleast_1d(np.asarray(wavelength_nm, dtype=np.float64))
+        n = self._rows(**rows)
+        rows = {k: np.ascontiguousarray(np.broadcast_to(v, (n,))) for k, v in rows.items()}
+        if self.artifact.signature == "direction":
+            from brdfx.model.geometry import inplane_directions
+
+            return self.evaluate_directions(*inplane_directions(rows["theta_i_deg"], rows["theta_r_deg"]),
+                                            wavelength_nm=rows.get("wavelength_nm"))
+        if wavelength_nm is None:
+            raise BrdfxError(f"{self.artifact.name}: an in-plane model needs wavelength_nm")
+        return self.evaluate(**rows)
+
+
+def load(path: str | os.PathLike, threads: int | None = None) -> Model:
+    """Load and check the artifact at ``path`` and open an onnxruntime session on its graph.
+
+    ``threads``: worker threads for large batches (default: the number of CPUs).
+    """
+    return Model(load_artifact(path), threads)

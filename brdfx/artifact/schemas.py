@@ -1,0 +1,57 @@
+"""Offline JSON Schema validation against the schemas shipped in ``schemas/`` (draft 2020-12).
+
+Every schema is registered under its ``$id`` in a local :mod:`referencing` registry, so a ``$ref`` is
+resolved from the installed files and never fetched.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from importlib import resources
+
+from brdfx.errors import BrdfxError
+
+
+@lru_cache(maxsize=None)
+def _schemas() -> dict[str, dict]:
+    """Schema name (file stem without ``.schema``) -> schema document."""
+    out = {}
+    for entry in resources.files("brdfx.schemas").iterdir():
+        if entry.name.endswith(".schema.json"):
+            out[entry.name[: -len(".schema.json")]] = json.loads(entry.read_text(encoding="utf-8"))
+    return out
+
+
+@lru_cache(maxsize=None)
+def _registry():
+    from referencing import Registry, Resource
+
+    return Registry().with_resources(
+        (schema["$id"], Resource.from_contents(schema)) for schema in _schemas().values())
+
+
+@lru_cache(maxsize=None)
+def validator(name: str):
+    """A draft 2020-12 validator for schema ``name`` (e.g. ``measurement``) using the local registry."""
+    from jsonschema import Draft202012Validator
+
+    try:
+        schema = _schemas()[name]
+    except KeyError:
+        raise BrdfxError(f"no schema named {name!r}") from None
+    return Draft202012Validator(schema, registry=_registry())
+
+
+def schema_errors(doc: object, name: str) -> list[str]:
+    """Every validation error of ``doc`` against schema ``name``, as 'path: message' lines."""
+    errors = sorted(validator(name).iter_errors(doc), key=lambda e: list(e.absolute_path))
+    return [f"{'/'.join(str(p) for p in e.absolute_path) or '(document)'}: {e.message[:200]}" for e in errors]
+
+
+def check_document(doc: object, name: str, source: str) -> None:
+    """Raise a one-line BrdfxError naming ``source`` if ``doc`` does not validate against ``name``."""
+    errors = schema_errors(doc, name)
+    if errors:
+        more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
+        raise BrdfxError(f"{source}: does not match the {name} schema: {errors[0]}{more}")

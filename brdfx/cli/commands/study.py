@@ -1,0 +1,70 @@
+"""``brdfx study``: the paper's Objective A studies.
+
+* ``brdfx study ablation NAME... [-o DIR]``: fit DS1-DS4 to each material, evaluate every fit on all DS1
+  samples, write Figs. 6/7, 8/9, 14/15 style PNGs and a table (Appendix C).
+* ``brdfx study merl-vs-published [NAME...] [-o DIR]``: how many MERL materials a DS1 in-plane fit
+  matches at least as well as the published full-data loew2012 fit (Eq. 5 glossy, and Eq. 4).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("study", choices=["ablation", "merl-vs-published"])
+    parser.add_argument("materials", nargs="*", metavar="NAME",
+                        help="ablation: materials (gold, merl/<name>, a file, ...); merl-vs-published: MERL "
+                             "names without the merl/ prefix (default: all 100)")
+    parser.add_argument("-o", "--output", metavar="DIR", help="output folder (default: out/study-<study>)")
+    parser.add_argument("--plans", default="DS1,DS2,DS3,DS4", help="ablation: comma-separated plans")
+    parser.add_argument("--plan", default="DS1", help="merl-vs-published: the plan of the in-plane fit")
+    parser.add_argument("--convention", default="chitnis2024", choices=["chitnis2024", "loew2012"])
+    parser.add_argument("--json", action="store_true", help="print the table (ablation) or the summary "
+                                                               "(merl-vs-published) as one JSON document")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    import brdfx.studies.ablation as study
+    from brdfx.errors import BrdfxError
+    from brdfx.model.plans import get_plan
+
+    out = args.output or f"out/study-{args.study}"
+    study.check_output(out)
+    if args.study == "ablation":
+        if not args.materials:
+            raise BrdfxError("study ablation: name at least one material (e.g. gold merl/tungsten-carbide)")
+        plans = tuple(p.strip() for p in args.plans.split(",") if p.strip())
+        if not plans:
+            raise BrdfxError(f"--plans {args.plans!r}: name at least one plan (e.g. DS1,DS2,DS3,DS4)")
+        for p in plans:
+            get_plan(p)
+        studies = study.ablation(args.materials, plans, convention=args.convention)
+        path = study.write_ablation(studies, out)
+        rows = study.table_rows(studies)
+        if args.json:
+            print(json.dumps({"study": "ablation", "output": str(path), "rows": rows}, indent=1))
+            return 0
+        print(study.rows_to_markdown(rows, ("material", "fit", "n_fit_samples", "cost_eq4", "glossy_rrmse",
+                                            "median_rrmse_by_incidence", "converged")), end="")
+        print(f"wrote {path}/ (fit-*.png, rrmse-vs-incidence.png, rrmse-boxplots.png, ablation.md, ablation.csv, "
+              f"study.json)")
+        return 0
+    get_plan(args.plan)
+    names = [n.split("/", 1)[1] if n.startswith("merl/") else n for n in args.materials]
+    if names:
+        from brdfx.materials.merl_nbrdf import material_names
+
+        unknown = sorted(set(names) - set(material_names()))
+        if unknown:
+            raise BrdfxError(f"no MERL material named {unknown[0]!r} (see 'brdfx materials')")
+    summary = study.compare_with_published(names or None, args.plan, convention=args.convention)
+    path = study.write_comparison(summary, out)
+    if args.json:
+        print(json.dumps({k: v for k, v in summary.items() if k != "rows"}, indent=1))
+    else:
+        print(study.comparison_text(summary))
+        print(f"wrote {path}/ (merl-vs-published.csv, .md, .png, study.json)")
+    return 0

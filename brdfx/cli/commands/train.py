@@ -1,0 +1,211 @@
+"""``brdfx train NAME|FILE``: train the spectral MLP of Objective B (Section 4.2, loss Eq. 6).
+
+Writes into the output folder (default ``out/<name>-mlp/``): the MLP artifact ``<name>-mlp.brdfx``, the
+figures ``fig10_curves.png`` (Fig. 10 at theta_i = -50°), ``fig11_rrmse.png`` (Fig. 11) and
+``training.png``, and ``summary.json``. ``--compare-abc`` also fits the spectral ABC on the same
+training angles, exports it (``<name>-spectral-abc.brdfx``) and adds ``compare_abc_mlp.png``;
+``--reduced-study`` trains and fits both models on fewer incident angles and on DS2-DS4's pairs
+(``reduced_study.png``, ``reduced_study.csv``). The folder is assembled beside the target and renamed
+into place when complete.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+FIG10_THETA_I_DEG = -50.0
+SUMMARY_FILE = "summary.json"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("material", help="a spectral material: gold, gonio, cn, mag, or a spectral measurement file")
+    parser.add_argument("--gamma", type=float, default=3.0,
+                        help="Eq. 6 weight exp(-gamma |theta_i - theta_r|) (default 3; 0 = plain MSE)")
+    parser.add_argument("--gamma-unit", choices=["deg", "rad"], default="rad",
+                        help="unit of |theta_i - theta_r| in Eq. 6: rad (default; reproduces the paper's reported "
+                             "accuracy) or deg (Eq. 6 as printed: only samples within ~2° of the mirror train)")
+    parser.add_argument("--epochs", type=int, default=30, help="training epochs (default 30)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the initial weights and shuffling (default 0)")
+    parser.add_argument("--batch-size", type=int, default=256, help="minibatch size (default 256)")
+    parser.add_argument("--compare-abc", action="store_true",
+                        help="also fit and export the spectral ABC on the same training angles and compare (minutes)")
+    parser.add_argument("--reduced-study", action="store_true",
+                        help="test error of both models against fewer training angles / DS2-DS4 pairs (long)")
+    parser.add_argument("-o", "--output", help="output folder (default out/<name>-mlp)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON instead of tables")
+
+
+def _safe_name(name: str) -> str:
+    import re
+
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "material"
+
+
+def _progress(total: int, desc: str):
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="epoch", file=sys.stderr, leave=False)
+
+
+def _status(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def _score_line(label: str, s: dict) -> str:
+    return (f"{label:14s} {s['glossy_median']:10.4f} {s['glossy_overall']:10.4f} {s['all_overall']:10.4f}")
+
+
+def _print_tables(summary: dict) -> None:
+    mlp = summary["mlp"]
+    training = mlp["training"]
+    print(f"{summary['material']}: spectral MLP (3 x 10 tanh, Eq. 6 gamma={training['gamma']:g}/"
+          f"{mlp['gamma_unit']}), "
+          f"{training['epochs']} epochs in {training['duration_s']:.1f} s, kept epoch {mlp['loss']['best_epoch']}")
+    print(f"  train theta_i: {', '.join(f'{a:g}' for a in training['split']['train_incident_angles_deg'])}")
+    print(f"  test  theta_i: {', '.join(f'{a:g}' for a in training['split']['test_incident_angles_deg'])}")
+    print(f"  Eq. 6 loss: train {mlp['loss']['train_loss_eq6']:.4g}, test {mlp['loss']['test_loss_eq6']:.4g}")
+    print()
+    print("relative RMSE (Eq. 5) on the test incident angles")
+    print(f"{'model':14s} {'glossy med':>10s} {'glossy':>10s} {'all θr':>10s}")
+    for model, s in summary["scores"].items():
+        print(_score_line(model, s))
+    print()
+    waves = list(summary["scores"]["mlp"]["glossy_by_wavelength"])
+    shown = [w for w in waves if float(w) % 50 == 0]
+    print("glossy Eq. 5 per wavelength, median over test theta_i")
+    print(f"{'model':14s} " + " ".join(f"{w + 'nm':>8s}" for w in shown))
+    for model, s in summary["scores"].items():
+        print(f"{model:14s} " + " ".join(f"{s['glossy_by_wavelength'][w]['median']:8.4f}" for w in shown))
+    if summary.get("reduced_study"):
+        print()
+        print("reduced data: test relative RMSE (Eq. 5, glossy, median) against training pairs")
+        print(f"{'training subset':32s} {'pairs':>6s} {'θi':>3s} {'mlp':>10s} {'spectral-abc':>13s}")
+        for row in summary["reduced_study"]:
+            cells = [f"{row[m]['glossy_median']:.4f}" if "glossy_median" in row.get(m, {}) else "n/a"
+                     for m in ("mlp", "spectral-abc")]
+            print(f"{row['subset']:32s} {row['n_pairs']:6d} {row['n_incident']:3d} {cells[0]:>10s} {cells[1]:>13s}")
+    print()
+    print(f"wrote {summary['output']}: " + ", ".join(summary["files"]))
+
+
+def _reduced_csv(rows: list[dict]) -> str:
+    lines = ["subset,n_pairs,n_incident,n_samples,model,glossy_median,glossy_overall,all_overall,error"]
+    for r in rows:
+        for model in ("mlp", "spectral-abc"):
+            s = r.get(model, {})
+            cells = [f"{s[k]:.6g}" if k in s else "" for k in ("glossy_median", "glossy_overall", "all_overall")]
+            err = s.get("error", "").replace(",", ";")
+            lines.append(f"{r['subset']},{r['n_pairs']},{r['n_incident']},{r['n_samples']},{model},"
+                         + ",".join(cells) + f",{err}")
+    return "\n".join(lines) + "\n"
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    import brdfx.studies.figures as figs
+    from brdfx.artifact.document import write_abc_artifact, write_artifact
+    from brdfx.materials import load_measurement
+    from brdfx.errors import naming
+    from brdfx.fileio import atomic_write_text, check_folder_writable, write_folder
+    from brdfx.fitting.mlp import TrainingConfig, require_spectral, table2_split, train_mlp
+    from brdfx.fitting.spectral import compare_spectral_models, reduced_data_study, score_summary, spectral_scores
+
+    config = TrainingConfig(gamma=args.gamma, gamma_unit=args.gamma_unit, epochs=args.epochs, seed=args.seed,
+                            batch_size=args.batch_size)
+    m = load_measurement(args.material)
+    source = args.material if Path(args.material).exists() else None
+    with naming(source):
+        require_spectral(m)
+        split = table2_split(m)
+    name = _safe_name(m.name)
+    target = Path(args.output or Path("out") / f"{name}-mlp")
+    check_folder_writable(target, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
+
+
+    def on_epoch(rec: dict) -> None:
+        bar.update(1)
+        bar.set_postfix(train=f"{rec['train_loss']:.3g}", test=f"{rec['test_loss']:.3g}")
+
+    test = split.test
+    abc = None
+    if args.compare_abc:
+        _status(f"training the MLP, then fitting the spectral ABC (Eq. 4) to the same {len(split.train)} pairs")
+    bar = _progress(config.epochs, f"training {name}")
+    with naming(source):
+        try:
+            if args.compare_abc:
+                comparison = compare_spectral_models(m, config, split=split, on_epoch=on_epoch)
+                trained, abc, scores = comparison.mlp, comparison.abc, comparison.scores
+            else:
+                trained = train_mlp(m, config, split=split, on_epoch=on_epoch)
+                scores = {"mlp": spectral_scores(test, trained.predict_measurement(test))}
+        finally:
+            bar.close()
+        reduced = None
+        if args.reduced_study:
+            _status("reduced-data study: training and fitting both models on each subset ...")
+            reduced = reduced_data_study(m, config, on_row=lambda r: _status(
+                f"  {r['subset']}: {r['n_pairs']} pairs done"))
+
+    def build(tmp: Path) -> dict:
+        files = []
+        _status("exporting the MLP to ONNX ...")
+        metrics = {**trained.loss_metrics(), **score_summary(scores["mlp"])}
+        art = write_artifact(tmp / f"{name}-mlp.brdfx", name=f"{name}-mlp", kind="mlp",
+                             onnx_bytes=trained.onnx_bytes(), signature="in-plane", model=trained.model_dict(),
+                             metrics=metrics, provenance=m.provenance)
+        files.append(art.name)
+        if abc is not None:
+            abc_metrics = {"cost_eq4": abc.cost, "train_glossy_rrmse": abc.metrics.get("glossy_rrmse"),
+                           "train_incident_angles_deg": [float(a) for a in split.train_angles],
+                           **score_summary(scores["spectral-abc"])}
+            abc_art = write_abc_artifact(abc.parameters, tmp / f"{name}-spectral-abc.brdfx",
+                                         name=f"{name}-spectral-abc", metrics=abc_metrics, provenance=m.provenance)
+            files.append(abc_art.name)
+
+        def predict_mlp(ti, tr):
+            return trained.predict_grid(ti, tr, m.wavelengths_nm)
+
+        theta_fig10 = FIG10_THETA_I_DEG if FIG10_THETA_I_DEG in test.incident_angles else float(test.incident_angles[0])
+        figs.plot_curves(test, predict_mlp, theta_fig10, tmp / "fig10_curves.png",
+                         title=f"{name}: measured (points) and MLP-predicted (lines) BRDF at θi = {theta_fig10:g}° "
+                               f"(test angle)")
+        figs.plot_rrmse_boxes(scores["mlp"], test, tmp / "fig11_rrmse.png",
+                              title=f"{name}: MLP relative RMSE on the test θi, glossy region (one point per θi)")
+        figs.plot_training(trained.history, trained.best_epoch, tmp / "training.png",
+                           title=f"{name}: Eq. 6 loss (γ = {config.gamma:g}/{config.gamma_unit})")
+        files += ["fig10_curves.png", "fig11_rrmse.png", "training.png"]
+        if abc is not None:
+            figs.plot_model_comparison(scores, tmp / "compare_abc_mlp.png",
+                                       title=f"{name}: spectral ABC vs MLP on Table 2's test θi")
+            files.append("compare_abc_mlp.png")
+        if reduced is not None:
+            figs.plot_reduced_study({name: reduced}, tmp / "reduced_study.png")
+            atomic_write_text(tmp / "reduced_study.csv", _reduced_csv(reduced))
+            files += ["reduced_study.png", "reduced_study.csv"]
+        summary = {
+            "material": m.name, "output": str(target), "files": files + [SUMMARY_FILE],
+            "mlp": {"artifact": str(target / art.name),
+                    "training": {**trained.model_dict()["training"], "lr_decay": config.lr_decay},
+                    "gamma_unit": config.gamma_unit,
+                    "loss": trained.loss_metrics(), "history": trained.history},
+            "scores": scores,
+        }
+        if abc is not None:
+            summary["spectral_abc"] = {"artifact": str(target / f"{name}-spectral-abc.brdfx"),
+                                       "parameters": abc.parameters.to_dict(), "cost_eq4": abc.cost,
+                                       "seconds": abc.time_s}
+        if reduced is not None:
+            summary["reduced_study"] = reduced
+        atomic_write_text(tmp / SUMMARY_FILE, json.dumps(summary, indent=1) + "\n")
+        return summary
+
+    summary = write_folder(target, build, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        _print_tables(summary)
+    return 0

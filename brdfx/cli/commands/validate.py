@@ -1,0 +1,32 @@
+"""``brdfx validate PATH...``: check artifacts (and ``.meas`` measurements); exit 0 valid, 1 invalid, 2 unusable."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("paths", nargs="+", metavar="PATH",
+                        help="artifact directories (<name>.brdfx; a file inside one stands for it) or .meas files")
+    parser.add_argument("--format", choices=["text", "json"], default="text", help="report format (default text)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import sys
+
+    from brdfx.artifact.validate import artifact_root, validate_path
+
+    paths = list(dict.fromkeys(str(artifact_root(p)) for p in args.paths))
+    reports = [validate_path(p) for p in paths]
+    if args.format == "json":
+        print(json.dumps({"valid": all(r.ok for r in reports), "reports": [r.to_dict() for r in reports]}, indent=1))
+    else:
+        for r in reports:
+            if r.ok:
+                print(f"valid    {r.path} ({r.kind}; {', '.join(r.checks)}; {r.seconds:.2f} s)")
+            else:
+                label = "invalid " if r.exit_code == 1 else "unusable"
+                where = "" if r.error.startswith(r.path) else f"{r.path}: "
+                print(f"{label} {where}{r.error}", file=sys.stderr)
+    return max(r.exit_code for r in reports)

@@ -1,0 +1,224 @@
+"""In-plane BRDF measurements: the object every importer, simulator and instrument produces.
+
+A :class:`Measurement` holds N in-plane samples (signed angles theta_i, theta_r in degrees, the
+convention of :mod:`brdfx.model.geometry`) with values [N, C] in 1/sr, where the C channels are either
+wavelengths (spectral; 400-700 nm at 10 nm by default) or linear sRGB ``R, G, B``. It carries an
+optional reference-white record (the Munsell N9 of Eq. 13), the raw readings an instrument took, and
+structured provenance. On disk it is one JSON document (``.meas``) validated by
+``schemas/measurement.schema.json``; floats are written with Python's shortest round-trip repr, so
+load(save(m)) == m exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from brdfx.errors import BrdfxError
+from brdfx.fileio import atomic_write_text
+
+SCHEMA_VERSION = "1.0.0"
+DEFAULT_WAVELENGTHS_NM = np.arange(400.0, 701.0, 10.0)
+RGB_CHANNELS = ("R", "G", "B")
+
+
+def spectral_channel_names(wavelengths_nm: np.ndarray) -> tuple[str, ...]:
+    """Channel labels ``400nm``, ``410nm``, ... for a wavelength grid."""
+    return tuple(f"{w:g}nm" for w in wavelengths_nm)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """In-plane samples of a BRDF (1/sr) with their wavelengths or RGB channels and provenance."""
+
+    theta_i: np.ndarray
+    theta_r: np.ndarray
+    values: np.ndarray
+    wavelengths_nm: np.ndarray | None = None
+    name: str = "measurement"
+    provenance: dict = field(default_factory=dict)
+    reference_white: dict | None = None
+    raw: dict | None = None
+    units: str = "1/sr"
+
+    def __post_init__(self) -> None:
+        ti = np.asarray(self.theta_i, dtype=np.float64).reshape(-1)
+        tr = np.asarray(self.theta_r, dtype=np.float64).reshape(-1)
+        vals = np.asarray(self.values, dtype=np.float64)
+        if vals.ndim == 1:
+            vals = vals[:, None]
+        object.__setattr__(self, "theta_i", ti)
+        object.__setattr__(self, "theta_r", tr)
+        object.__setattr__(self, "values", vals)
+        if self.wavelengths_nm is not None:
+            object.__setattr__(self, "wavelengths_nm", np.asarray(self.wavelengths_nm, dtype=np.float64).reshape(-1))
+        self._check()
+
+    def _check(self) -> None:
+        where = f"measurement {self.name!r}"
+        n = len(self.theta_i)
+        if n == 0:
+            raise BrdfxError(f"{where}: no samples")
+        if len(self.theta_r) != n or self.values.shape[0] != n:
+            raise BrdfxError(f"{where}: theta_i, theta_r and values have different lengths")
+        if self.values.shape[1] != len(self.channels):
+            raise BrdfxError(
+                f"{where}: {self.values.shape[1]} value columns but {len(self.channels)} channels")
+        for label, arr in (("theta_i", self.theta_i), ("theta_r", self.theta_r), ("values", self.values)):
+            if not np.all(np.isfinite(arr)):
+                raise BrdfxError(f"{where}: {label} contains NaN or infinite values")
+        if np.any(np.abs(self.theta_i) > 90) or np.any(np.abs(self.theta_r) > 90):
+            raise BrdfxError(f"{where}: angles beyond ±90° (signed in-plane angles in degrees expected)")
+        if np.any(self.values < 0):
+            row = int(np.argwhere(self.values < 0)[0, 0])
+            raise BrdfxError(f"{where}: negative BRDF value at theta_i={self.theta_i[row]:g}, theta_r={self.theta_r[row]:g}")
+        pairs = np.stack([self.theta_i, self.theta_r], axis=1)
+        uniq, counts = np.unique(pairs, axis=0, return_counts=True)
+        if np.any(counts > 1):
+            ti, tr = uniq[np.argmax(counts > 1)]
+            raise BrdfxError(f"{where}: duplicate sample at theta_i={ti:g}, theta_r={tr:g}")
+        if self.wavelengths_nm is not None:
+            w = self.wavelengths_nm
+            if not np.all(np.isfinite(w)) or np.any(np.diff(w) <= 0):
+                raise BrdfxError(f"{where}: wavelengths must be finite and strictly increasing")
+
+    # -- views -----------------------------------------------------------------------------------
+    @property
+    def is_spectral(self) -> bool:
+        return self.wavelengths_nm is not None
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        return spectral_channel_names(self.wavelengths_nm) if self.is_spectral else RGB_CHANNELS
+
+    @property
+    def incident_angles(self) -> np.ndarray:
+        return np.unique(self.theta_i)
+
+    def __len__(self) -> int:
+        return len(self.theta_i)
+
+    def subset(self, mask: np.ndarray) -> "Measurement":
+        """The samples where ``mask`` is true (raw readings are not carried into a subset)."""
+        mask = np.asarray(mask, dtype=bool)
+        if not mask.any():
+            raise BrdfxError(f"measurement {self.name!r}: the selection keeps no samples")
+        return replace(self, theta_i=self.theta_i[mask], theta_r=self.theta_r[mask],
+                       values=self.values[mask], raw=None)
+
+    def to_rgb(self, illuminant: str = "A") -> "Measurement":
+        """Linear sRGB BRDF via Eq. 2 (see :mod:`brdfx.model.colour`); an RGB measurement is returned as is."""
+        if not self.is_spectral:
+            return self
+        from brdfx.model.colour import spectral_to_linear_srgb
+
+        rgb = spectral_to_linear_srgb(self.values, self.wavelengths_nm, illuminant)
+        prov = dict(self.provenance)
+        prov["colour"] = {"method": "Eq. 2, CIE 1931 2°, XYZ -> linear sRGB (Bradford)", "illuminant": illuminant}
+        return replace(self, values=np.maximum(rgb, 0.0), wavelengths_nm=None, provenance=prov, raw=None)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Measurement):
+            return NotImplemented
+        return self.to_document() == other.to_document()
+
+    # -- documents -------------------------------------------------------------------------------
+    def to_document(self) -> dict:
+        doc = {
+            "schema_version": SCHEMA_VERSION,
+            "kind": "measurement",
+            "name": self.name,
+            "units": self.units,
+            "angle_convention": "signed-inplane-deg",
+            "channels": list(self.channels),
+            "wavelengths_nm": None if self.wavelengths_nm is None else self.wavelengths_nm.tolist(),
+            "theta_i_deg": self.theta_i.tolist(),
+            "theta_r_deg": self.theta_r.tolist(),
+            "values": self.values.tolist(),
+            "reference_white": self.reference_white,
+            "provenance": self.provenance,
+        }
+        if self.raw is not None:
+            doc["raw"] = self.raw
+        return doc
+
+    @classmethod
+    def from_document(cls, doc: dict, source: str = "document") -> "Measurement":
+        if not isinstance(doc, dict) or doc.get("kind") != "measurement":
+            raise BrdfxError(f"{source}: not a brdfx measurement document")
+        from brdfx.artifact.schemas import check_document
+
+        if _is_newer(doc.get("schema_version"), SCHEMA_VERSION):
+            raise BrdfxError(f"{source}: measurement schema version {doc['schema_version']} is newer than this "
+                             f"brdfx reads ({SCHEMA_VERSION}); upgrade brdfx")
+        check_document(_structure_view(doc), "measurement", source)
+        arrays = {}
+        for key in ("theta_i_deg", "theta_r_deg", "values"):
+            try:
+                arrays[key] = np.array(doc[key], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise BrdfxError(f"{source}: {key} must be a rectangular array of numbers") from None
+        if arrays["values"].ndim != 2:
+            raise BrdfxError(f"{source}: values must be a [samples][channels] array")
+        try:
+            return cls(
+                theta_i=arrays["theta_i_deg"], theta_r=arrays["theta_r_deg"], values=arrays["values"],
+                wavelengths_nm=doc["wavelengths_nm"], name=doc["name"], provenance=doc["provenance"],
+                reference_white=doc.get("reference_white"), raw=doc.get("raw"), units=doc["units"],
+            )
+        except BrdfxError as exc:
+            raise BrdfxError(f"{source}: {exc}") from None
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the ``.meas`` JSON document atomically."""
+        return atomic_write_text(path, json.dumps(self.to_document(), separators=(",", ":")) + "\n")
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "Measurement":
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise BrdfxError(f"{path}: no such file") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise BrdfxError(f"{path}: cannot read ({exc.__class__.__name__})") from None
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise BrdfxError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        return cls.from_document(doc, str(path))
+
+
+def _structure_view(doc: dict) -> dict:
+    """``doc`` with its per-sample arrays cut to one row for the JSON Schema check.
+
+    jsonschema walks every number (seconds for 909 x 31 values); the schema checks the document's
+    structure and types on the first row, and numpy checks every value (finite, non-negative, angle
+    range, rectangular) when the Measurement is built.
+    """
+    view = dict(doc)
+    for key in ("theta_i_deg", "theta_r_deg", "values"):
+        if isinstance(view.get(key), list):
+            view[key] = view[key][:1]
+    white = view.get("reference_white")
+    if isinstance(white, dict):
+        white = dict(white)
+        for key in ("theta_i_deg", "theta_r_deg", "values"):
+            if isinstance(white.get(key), list):
+                white[key] = white[key][:1]
+        view["reference_white"] = white
+    if isinstance(view.get("raw"), dict):
+        view["raw"] = {}
+    return view
+
+
+def _is_newer(version: object, current: str) -> bool:
+    """True for a semantic version string newer than ``current``; anything else is left to the schema."""
+    try:
+        return tuple(int(x) for x in str(version).split(".")) > tuple(int(x) for x in current.split("."))
+    except ValueError:
+        return False
