@@ -13,7 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 
 
 def _umask() -> int:
@@ -29,9 +29,9 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except FileNotFoundError:
-        raise BrdfxError(f"{path}: the folder {folder} does not exist") from None
+        raise InputError(f"{path}: the folder {folder} does not exist") from None
     except OSError as exc:
-        raise BrdfxError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual permissions of a new file
         with os.fdopen(fd, "wb") as fh:
@@ -41,7 +41,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
         os.replace(tmp, path)
     except OSError as exc:
         Path(tmp).unlink(missing_ok=True)
-        raise BrdfxError(f"{path}: cannot write ({exc.strerror or exc})") from None
+        raise InputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -62,7 +62,7 @@ def check_folder_replaceable(target: str | os.PathLike, *, marker: str, what: st
     target = Path(target)
     if target.is_symlink() or (target.exists() and (
             not target.is_dir() or (any(target.iterdir()) and not (target / marker).is_file()))):
-        raise BrdfxError(f"{target}: exists and is not {what}; refusing to overwrite it")
+        raise InputError(f"{target}: exists and is not {what}; refusing to overwrite it")
 
 
 def check_folder_writable(target: str | os.PathLike, *, marker: str, what: str) -> None:
@@ -77,11 +77,11 @@ def check_folder_writable(target: str | os.PathLike, *, marker: str, what: str) 
     while not ancestor.exists() and ancestor != ancestor.parent:
         ancestor = ancestor.parent
     if not ancestor.is_dir():
-        raise BrdfxError(f"{target}: cannot write ({ancestor} is not a folder)")
+        raise InputError(f"{target}: cannot write ({ancestor} is not a folder)")
     try:
         os.rmdir(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".probe", dir=ancestor))
     except OSError as exc:
-        raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc})") from None
+        raise InputError(f"{target}: cannot write ({exc.strerror or exc})") from None
 
 
 def staging_folder(target: str | os.PathLike) -> Path:
@@ -91,7 +91,7 @@ def staging_folder(target: str | os.PathLike) -> Path:
         target.parent.mkdir(parents=True, exist_ok=True)
         return Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent))
     except OSError as exc:
-        raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc})") from None
+        raise InputError(f"{target}: cannot write ({exc.strerror or exc})") from None
 
 
 def write_folder(target: str | os.PathLike, build: Callable[[Path], T], *, marker: str, what: str) -> T:
@@ -122,7 +122,7 @@ def write_folder(target: str | os.PathLike, build: Callable[[Path], T], *, marke
             os.rename(tmp, target)
     except OSError as exc:
         _remove_staging(tmp, created)
-        raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc})") from None
+        raise InputError(f"{target}: cannot write ({exc.strerror or exc})") from None
     except BaseException:
         _remove_staging(tmp, created)
         raise

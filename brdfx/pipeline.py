@@ -18,7 +18,7 @@ import re
 import sys
 from pathlib import Path
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, InputError
 
 DEFAULT_PLAN = None
 """Fit every sample of the measurement (the built-in materials are on DS1's pairs)."""
@@ -100,7 +100,7 @@ def _build(material: str, path: Path, *, spectral: bool, plan: str | None) -> No
     stem = material_stem(material)
     if is_published(material):
         if spectral:
-            raise BrdfxError(f"{material}: a published RGB parameter set has no spectral data")
+            raise InputError(f"{material}: a published RGB parameter set has no spectral data")
         from brdfx.materials.loew2012 import CITATION
 
         params = load_parameters(material)
@@ -111,7 +111,7 @@ def _build(material: str, path: Path, *, spectral: bool, plan: str | None) -> No
 
     measurement = load_measurement(material)
     if spectral and not measurement.is_spectral:
-        raise BrdfxError(f"{material}: has no spectral data (RGB measurement); a spectral export needs a spectral "
+        raise InputError(f"{material}: has no spectral data (RGB measurement); a spectral export needs a spectral "
                          f"measurement (gold, gonio, cn, mag, or a spectral file)")
     what = "spectral ABC (per band)" if spectral else "ABC (RGB, Eq. 2)"
     on = f"the {plan} pairs" if plan else f"all {len(measurement)} samples"

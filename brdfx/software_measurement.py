@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_text
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
 from brdfx.model.plans import Plan, get_plan
@@ -40,7 +40,7 @@ from brdfx.model.plans import Plan, get_plan
 def _spectral_grid(artifact, wavelengths_nm: np.ndarray | None) -> np.ndarray | None:
     if artifact.kind == "abc":
         if wavelengths_nm is not None:
-            raise BrdfxError(f"{artifact.path}: an RGB ABC artifact has no wavelengths to evaluate")
+            raise InputError(f"{artifact.path}: an RGB ABC artifact has no wavelengths to evaluate")
         return None
     if wavelengths_nm is not None:
         return np.asarray(wavelengths_nm, dtype=np.float64).reshape(-1)
@@ -49,7 +49,7 @@ def _spectral_grid(artifact, wavelengths_nm: np.ndarray | None) -> np.ndarray | 
     lo, hi = artifact.document["model"]["wavelength_range_nm"]
     grid = DEFAULT_WAVELENGTHS_NM[(DEFAULT_WAVELENGTHS_NM >= lo - 1e-9) & (DEFAULT_WAVELENGTHS_NM <= hi + 1e-9)]
     if grid.size == 0:
-        raise BrdfxError(f"{artifact.path}: no 10 nm band of 400-700 nm lies in the model's {lo:g}-{hi:g} nm; "
+        raise InputError(f"{artifact.path}: no 10 nm band of 400-700 nm lies in the model's {lo:g}-{hi:g} nm; "
                          f"give --wavelengths")
     return grid.copy()
 
@@ -64,7 +64,7 @@ def _check_trained_angles(artifact, plan: Plan) -> None:
     limit = max(abs(a) for a in angles)
     worst = float(max(np.abs(plan.theta_i).max(), np.abs(plan.theta_r).max()))
     if worst > limit + 1e-9:
-        raise BrdfxError(f"{artifact.path}: plan {plan.name} reaches {worst:g}°, beyond the ±{limit:g}° the MLP "
+        raise InputError(f"{artifact.path}: plan {plan.name} reaches {worst:g}°, beyond the ±{limit:g}° the MLP "
                          f"was trained on (no extrapolation in angle)")
 
 
@@ -89,9 +89,9 @@ def software_measurement(artifact_path: str | os.PathLike, plan: str | Plan = "D
         values = values.reshape(len(ti), c)
     values = np.asarray(values, dtype=np.float64)
     if not np.all(np.isfinite(values)):
-        raise BrdfxError(f"{art.path}: the model gives non-finite values on plan {plan.name}")
+        raise InputError(f"{art.path}: the model gives non-finite values on plan {plan.name}")
     if np.any(values < 0):
-        raise BrdfxError(f"{art.path}: the model gives negative BRDF values on plan {plan.name}")
+        raise InputError(f"{art.path}: the model gives negative BRDF values on plan {plan.name}")
     source = art.provenance
     band = "" if waves is None else f" at {len(waves)} wavelengths {waves[0]:g}-{waves[-1]:g} nm"
     provenance = {
@@ -123,7 +123,7 @@ def gcms_csv_text(measurement: Measurement) -> str:
     lo, hi = GCMS_WAVELENGTH_RANGE_NM
     if (waves is None or waves[0] > lo or waves[-1] < hi or len(waves) < 2
             or not np.allclose(np.diff(waves), GCMS_STEP_NM)):
-        raise BrdfxError(f"measurement {measurement.name!r}: the goniospectrophotometer CSV needs {lo:g}-{hi:g} nm "
+        raise InputError(f"measurement {measurement.name!r}: the goniospectrophotometer CSV needs {lo:g}-{hi:g} nm "
                          f"at {GCMS_STEP_NM:g} nm steps (write .meas or choose --layout plain)")
     sample = measurement.name.replace(",", " ").strip() or "sample"
     if sample.upper() == REFERENCE_WHITE_ID:
@@ -163,9 +163,9 @@ def write_software_measurement(measurement: Measurement, path: str | os.PathLike
     if suffix == ".meas":
         return measurement.save(path)
     if suffix != ".csv":
-        raise BrdfxError(f"{path}: write a .csv (instrument layout) or a .meas document")
+        raise InputError(f"{path}: write a .csv (instrument layout) or a .meas document")
     if layout not in LAYOUTS:
-        raise BrdfxError(f"unknown CSV layout {layout!r} (known: {', '.join(LAYOUTS)})")
+        raise InputError(f"unknown CSV layout {layout!r} (known: {', '.join(LAYOUTS)})")
     if layout == "gcms" and measurement.is_spectral:
         return atomic_write_text(path, gcms_csv_text(measurement))
     return atomic_write_text(path, plain_csv_text(measurement))

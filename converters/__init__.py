@@ -25,7 +25,7 @@ import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, InputError
 from brdfx.fileio import staging_folder
 
 FORMATS: dict[str, str] = {
@@ -44,7 +44,7 @@ NEEDS_ABC = ("mtlx", "usd")
 def converter(name: str):
     """The converter module of format ``name``."""
     if name not in FORMATS:
-        raise BrdfxError(f"unknown format {name!r} (choose from {', '.join([*FORMATS, ALL])})")
+        raise InputError(f"unknown format {name!r} (choose from {', '.join([*FORMATS, ALL])})")
     return importlib.import_module(FORMATS[name])
 
 
@@ -52,7 +52,7 @@ def parse_formats(values: Iterable[str]) -> list[str]:
     """Format names from ``--format`` values (comma-separated or repeated); ``all`` stays ``all``."""
     names = [n.strip() for v in values for n in str(v).split(",") if n.strip()]
     if not names:
-        raise BrdfxError("no format given (choose from " + ", ".join([*FORMATS, ALL]) + ")")
+        raise InputError("no format given (choose from " + ", ".join([*FORMATS, ALL]) + ")")
     for n in names:
         if n != ALL:
             converter(n)
@@ -100,7 +100,7 @@ def _install(staging: Path, out_dir: Path, entries: list[str], force: bool) -> N
     """Move the staged top-level ``entries`` into ``out_dir``; refuse (moving nothing) on a clash."""
     clashes = [e for e in entries if (out_dir / e).exists() or (out_dir / e).is_symlink()]
     if clashes and not force:
-        raise BrdfxError(f"{out_dir / clashes[0]}: already exists (use --force to overwrite; nothing was written)")
+        raise InputError(f"{out_dir / clashes[0]}: already exists (use --force to overwrite; nothing was written)")
     out_dir.mkdir(parents=True, exist_ok=True)
     trash = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
     done: list[str] = []
@@ -112,7 +112,7 @@ def _install(staging: Path, out_dir: Path, entries: list[str], force: bool) -> N
                     os.rename(target, trash / e)
                 os.replace(staging / e, target)
             except OSError as exc:
-                raise BrdfxError(f"{target}: cannot write ({exc.strerror or exc}; nothing was changed)") from None
+                raise InputError(f"{target}: cannot write ({exc.strerror or exc}; nothing was changed)") from None
             done.append(e)
     except BrdfxError:
         for e in reversed(done):  # put the old files back: all or nothing
@@ -145,7 +145,7 @@ def export(source: str | os.PathLike, formats: Iterable[str], out_dir: str | os.
     todo = plan_formats(requested, job)
     out_dir = Path(out_dir) if out_dir is not None else Path("out") / job.stem
     if out_dir.exists() and not out_dir.is_dir():
-        raise BrdfxError(f"{out_dir}: exists and is not a folder")
+        raise InputError(f"{out_dir}: exists and is not a folder")
     staging = staging_folder(out_dir)
     try:
         entries: list[str] = []
@@ -155,7 +155,7 @@ def export(source: str | os.PathLike, formats: Iterable[str], out_dir: str | os.
         written = [f for e in top for f in _listing(staging, e)]
         _install(staging, out_dir, top, force)
     except OSError as exc:
-        raise BrdfxError(f"{out_dir}: cannot write ({exc.strerror or exc})") from None
+        raise InputError(f"{out_dir}: cannot write ({exc.strerror or exc})") from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     if report is not None:

@@ -108,7 +108,7 @@ def write_table(path: Path, table: np.ndarray, wavelengths_nm: np.ndarray, attri
     """Write ``table`` [H, W, L] as T.* channels plus an R, G, B preview, float32, with header ``attributes``."""
     import OpenImageIO as oiio
 
-    from brdfx.errors import BrdfxError
+    from brdfx.errors import InputError
 
     h, w, L = table.shape
     rgb = (table.reshape(-1, L) @ srgb_matrix(wavelengths_nm)).reshape(h, w, 3)
@@ -121,7 +121,7 @@ def write_table(path: Path, table: np.ndarray, wavelengths_nm: np.ndarray, attri
         spec.attribute(key, value)
     out = oiio.ImageOutput.create(str(path))
     if out is None or not out.open(str(path), spec) or not out.write_image(pixels) or not out.close():
-        raise BrdfxError(f"{path}: cannot write the EXR ({oiio.geterror() or (out.geterror() if out else '')})")
+        raise InputError(f"{path}: cannot write the EXR ({oiio.geterror() or (out.geterror() if out else '')})")
 
 
 def _common_attributes(artifact, table: str) -> dict:

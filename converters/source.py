@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, InputError
 
 
 @dataclass
@@ -44,7 +44,7 @@ class ExportJob:
 
     def require_spectral(self) -> None:
         if self.spectral is None:
-            raise BrdfxError(f"{self.name}: has no spectral data, and EXR export needs a spectral model (use gold, "
+            raise InputError(f"{self.name}: has no spectral data, and EXR export needs a spectral model (use gold, "
                              f"gonio, cn, mag, a spectral measurement file or a spectral artifact)")
 
     def lobe_fit(self, model: str):
@@ -65,7 +65,7 @@ class ExportJob:
             return self.rgb.abc_parameters()
         if self.spectral is not None and self.spectral.kind == "spectral-abc":
             return spectral_to_rgb_parameters(self.spectral.abc_parameters())
-        raise BrdfxError(f"{self.name}: {what} export needs an ABC artifact (this is a {self.primary.kind} artifact)")
+        raise InputError(f"{self.name}: {what} export needs an ABC artifact (this is a {self.primary.kind} artifact)")
 
 
 def spectral_to_rgb_parameters(params):
@@ -94,7 +94,7 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
         try:
             art = validated_artifact(path)
         except BrdfxError as exc:
-            raise BrdfxError(str(exc)) from None
+            raise InputError(str(exc)) from None
         stem = export_cache.material_stem(art.name)
         job = ExportJob(source, stem, art, None, options) if art.kind == "abc" else \
             ExportJob(source, stem, None, art, options)

@@ -191,7 +191,7 @@ def _package(staging: Path, layer: str, usdz: str) -> None:
     """
     from pxr import Sdf
 
-    from brdfx.errors import BrdfxError
+    from brdfx.errors import InputError
 
     sidecars = sorted(str(p.relative_to(staging)) for p in staging.rglob("*")
                       if p.is_file() and p.name not in (layer, usdz))
@@ -199,6 +199,6 @@ def _package(staging: Path, layer: str, usdz: str) -> None:
     for rel in [layer, *sidecars]:
         if not writer.AddFile(str(staging / rel), rel):
             writer.Discard()
-            raise BrdfxError(f"{usdz}: USD could not package {rel}")
+            raise InputError(f"{usdz}: USD could not package {rel}")
     if not writer.Save():
-        raise BrdfxError(f"{usdz}: USD could not write the package")
+        raise InputError(f"{usdz}: USD could not write the package")

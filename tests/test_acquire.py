@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 import brdfx.materials.simulated as simulated
-from brdfx.acquisition.run import RunInterrupted, run_acquisition
+from brdfx.acquisition.run import run_acquisition
+from brdfx.errors import RunInterrupted
 from brdfx.cli.main import main
 from brdfx.acquisition.gsp.sim import VirtualGoniospectrophotometer
 from brdfx.model.geometry import inplane_directions
@@ -156,7 +157,7 @@ def test_ctrl_c_at_the_operator_prompt_keeps_the_journal_and_resumes(tmp_path):
     with pytest.raises(RunInterrupted) as info:
         run_acquisition(instrument(BenchOperator(bench, quit_at=6)), plan, tmp_path / "cn.meas", device="t",
                         progress=False)
-    assert info.value.exit_code == 130 and info.value.done == 4
+    assert info.value.cause is None and info.value.done == 4
     result = run_acquisition(instrument(BenchOperator(bench)), plan, tmp_path / "cn.meas", device="t",
                              resume=True, progress=False)
     m = result.measurement

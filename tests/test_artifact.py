@@ -15,7 +15,7 @@ import brdfx.model.abc as abc_model
 import brdfx.artifact.document as artifact
 import brdfx.materials.loew2012 as published
 import brdfx.artifact.runtime as runtime
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, InputError, InvalidArtifactError
 
 FIXTURES = Path(__file__).parent / "fixtures" / "artifacts"
 PROVENANCE = {"source": "published", "citation": published.CITATION, "sample": {"id": "alum-bronze"}}
@@ -310,7 +310,7 @@ def test_hostile_artifacts_are_refused_with_one_line(abc_dir, tmp_path, case):
     corrupt(target)
     with pytest.raises(BrdfxError, match=message) as info:
         brdfx.load(target)
-    assert "\n" not in str(info.value) and info.value.exit_code == 1
+    assert "\n" not in str(info.value) and isinstance(info.value, InvalidArtifactError)
 
 
 @pytest.mark.parametrize("name,message", [("/etc/passwd", "is a path"), ("../model.onnx", "is a path"),
@@ -323,11 +323,11 @@ def test_contained_file_refuses_paths_even_without_the_schema(tmp_path, name, me
 def test_unusable_paths(tmp_path):
     with pytest.raises(BrdfxError, match="no such file") as info:
         artifact.load_artifact(tmp_path / "missing.brdfx")
-    assert info.value.exit_code == 2
+    assert isinstance(info.value, InputError)
     (tmp_path / "empty.brdfx").mkdir()
     with pytest.raises(BrdfxError, match="artifact.json is missing") as info:
         artifact.load_artifact(tmp_path / "empty.brdfx")
-    assert info.value.exit_code == 2
+    assert isinstance(info.value, InputError)
 
 
 def test_a_folder_or_fifo_in_place_of_the_graph_is_named_as_such(abc_dir, tmp_path):
@@ -338,7 +338,7 @@ def test_a_folder_or_fifo_in_place_of_the_graph_is_named_as_such(abc_dir, tmp_pa
         make(bad / "model.onnx")
         with pytest.raises(BrdfxError, match="model.onnx is not a regular file") as info:
             artifact.load_artifact(bad)
-        assert info.value.exit_code == 1
+        assert isinstance(info.value, InvalidArtifactError)
 
 
 def test_a_graph_that_fails_inside_onnxruntime_is_one_line_invalid(abc_dir, tmp_path, capsys):
@@ -411,4 +411,4 @@ def test_any_truncation_is_a_one_line_error(abc_dir, tmp_path):
         rewrite(target, lambda d: d["onnx"].update(sha256=artifact.sha256(data[:cut])))
         with pytest.raises(BrdfxError) as info:
             brdfx.load(target)
-        assert "\n" not in str(info.value) and info.value.exit_code == 1
+        assert "\n" not in str(info.value) and isinstance(info.value, InvalidArtifactError)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import brdfx.materials as catalogue
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, InputError
 from brdfx.measurement.readers import read_gcms_csv, read_measurement, read_plain_csv
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
 from brdfx.model.plans import get_plan
@@ -257,7 +257,7 @@ def test_bad_input_is_one_line_naming_file_and_problem(tmp_path, case):
     with pytest.raises(BrdfxError) as err:
         read_measurement(path)
     text = str(err.value)
-    assert str(path) in text and message in text and "\n" not in text and err.value.exit_code == 2
+    assert str(path) in text and message in text and "\n" not in text and isinstance(err.value, InputError)
     with pytest.raises(BrdfxError, match=f"{case}.csv"):
         catalogue.load_measurement(str(path))
 

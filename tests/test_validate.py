@@ -127,6 +127,7 @@ def test_validate_json_report_and_exit_codes(abc_dir, tmp_path, capsys):
     report = json.loads(capsys.readouterr().out)
     assert code == 1 and report["valid"] is False
     assert [r["exit_code"] for r in report["reports"]] == [0, 1]
+    assert [r["status"] for r in report["reports"]] == ["valid", "invalid"]
     assert "SHA-256" in report["reports"][1]["error"]
     assert validate(abc_dir, tmp_path / "missing.brdfx", capsys=capsys)[0] == 2
     assert validate(tmp_path / "notes.txt", capsys=capsys)[0] == 2

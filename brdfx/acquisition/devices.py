@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, DeviceError
 from brdfx.acquisition.instrument import Instrument
 
 SIM_MATERIALS = ("gold", "gonio", "cn", "mag")
@@ -31,12 +31,12 @@ class DeviceEntry:
 
 def _material(spec: str, rest: str) -> str:
     if rest not in SIM_MATERIALS:
-        raise BrdfxError(f"--device {spec}: unknown simulated material {rest!r} (choose from {', '.join(SIM_MATERIALS)})")
+        raise DeviceError(f"--device {spec}: unknown simulated material {rest!r} (choose from {', '.join(SIM_MATERIALS)})")
     return rest
 
 
 def _no_backend(spec: str) -> BrdfxError:
-    return BrdfxError(f"--device {spec}: pyusb finds no USB backend (install libusb-1.0, e.g. "
+    return DeviceError(f"--device {spec}: pyusb finds no USB backend (install libusb-1.0, e.g. "
                       f"'apt-get install libusb-1.0-0'); the virtual instruments sim:<material> need none")
 
 
@@ -50,7 +50,7 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
     kind, _, rest = spec.partition(":")
     fault_plan = Faults.parse(faults)
     if faults and kind not in ("sim", "sim-ooi"):
-        raise BrdfxError(f"--fault works with simulated devices only, not {spec}")
+        raise DeviceError(f"--fault works with simulated devices only, not {spec}")
     try:
         if kind == "sim":
             from brdfx.acquisition.gsp.sim import VirtualGoniospectrophotometer
@@ -70,7 +70,7 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
             try:
                 device = VirtualOOISpectrometer(model or "usb4000", bench, faults=fault_plan, delay_scale=delay_scale)
             except ValueError as exc:  # an unknown model
-                raise BrdfxError(f"--device {spec}: {exc}") from None
+                raise DeviceError(f"--device {spec}: {exc}") from None
             spectrometer = OOISpectrometer.open(VirtualUSBBackend([device]), label=spec)
             instrument = Instrument(goniometer=SimulatedStage(bench, delay_scale), spectrometer=spectrometer,
                                     simulated=True, noise_seed=seed)
@@ -85,7 +85,7 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
             gsp = GspInstrument.open(None, serial=rest or None, label=spec)
             instrument = Instrument(goniometer=gsp, spectrometer=gsp)
         else:
-            raise BrdfxError(f"--device {spec}: unknown device (sim:<material>, sim-ooi:<material>, "
+            raise DeviceError(f"--device {spec}: unknown device (sim:<material>, sim-ooi:<material>, "
                              f"ooi[:<serial>], gsp[:<serial>]; see 'brdfx devices')")
     except usb.core.NoBackendError:
         raise _no_backend(spec) from None

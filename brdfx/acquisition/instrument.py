@@ -28,7 +28,7 @@ from typing import Protocol
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, DeviceError
 
 N9_REFLECTANCE = 0.79
 EQ13 = "Eq. 13: f = 0.79/pi * beta_material/beta_Munsell, beta = counts - dark"
@@ -122,7 +122,7 @@ class BandResampler:
         last = grid[-1] + (grid[-1] - mids[-1] if len(mids) else 5.0)
         edges = np.concatenate([[first], mids, [last]])
         if px.min() > edges[0] or px.max() < edges[-1]:
-            raise BrdfxError(f"spectrometer covers {px.min():.1f}-{px.max():.1f} nm, the measurement needs "
+            raise DeviceError(f"spectrometer covers {px.min():.1f}-{px.max():.1f} nm, the measurement needs "
                              f"{edges[0]:g}-{edges[-1]:g} nm")
         band = np.searchsorted(edges, px, side="right") - 1
         weights = np.zeros((len(grid), len(px)))
@@ -130,7 +130,7 @@ class BandResampler:
         weights[band[inside], np.nonzero(inside)[0]] = 1.0
         counts = weights.sum(axis=1)
         if np.any(counts == 0):
-            raise BrdfxError(f"no spectrometer pixel falls in the band at {grid[np.argmin(counts)]:g} nm")
+            raise DeviceError(f"no spectrometer pixel falls in the band at {grid[np.argmin(counts)]:g} nm")
         self.grid_nm = grid
         self.weights = weights / counts[:, None]
 
@@ -148,7 +148,7 @@ def brdf_from_counts(sample: np.ndarray, dark: np.ndarray, white: np.ndarray,
     net_white = np.asarray(white, dtype=np.float64) - np.asarray(dark, dtype=np.float64)
     if np.any(net_white <= 0):
         band = int(np.argmin(net_white))
-        raise BrdfxError(f"reference white reading is not above the dark reading (band {band}): "
+        raise DeviceError(f"reference white reading is not above the dark reading (band {band}): "
                          f"is the lamp on and the white tile in place?")
     net = np.asarray(sample, dtype=np.float64) - np.asarray(dark, dtype=np.float64)
     return np.maximum(reflectance / np.pi * net / net_white, 0.0)
@@ -163,16 +163,16 @@ def usb_failure(exc: Exception, device: str, vendor_id: int | None = None) -> Br
     code = getattr(exc, "errno", None)
     if code == errno.EACCES:
         hint = UDEV_HINT.format(vid=vendor_id) if vendor_id is not None else "check the device node's permissions"
-        return BrdfxError(f"{device}: permission denied opening the USB device; {hint}")
+        return DeviceError(f"{device}: permission denied opening the USB device; {hint}")
     if code == errno.EBUSY:
-        return BrdfxError(f"{device}: device busy (another program has claimed it; close that program)")
+        return DeviceError(f"{device}: device busy (another program has claimed it; close that program)")
     if code in (errno.ENODEV, errno.ENOENT):
-        return BrdfxError(f"{device}: device disconnected")
+        return DeviceError(f"{device}: device disconnected")
     if code == errno.ETIMEDOUT:
-        return BrdfxError(f"{device}: device timed out (no answer)")
+        return DeviceError(f"{device}: device timed out (no answer)")
     if code == errno.EPIPE:
-        return BrdfxError(f"{device}: endpoint stalled and did not recover")
-    return BrdfxError(f"{device}: USB error: {exc}")
+        return DeviceError(f"{device}: endpoint stalled and did not recover")
+    return DeviceError(f"{device}: USB error: {exc}")
 
 
 def usb_identity(dev, *, driver: str, driver_version: str, manufacturer: str, product: str,

@@ -19,7 +19,7 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 
 FORMAT = "brdfx-acquisition-journal"
 VERSION = 1
@@ -47,9 +47,9 @@ def read_journal(path: str | os.PathLike) -> JournalState:
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise BrdfxError(f"{path}: no journal to resume (start the run without --resume)") from None
+        raise InputError(f"{path}: no journal to resume (start the run without --resume)") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise BrdfxError(f"{path}: cannot read the journal ({exc.__class__.__name__})") from None
+        raise InputError(f"{path}: cannot read the journal ({exc.__class__.__name__})") from None
     lines = text.split("\n")
     if lines and lines[-1] != "":
         lines = lines[:-1]  # a record cut short by a crash: never acknowledged, taken again
@@ -60,11 +60,11 @@ def read_journal(path: str | os.PathLike) -> JournalState:
         try:
             records.append(json.loads(line))
         except json.JSONDecodeError:
-            raise BrdfxError(f"{path}: line {lineno} is not valid JSON (the journal is damaged)") from None
+            raise InputError(f"{path}: line {lineno} is not valid JSON (the journal is damaged)") from None
     if not records or records[0].get("type") != "header" or records[0].get("format") != FORMAT:
-        raise BrdfxError(f"{path}: not a brdfx acquisition journal")
+        raise InputError(f"{path}: not a brdfx acquisition journal")
     if records[0].get("version") != VERSION:
-        raise BrdfxError(f"{path}: journal version {records[0].get('version')} (this brdfx reads {VERSION})")
+        raise InputError(f"{path}: journal version {records[0].get('version')} (this brdfx reads {VERSION})")
     state = JournalState(header=records[0])
     for lineno, rec in enumerate(records[1:], start=2):
         kind = rec.get("type")
@@ -75,7 +75,7 @@ def read_journal(path: str | os.PathLike) -> JournalState:
         elif kind == "end":
             state.complete, state.finished = True, rec.get("time")
         else:
-            raise BrdfxError(f"{path}: record {lineno} ({kind!r}) is out of order (the journal is damaged)")
+            raise InputError(f"{path}: record {lineno} ({kind!r}) is out of order (the journal is damaged)")
     return state
 
 
@@ -90,7 +90,7 @@ class Journal:
                 self._truncate_partial_line()
             self._fh = self.path.open("w" if header is not None else "a", encoding="utf-8")
         except OSError as exc:
-            raise BrdfxError(f"{self.path}: cannot write the journal ({exc.strerror or exc})") from None
+            raise InputError(f"{self.path}: cannot write the journal ({exc.strerror or exc})") from None
         self._written = self._synced = 0
         self._error: OSError | None = None
         self._wake = threading.Condition()
@@ -126,12 +126,12 @@ class Journal:
     def append(self, record: dict) -> None:
         """Write and flush one record; its fsync follows in the background."""
         if self._error is not None:
-            raise BrdfxError(f"{self.path}: cannot sync the journal ({self._error.strerror or self._error})")
+            raise InputError(f"{self.path}: cannot sync the journal ({self._error.strerror or self._error})")
         try:
             self._fh.write(json.dumps(record, separators=(",", ":")) + "\n")
             self._fh.flush()
         except OSError as exc:
-            raise BrdfxError(f"{self.path}: cannot write the journal ({exc.strerror or exc})") from None
+            raise InputError(f"{self.path}: cannot write the journal ({exc.strerror or exc})") from None
         with self._wake:
             self._written += 1
             self._wake.notify_all()

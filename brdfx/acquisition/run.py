@@ -27,21 +27,13 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, InputError, RunInterrupted
 from brdfx.acquisition.instrument import EQ13, N9_REFLECTANCE, BandResampler, Instrument, brdf_from_counts
 from brdfx.acquisition.journal import Journal, JournalState, journal_path, read_journal
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
 from brdfx.model.plans import Plan
 
 WHITE_GEOMETRY_DEG = (45.0, 0.0)
-
-
-class RunInterrupted(BrdfxError):
-    """The run stopped before its last reading; the journal holds every reading taken."""
-
-    def __init__(self, message: str, exit_code: int, done: int, total: int):
-        super().__init__(message, exit_code)
-        self.done, self.total = done, total
 
 
 @dataclass
@@ -78,13 +70,13 @@ def check_output(output: Path, *, resume: bool, overwrite: bool) -> None:
     """Refuse, before the first reading, an output the run cannot write or must not replace."""
     folder = output.parent
     if not folder.exists():
-        raise BrdfxError(f"{output}: the folder {folder} does not exist")
+        raise InputError(f"{output}: the folder {folder} does not exist")
     if not folder.is_dir():
-        raise BrdfxError(f"{output}: {folder} is not a folder")
+        raise InputError(f"{output}: {folder} is not a folder")
     if output.is_dir():
-        raise BrdfxError(f"{output}: is a folder; give the measurement a file name, e.g. {output / 'gold.meas'}")
+        raise InputError(f"{output}: is a folder; give the measurement a file name, e.g. {output / 'gold.meas'}")
     if output.exists() and not (resume or overwrite):
-        raise BrdfxError(f"{output}: exists (an earlier measurement?); choose another output or pass "
+        raise InputError(f"{output}: exists (an earlier measurement?); choose another output or pass "
                          f"--overwrite to replace it")
 
 
@@ -96,18 +88,18 @@ def _check_resumable(state: JournalState, fresh: dict, path: Path) -> None:
         if old.get(key) != fresh[key]:
             shown = "" if key in ("pairs", "wavelengths_nm", "pixel_wavelengths_nm") else \
                 f" ({old.get(key)} in the journal, {fresh[key]} now)"
-            raise BrdfxError(f"{path}: cannot resume with a different {what}{shown}")
+            raise InputError(f"{path}: cannot resume with a different {what}{shown}")
     for key, what in (("sample_id", "sample id"), ("operator", "operator")):
         if fresh[key] is not None and old.get(key) != fresh[key]:
-            raise BrdfxError(f"{path}: cannot resume with a different {what} ({old.get(key)} in the journal, "
+            raise InputError(f"{path}: cannot resume with a different {what} ({old.get(key)} in the journal, "
                              f"{fresh[key]} now)")
     before, now = old.get("instrument", {}), json.loads(json.dumps(fresh["instrument"]))
     if before.get("noise_model") != now.get("noise_model"):
-        raise BrdfxError(f"{path}: cannot resume with a different noise model ('{before.get('noise_model')}' in "
+        raise InputError(f"{path}: cannot resume with a different noise model ('{before.get('noise_model')}' in "
                          f"the journal, '{now.get('noise_model')}' now: give the same --seed)")
     changed = sorted(key for key in before.keys() | now.keys() if before.get(key) != now.get(key))
     if changed:
-        raise BrdfxError(f"{path}: cannot resume: the instrument describes itself differently now "
+        raise InputError(f"{path}: cannot resume: the instrument describes itself differently now "
                          f"({', '.join(changed)})")
 
 
@@ -141,7 +133,7 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
         journal = Journal(path)
     else:
         if path.exists() and not read_journal(path).complete:
-            raise BrdfxError(f"{path}: an interrupted run's journal is here; continue it with --resume "
+            raise InputError(f"{path}: an interrupted run's journal is here; continue it with --resume "
                              f"or delete it to start again")
         journal = Journal(path, fresh)
         state = JournalState(header={"type": "header", **fresh})
@@ -183,11 +175,11 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
     except KeyboardInterrupt:
         done = (state.dark is not None) + (state.white is not None) + len(state.samples)
         raise RunInterrupted(f"interrupted after {done} of {total} readings; journal {path} kept "
-                             f"(continue with --resume)", 130, done, total) from None
+                             f"(continue with --resume)", done, total) from None
     except BrdfxError as exc:
         done = (state.dark is not None) + (state.white is not None) + len(state.samples)
         raise RunInterrupted(f"{exc} after {done} of {total} readings; journal {path} kept "
-                             f"(continue with --resume)", exc.exit_code, done, total) from None
+                             f"(continue with --resume)", done, total, cause=exc) from None
     finally:
         if bar is not None:
             bar.close()

@@ -28,14 +28,13 @@ import hashlib
 import json
 import math
 import os
-from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError, GraphRunError, as_invalid_artifact
 from brdfx.fileio import check_folder_replaceable, write_folder
 
 OPSET = 18
@@ -77,7 +76,7 @@ def signature_spec(signature: str, n_channels: int, spectral: bool) -> dict:
                 "inputs": [tensor("theta_i_deg", ["N"]), tensor("theta_r_deg", ["N"]), tensor("wavelength_nm", ["N"])],
                 "outputs": [tensor("f", ["N", 1])],
                 "frame": "signed in-plane angles in degrees, l = (-sin ti, 0, cos ti), v = (sin tr, 0, cos tr)"}
-    raise BrdfxError(f"unknown signature {signature!r} (known: {', '.join(SIGNATURES)})")
+    raise InputError(f"unknown signature {signature!r} (known: {', '.join(SIGNATURES)})")
 
 
 def default_reference_inputs(signature: str, wavelengths_nm: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -122,11 +121,11 @@ def parse_json(text: str, source: str) -> dict:
     try:
         doc = json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
     except json.JSONDecodeError as exc:
-        raise BrdfxError(f"{source}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+        raise InputError(f"{source}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
     except (ValueError, RecursionError) as exc:
-        raise BrdfxError(f"{source}: unusable JSON ({str(exc)[:120] or exc.__class__.__name__})") from None
+        raise InputError(f"{source}: unusable JSON ({str(exc)[:120] or exc.__class__.__name__})") from None
     if not isinstance(doc, dict):
-        raise BrdfxError(f"{source}: the document is a JSON {type(doc).__name__}, not an object")
+        raise InputError(f"{source}: the document is a JSON {type(doc).__name__}, not an object")
     return doc
 
 
@@ -140,7 +139,7 @@ def _version_tuple(version: object, source: str) -> tuple[int, int, int]:
         major, minor, patch = (int(x) for x in str(version).split("."))
         return major, minor, patch
     except ValueError:
-        raise BrdfxError(f"{source}: schema_version {str(version)[:40]!r} is not a semantic version") from None
+        raise InputError(f"{source}: schema_version {str(version)[:40]!r} is not a semantic version") from None
 
 
 def check_version(doc: dict, source: str) -> None:
@@ -148,14 +147,14 @@ def check_version(doc: dict, source: str) -> None:
     patch too: the schema's ``schema_version`` const would refuse it less clearly) and older majors."""
     if "schema_version" not in doc:
         hint = " (a pre-1.0 artifact? run 'brdfx migrate')" if "format_version" in doc else ""
-        raise BrdfxError(f"{source}: no schema_version{hint}")
+        raise InputError(f"{source}: no schema_version{hint}")
     found = _version_tuple(doc["schema_version"], source)
     mine = _version_tuple(SCHEMA_VERSION, "brdfx")
     if found[0] > mine[0] or (found[0] == mine[0] and found[1:] > mine[1:]):  # a newer minor or patch
-        raise BrdfxError(f"{source}: schema version {doc['schema_version']} is newer than this brdfx reads "
+        raise InputError(f"{source}: schema version {doc['schema_version']} is newer than this brdfx reads "
                          f"({SCHEMA_VERSION}); upgrade brdfx")
     if found[0] < mine[0]:
-        raise BrdfxError(f"{source}: schema version {doc['schema_version']} is an older major; "
+        raise InputError(f"{source}: schema version {doc['schema_version']} is an older major; "
                          f"run 'brdfx migrate {source} -o NEW' first")
 
 
@@ -164,14 +163,14 @@ def check_version(doc: dict, source: str) -> None:
 def contained_file(folder: Path, name: object, source: str) -> Path:
     """``folder/name`` for a plain file name inside ``folder``; refuses absolute paths, '..', symlinks."""
     if not isinstance(name, str) or not name or name in (".", ".."):
-        raise BrdfxError(f"{source}: file name {str(name)[:80]!r} is not a plain file name")
+        raise InputError(f"{source}: file name {str(name)[:80]!r} is not a plain file name")
     if "/" in name or "\\" in name or "\x00" in name or os.path.isabs(name) or ":" in name:
-        raise BrdfxError(f"{source}: file name {name[:80]!r} is a path; only plain names inside the artifact are allowed")
+        raise InputError(f"{source}: file name {name[:80]!r} is a path; only plain names inside the artifact are allowed")
     path = folder / name
     if path.is_symlink():
-        raise BrdfxError(f"{source}: {name} is a symbolic link; artifacts may not point outside themselves")
+        raise InputError(f"{source}: {name} is a symbolic link; artifacts may not point outside themselves")
     if path.resolve().parent != folder.resolve():
-        raise BrdfxError(f"{source}: {name} escapes the artifact folder")
+        raise InputError(f"{source}: {name} escapes the artifact folder")
     return path
 
 
@@ -179,15 +178,15 @@ def read_limited(path: Path, limit: int, source: str) -> bytes:
     """The bytes of a regular file no larger than ``limit``; one-line errors otherwise."""
     try:
         if path.is_symlink():
-            raise BrdfxError(f"{source}: {path.name} is a symbolic link; artifacts may not point outside themselves")
+            raise InputError(f"{source}: {path.name} is a symbolic link; artifacts may not point outside themselves")
         if not path.is_file():
-            raise BrdfxError(f"{source}: {path.name} " + ("is not a regular file" if path.exists() else "is missing"))
+            raise InputError(f"{source}: {path.name} " + ("is not a regular file" if path.exists() else "is missing"))
         size = path.stat().st_size
         if size > limit:
-            raise BrdfxError(f"{source}: {path.name} is {size} bytes, more than the {limit} allowed")
+            raise InputError(f"{source}: {path.name} is {size} bytes, more than the {limit} allowed")
         return path.read_bytes()
     except OSError as exc:
-        raise BrdfxError(f"{source}: cannot read {path.name} ({exc.strerror or exc})") from None
+        raise InputError(f"{source}: cannot read {path.name} ({exc.strerror or exc})") from None
 
 
 def sha256(data: bytes) -> str:
@@ -203,12 +202,12 @@ def parse_onnx(data: bytes, source: str):
     try:
         model = onnx.load_model_from_string(data)
     except Exception as exc:  # protobuf raises DecodeError or RuntimeError on garbage
-        raise BrdfxError(f"{source}: not an ONNX model ({exc.__class__.__name__})") from None
+        raise InputError(f"{source}: not an ONNX model ({exc.__class__.__name__})") from None
     if not model.HasField("graph") or not model.graph.output:
-        raise BrdfxError(f"{source}: not an ONNX model (no graph)")
+        raise InputError(f"{source}: not an ONNX model (no graph)")
     for tensor in _all_tensors(model):
         if tensor.data_location == onnx.TensorProto.EXTERNAL or len(tensor.external_data):
-            raise BrdfxError(f"{source}: tensor {tensor.name[:60]!r} references external data; "
+            raise InputError(f"{source}: tensor {tensor.name[:60]!r} references external data; "
                              f"artifacts must be self-contained")
     return model
 
@@ -264,7 +263,7 @@ def _varint(data: bytes, pos: int, end: int, source: str) -> tuple[int, int]:
     value = shift = 0
     while True:
         if pos >= end or shift > 63:
-            raise BrdfxError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
+            raise InputError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
         byte = data[pos]
         pos += 1
         value |= (byte & 0x7F) << shift
@@ -283,24 +282,24 @@ def scan_onnx(data: bytes, source: str) -> dict[str, str]:
     while stack:
         kind, pos, end, depth = stack.pop()
         if depth > 64:
-            raise BrdfxError(f"{source}: ONNX graph nested too deeply")
+            raise InputError(f"{source}: ONNX graph nested too deeply")
         while pos < end:
             key, pos = _varint(data, pos, end, source)
             field, wire = key >> 3, key & 7
             if field == 0:
-                raise BrdfxError(f"{source}: not an ONNX model (malformed protobuf)")
+                raise InputError(f"{source}: not an ONNX model (malformed protobuf)")
             if wire == 0:
                 value, pos = _varint(data, pos, end, source)
                 if kind == "tensor" and field == _TENSOR_DATA_LOCATION and value == _EXTERNAL:
-                    raise BrdfxError(f"{source}: a tensor references external data; artifacts must be self-contained")
+                    raise InputError(f"{source}: a tensor references external data; artifacts must be self-contained")
             elif wire in (1, 5):
                 pos += 8 if wire == 1 else 4
             elif wire == 2:
                 length, pos = _varint(data, pos, end, source)
                 if pos + length > end:
-                    raise BrdfxError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
+                    raise InputError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
                 if kind == "tensor" and field == _TENSOR_EXTERNAL_DATA:
-                    raise BrdfxError(f"{source}: a tensor references external data; artifacts must be self-contained")
+                    raise InputError(f"{source}: a tensor references external data; artifacts must be self-contained")
                 if kind == "model" and field == _MODEL_METADATA_PROPS:
                     key_value = _string_entry(data, pos, pos + length, source)
                     metadata[key_value[0]] = key_value[1]
@@ -310,11 +309,11 @@ def scan_onnx(data: bytes, source: str) -> dict[str, str]:
                     stack.append((sub, pos, pos + length, depth + 1))
                 pos += length
             else:
-                raise BrdfxError(f"{source}: not an ONNX model (protobuf wire type {wire})")
+                raise InputError(f"{source}: not an ONNX model (protobuf wire type {wire})")
             if pos > end:
-                raise BrdfxError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
+                raise InputError(f"{source}: not an ONNX model (truncated or malformed protobuf)")
     if not has_graph:
-        raise BrdfxError(f"{source}: not an ONNX model (no graph)")
+        raise InputError(f"{source}: not an ONNX model (no graph)")
     return metadata
 
 
@@ -324,13 +323,13 @@ def _string_entry(data: bytes, pos: int, end: int, source: str) -> tuple[str, st
     while pos < end:
         key, pos = _varint(data, pos, end, source)
         if key & 7 != 2:
-            raise BrdfxError(f"{source}: not an ONNX model (malformed metadata_props)")
+            raise InputError(f"{source}: not an ONNX model (malformed metadata_props)")
         length, pos = _varint(data, pos, end, source)
         if key >> 3 in (1, 2):
             try:
                 out[(key >> 3) - 1] = data[pos:pos + length].decode("utf-8")
             except UnicodeDecodeError:
-                raise BrdfxError(f"{source}: not an ONNX model (metadata_props are not UTF-8)") from None
+                raise InputError(f"{source}: not an ONNX model (metadata_props are not UTF-8)") from None
         pos += length
     return out[0], out[1]
 
@@ -356,10 +355,6 @@ def with_metadata(model, props: dict[str, str]) -> bytes:
         entry = model.metadata_props.add()
         entry.key, entry.value = key, value
     return model.SerializeToString()
-
-
-class GraphRunError(BrdfxError):
-    """onnxruntime failed while running a graph that loaded (e.g. an allocation a hostile graph asks for)."""
 
 
 def run_session(session, inputs: dict[str, np.ndarray], source: str = "") -> np.ndarray:
@@ -406,13 +401,13 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
     out_dir = Path(out_dir)
     source = str(out_dir)
     if kind not in KINDS:
-        raise BrdfxError(f"{source}: unknown artifact kind {kind!r} (known: {', '.join(KINDS)})")
+        raise InputError(f"{source}: unknown artifact kind {kind!r} (known: {', '.join(KINDS)})")
     check_folder_replaceable(out_dir, marker=DOCUMENT_FILE, what="a brdfx artifact")
     parsed = parse_onnx(onnx_bytes, f"{source}: ONNX graph")
     if parsed.ir_version > IR_VERSION + 2 or not any(o.domain in ("", "ai.onnx") and o.version == OPSET
                                                       for o in parsed.opset_import):
         opsets = ", ".join(f"{o.domain or 'ai.onnx'}:{o.version}" for o in parsed.opset_import)
-        raise BrdfxError(f"{source}: the graph must use opset {OPSET} (found {opsets})")
+        raise InputError(f"{source}: the graph must use opset {OPSET} (found {opsets})")
     wavelengths = model.get("parameters", {}).get("wavelengths_nm") if kind != "mlp" else None
     n_channels = _output_channels(parsed)
     spec = signature_spec(signature, n_channels, spectral=kind == "spectral-abc")
@@ -423,7 +418,7 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
     extra_files = dict(extra_files or {})
     for extra in extra_files:
         if extra in (DOCUMENT_FILE, MODEL_FILE):
-            raise BrdfxError(f"{source}: extra file {extra!r} clashes with the artifact's own files")
+            raise InputError(f"{source}: extra file {extra!r} clashes with the artifact's own files")
         contained_file(out_dir, extra, source)
 
     document = {
@@ -447,7 +442,7 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
     reference_inputs = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in reference_inputs.items()}
     outputs = run_session(session, reference_inputs, source)
     if not np.all(np.isfinite(outputs)):
-        raise BrdfxError(f"{source}: the graph gives non-finite values on the reference inputs")
+        raise InputError(f"{source}: the graph gives non-finite values on the reference inputs")
     document["onnx"] = {"file": MODEL_FILE, "sha256": sha256(final_bytes), "opset": OPSET,
                         "ir_version": int(parsed.ir_version), "size_bytes": len(final_bytes)}
     document["reference"] = {
@@ -484,7 +479,7 @@ def _output_channels(model) -> int:
         if out.name == "f":
             dims = out.type.tensor_type.shape.dim
             return int(dims[1].dim_value) if len(dims) == 2 and dims[1].dim_value > 0 else 1
-    raise BrdfxError("ONNX graph: no output named 'f'")
+    raise InputError("ONNX graph: no output named 'f'")
 
 
 def _session(onnx_bytes: bytes, threads: int | None = None):
@@ -499,7 +494,7 @@ def _session(onnx_bytes: bytes, threads: int | None = None):
     try:
         return ort.InferenceSession(onnx_bytes, options, providers=["CPUExecutionProvider"])
     except Exception as exc:
-        raise BrdfxError(f"onnxruntime cannot load the graph: {str(exc).splitlines()[0][:200]}") from None
+        raise InputError(f"onnxruntime cannot load the graph: {str(exc).splitlines()[0][:200]}") from None
 
 
 def schema_name(kind: str) -> str:
@@ -516,7 +511,7 @@ def check_against_float64(document: dict, outputs: np.ndarray, source: str) -> N
     bad = np.abs(outputs - expected) > FLOAT64_RTOL * np.abs(expected) + 1e-30
     if bad.any():
         row = int(np.argwhere(bad)[0, 0])
-        raise BrdfxError(f"{source}: the ONNX graph differs from the float64 ABC model at reference pair {row} "
+        raise InputError(f"{source}: the ONNX graph differs from the float64 ABC model at reference pair {row} "
                          f"({outputs[row].tolist()} vs {expected[row].tolist()})")
 
 
@@ -602,7 +597,7 @@ class Artifact:
     def abc_parameters(self):
         """The :class:`~brdfx.model.abc.ABCParameters` of an ABC artifact."""
         if self.kind not in ("abc", "spectral-abc"):
-            raise BrdfxError(f"{self.path}: a {self.kind} artifact has no ABC parameters")
+            raise InputError(f"{self.path}: a {self.kind} artifact has no ABC parameters")
         from brdfx.model.abc import ABCParameters
 
         return ABCParameters.from_dict(self.document["model"]["parameters"])
@@ -612,30 +607,20 @@ def read_document(path: Path) -> dict:
     """The parsed ``artifact.json`` of an artifact directory (no schema check yet)."""
     source = str(path)
     if not path.exists():
-        raise BrdfxError(f"{source}: no such file or directory")
+        raise InputError(f"{source}: no such file or directory")
     if not path.is_dir():
-        raise BrdfxError(f"{source}: not an artifact directory (expected a folder holding {DOCUMENT_FILE})")
+        raise InputError(f"{source}: not an artifact directory (expected a folder holding {DOCUMENT_FILE})")
     doc_path = path / DOCUMENT_FILE
     if not doc_path.exists() and not doc_path.is_symlink():
-        raise BrdfxError(f"{source}: not an artifact ({DOCUMENT_FILE} is missing)")
-    with invalid_artifact():
+        raise InputError(f"{source}: not an artifact ({DOCUMENT_FILE} is missing)")
+    with as_invalid_artifact():
         contained_file(path, DOCUMENT_FILE, source)
         raw = read_limited(doc_path, MAX_DOCUMENT_BYTES, source)
         try:
             text = raw.decode("utf-8")
         except UnicodeDecodeError:
-            raise BrdfxError(f"{source}: {DOCUMENT_FILE} is not UTF-8 text") from None
+            raise InputError(f"{source}: {DOCUMENT_FILE} is not UTF-8 text") from None
         return parse_json(text, f"{source}/{DOCUMENT_FILE}")
-
-
-@contextmanager
-def invalid_artifact():
-    """Errors raised inside an existing artifact mean 'invalid' (exit code 1), not 'unusable input'."""
-    try:
-        yield
-    except BrdfxError as exc:
-        exc.exit_code = 1
-        raise
 
 
 def check_document(doc: dict, source: str) -> None:
@@ -643,13 +628,13 @@ def check_document(doc: dict, source: str) -> None:
     check_version(doc, source)
     kind = doc.get("kind")
     if kind not in KINDS:
-        raise BrdfxError(f"{source}: unknown artifact kind {str(kind)[:40]!r}")
+        raise InputError(f"{source}: unknown artifact kind {str(kind)[:40]!r}")
     from brdfx.artifact.schemas import schema_errors
 
     errors = schema_errors(doc, schema_name(kind))
     if errors:
         more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
-        raise BrdfxError(f"{source}: does not match the {schema_name(kind)} schema: {errors[0]}{more}")
+        raise InputError(f"{source}: does not match the {schema_name(kind)} schema: {errors[0]}{more}")
 
 
 def load_artifact(path: str | os.PathLike) -> Artifact:
@@ -657,7 +642,7 @@ def load_artifact(path: str | os.PathLike) -> Artifact:
     graph whose ``metadata_props`` match the document."""
     path = Path(path)
     doc = read_document(path)
-    with invalid_artifact():
+    with as_invalid_artifact():
         return _load_checked(path, doc)
 
 
@@ -667,15 +652,15 @@ def _load_checked(path: Path, doc: dict) -> Artifact:
     onnx_path = contained_file(path, doc["onnx"]["file"], source)
     data = read_limited(onnx_path, MAX_MODEL_BYTES, source)
     if sha256(data) != doc["onnx"]["sha256"]:
-        raise BrdfxError(f"{source}: {onnx_path.name} does not match its SHA-256 in {DOCUMENT_FILE}")
+        raise InputError(f"{source}: {onnx_path.name} does not match its SHA-256 in {DOCUMENT_FILE}")
     for entry in doc.get("files", []):
         extra = read_limited(contained_file(path, entry["name"], source), MAX_MODEL_BYTES, source)
         if sha256(extra) != entry["sha256"]:
-            raise BrdfxError(f"{source}: {entry['name']} does not match its SHA-256 in {DOCUMENT_FILE}")
+            raise InputError(f"{source}: {entry['name']} does not match its SHA-256 in {DOCUMENT_FILE}")
     props = scan_onnx(data, f"{source}/{onnx_path.name}")
     for key, value in metadata_of(doc).items():
         if props.get(key) != value:
-            raise BrdfxError(f"{source}: the graph's metadata {key} = {str(props.get(key))[:80]!r} differs from "
+            raise InputError(f"{source}: the graph's metadata {key} = {str(props.get(key))[:80]!r} differs from "
                              f"the document ({value[:80]!r})")
     return Artifact(path=path, document=doc, onnx_bytes=data)
 
@@ -692,7 +677,7 @@ def _from_0_9(doc: dict, source: str) -> dict:
                 "file": doc["onnx_file"], "sha256": doc["onnx_sha256"],
                 "reference_inputs": doc["reference"]["inputs"]}
     except (KeyError, TypeError) as exc:
-        raise BrdfxError(f"{source}: not a 0.9.0 artifact (missing {exc})") from None
+        raise InputError(f"{source}: not a 0.9.0 artifact (missing {exc})") from None
 
 
 MIGRATIONS = {"0.9": _from_0_9}
@@ -713,15 +698,15 @@ def migrate_artifact(old: str | os.PathLike, new: str | os.PathLike) -> Path:
     version = str(doc.get("schema_version", doc.get("format_version", "")))
     major, minor, _ = _version_tuple(version, source)
     if (major, minor) == _version_tuple(SCHEMA_VERSION, "brdfx")[:2]:
-        raise BrdfxError(f"{source}: already at schema version {version}; nothing to migrate")
+        raise InputError(f"{source}: already at schema version {version}; nothing to migrate")
     step = MIGRATIONS.get(f"{major}.{minor}")
     if step is None:
-        raise BrdfxError(f"{source}: no migration from schema version {version} "
+        raise InputError(f"{source}: no migration from schema version {version} "
                          f"(known: {', '.join(MIGRATIONS)})")
     parts = step(doc, source)
     data = read_limited(contained_file(old, parts["file"], source), MAX_MODEL_BYTES, source)
     if sha256(data) != parts["sha256"]:
-        raise BrdfxError(f"{source}: {parts['file']} does not match its SHA-256; refusing to migrate")
+        raise InputError(f"{source}: {parts['file']} does not match its SHA-256; refusing to migrate")
     inputs = {k: np.asarray(v, dtype=np.float32) for k, v in parts["reference_inputs"].items()}
     return write_artifact(new, name=parts["name"], kind=parts["kind"], onnx_bytes=data,
                           signature=parts["signature"], model=parts["model"], metrics=parts["metrics"],

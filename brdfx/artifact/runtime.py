@@ -18,8 +18,8 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from brdfx.artifact.document import Artifact, GraphRunError, _session, invalid_artifact, load_artifact, run_session
-from brdfx.errors import BrdfxError
+from brdfx.artifact.document import Artifact, _session, load_artifact, run_session
+from brdfx.errors import InputError, InvalidArtifactError, GraphRunError, as_invalid_artifact
 
 CHUNK_ROWS = 65536
 """Rows per ``session.run`` for large batches (cache-sized intermediate tensors)."""
@@ -31,14 +31,14 @@ class Model:
     def __init__(self, artifact: Artifact, threads: int | None = None):
         self.artifact = artifact
         self.threads = max(1, threads or os.cpu_count() or 1)
-        with invalid_artifact():
+        with as_invalid_artifact():
             self.session = _session(artifact.onnx_bytes, 1)
         self._pool: ThreadPoolExecutor | None = None
         self.input_names = [i.name for i in self.session.get_inputs()]
         expected = [t["name"] for t in artifact.document["signature"]["inputs"]]
         if self.input_names != expected:
-            raise BrdfxError(f"{artifact.path}: the graph's inputs {self.input_names} differ from the "
-                             f"signature's {expected}", exit_code=1)
+            raise InvalidArtifactError(f"{artifact.path}: the graph's inputs {self.input_names} differ from the "
+                             f"signature's {expected}")
 
     def __repr__(self) -> str:
         return f"Model({self.artifact.name!r}, kind={self.artifact.kind}, signature={self.artifact.signature})"
@@ -48,15 +48,15 @@ class Model:
         missing = set(self.input_names) - set(inputs)
         extra = set(inputs) - set(self.input_names)
         if missing or extra:
-            raise BrdfxError(f"{self.artifact.name}: inputs must be exactly {', '.join(self.input_names)}")
+            raise InputError(f"{self.artifact.name}: inputs must be exactly {', '.join(self.input_names)}")
         feed = {k: np.asarray(inputs[k], dtype=np.float32) for k in self.input_names}
         n = {len(v) if v.ndim else -1 for v in feed.values()}
         if len(n) != 1:
-            raise BrdfxError(f"{self.artifact.name}: inputs have different lengths")
+            raise InputError(f"{self.artifact.name}: inputs have different lengths")
         for spec in self.artifact.document["signature"]["inputs"]:
             shape = feed[spec["name"]].shape
             if len(shape) != len(spec["shape"]) or tuple(shape[1:]) != tuple(spec["shape"][1:]):
-                raise BrdfxError(f"{self.artifact.name}: input {spec['name']} has shape {list(shape)}, "
+                raise InputError(f"{self.artifact.name}: input {spec['name']} has shape {list(shape)}, "
                                  f"expected {spec['shape']}")
         if "wavelength_nm" in feed:
             self._check_wavelengths(feed["wavelength_nm"])
@@ -98,7 +98,7 @@ class Model:
         outside = (wavelength_nm < np.float32(lo)) | (wavelength_nm > np.float32(hi)) | ~np.isfinite(wavelength_nm)
         if outside.any():
             bad = float(wavelength_nm[np.argmax(outside)])
-            raise BrdfxError(f"{self.artifact.name}: wavelength {bad:g} nm is outside the model's "
+            raise InputError(f"{self.artifact.name}: wavelength {bad:g} nm is outside the model's "
                              f"{lo:g}-{hi:g} nm")
 
     def _rows(self, **arrays: np.ndarray) -> int:
@@ -106,7 +106,7 @@ class Model:
         lengths = {k: len(v) for k, v in arrays.items()}
         n = max(lengths.values())
         if any(m not in (1, n) for m in lengths.values()):
-            raise BrdfxError(f"{self.artifact.name}: inputs of different lengths cannot be paired "
+            raise InputError(f"{self.artifact.name}: inputs of different lengths cannot be paired "
                              f"({', '.join(f'{k} {m}' for k, m in lengths.items())})")
         return n
 
@@ -116,18 +116,18 @@ class Model:
         Rows broadcast: one direction pair with N wavelengths gives a spectrum, one wavelength serves N pairs.
         """
         if self.artifact.signature != "direction":
-            raise BrdfxError(f"{self.artifact.name}: an {self.artifact.signature} model takes angles, not directions "
+            raise InputError(f"{self.artifact.name}: an {self.artifact.signature} model takes angles, not directions "
                              f"(use evaluate_inplane)")
         wi = np.atleast_2d(np.asarray(wi, dtype=np.float32))
         wo = np.atleast_2d(np.asarray(wo, dtype=np.float32))
         if "wavelength_nm" in self.input_names:
             if wavelength_nm is None:
-                raise BrdfxError(f"{self.artifact.name}: a spectral model needs wavelength_nm")
+                raise InputError(f"{self.artifact.name}: a spectral model needs wavelength_nm")
             wl = np.atleast_1d(np.asarray(wavelength_nm, dtype=np.float32))
             n = self._rows(wi=wi, wo=wo, wavelength_nm=wl)
             wl = np.ascontiguousarray(np.broadcast_to(wl, (n,)))
         elif wavelength_nm is not None:
-            raise BrdfxError(f"{self.artifact.name}: an RGB model takes no wavelength")
+            raise InputError(f"{self.artifact.name}: an RGB model takes no wavelength")
         else:
             n = self._rows(wi=wi, wo=wo)
         if wi.ndim == 2 and wo.ndim == 2 and wi.shape[1:] == wo.shape[1:]:
@@ -151,7 +151,7 @@ class Model:
             return self.evaluate_directions(*inplane_directions(rows["theta_i_deg"], rows["theta_r_deg"]),
                                             wavelength_nm=rows.get("wavelength_nm"))
         if wavelength_nm is None:
-            raise BrdfxError(f"{self.artifact.name}: an in-plane model needs wavelength_nm")
+            raise InputError(f"{self.artifact.name}: an in-plane model needs wavelength_nm")
         return self.evaluate(**rows)
 
 

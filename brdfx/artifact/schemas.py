@@ -10,7 +10,7 @@ import json
 from functools import lru_cache
 from importlib import resources
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 
 
 @lru_cache(maxsize=None)
@@ -39,7 +39,7 @@ def validator(name: str):
     try:
         schema = _schemas()[name]
     except KeyError:
-        raise BrdfxError(f"no schema named {name!r}") from None
+        raise InputError(f"no schema named {name!r}") from None
     return Draft202012Validator(schema, registry=_registry())
 
 
@@ -54,4 +54,4 @@ def check_document(doc: object, name: str, source: str) -> None:
     errors = schema_errors(doc, name)
     if errors:
         more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
-        raise BrdfxError(f"{source}: does not match the {name} schema: {errors[0]}{more}")
+        raise InputError(f"{source}: does not match the {name} schema: {errors[0]}{more}")

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, InputError, InvalidArtifactError, GraphRunError, as_invalid_artifact
 
 
 @dataclass
@@ -30,17 +30,17 @@ class Report:
 
     path: str
     kind: str | None = None
-    exit_code: int = 0
+    status: str = "valid"  # "valid", "invalid" (readable, fails a check) or "unusable" (not an artifact)
     error: str | None = None
     checks: list[str] = field(default_factory=list)
     seconds: float = 0.0
 
     @property
     def ok(self) -> bool:
-        return self.exit_code == 0
+        return self.status == "valid"
 
     def to_dict(self) -> dict:
-        return {"path": self.path, "valid": self.ok, "kind": self.kind, "exit_code": self.exit_code,
+        return {"path": self.path, "valid": self.ok, "status": self.status, "kind": self.kind,
                 "error": self.error, "checks": self.checks, "seconds": round(self.seconds, 4)}
 
 
@@ -56,32 +56,30 @@ def check_graph(artifact) -> list[str]:
     try:
         onnx.checker.check_model(model, full_check=True)
     except Exception as exc:  # onnx raises ValidationError / InferenceError
-        raise BrdfxError(f"{source}: the ONNX checker refuses the graph: {str(exc).splitlines()[0][:200]}",
-                         exit_code=1) from None
+        raise InvalidArtifactError(f"{source}: the ONNX checker refuses the graph: {str(exc).splitlines()[0][:200]}") from None
     if not any(o.domain in ("", "ai.onnx") and o.version == OPSET for o in model.opset_import):
-        raise BrdfxError(f"{source}: the graph does not use opset {OPSET}", exit_code=1)
+        raise InvalidArtifactError(f"{source}: the graph does not use opset {OPSET}")
     signature = artifact.document["signature"]
     for role, declared, actual in (("input", signature["inputs"], model.graph.input),
                                    ("output", signature["outputs"], model.graph.output)):
         names = [v.name for v in actual if v.name not in {i.name for i in model.graph.initializer}]
         if names != [t["name"] for t in declared]:
-            raise BrdfxError(f"{source}: graph {role}s {names} differ from the signature's "
-                             f"{[t['name'] for t in declared]}", exit_code=1)
+            raise InvalidArtifactError(f"{source}: graph {role}s {names} differ from the signature's "
+                             f"{[t['name'] for t in declared]}")
         for value, spec in zip([v for v in actual if v.name in names], declared):
             tensor = value.type.tensor_type
             if tensor.elem_type != onnx.TensorProto.FLOAT or len(tensor.shape.dim) != len(spec["shape"]):
-                raise BrdfxError(f"{source}: graph {role} {value.name} is not float32 of rank {len(spec['shape'])}",
-                                 exit_code=1)
+                raise InvalidArtifactError(f"{source}: graph {role} {value.name} is not float32 of rank {len(spec['shape'])}")
             for dim, want in zip(tensor.shape.dim[1:], spec["shape"][1:]):
                 if dim.dim_value != want:
-                    raise BrdfxError(f"{source}: graph {role} {value.name} has shape "
+                    raise InvalidArtifactError(f"{source}: graph {role} {value.name} has shape "
                                      f"{[d.dim_value or d.dim_param for d in tensor.shape.dim]}, "
-                                     f"the signature says {spec['shape']}", exit_code=1)
+                                     f"the signature says {spec['shape']}")
     props = {p.key: p.value for p in model.metadata_props}
     for key, value in metadata_of(artifact.document).items():
         if props.get(key) != value:
-            raise BrdfxError(f"{source}: the graph's metadata {key} = {props.get(key)!r:.80} differs from the "
-                             f"document ({value!r:.80})", exit_code=1)
+            raise InvalidArtifactError(f"{source}: the graph's metadata {key} = {props.get(key)!r:.80} differs from the "
+                             f"document ({value!r:.80})")
     return ["onnx-checker", "opset", "signature", "metadata"]
 
 
@@ -90,24 +88,22 @@ def replay(model) -> list[str]:
     doc = model.artifact.document
     source = str(model.artifact.path)
     ref = doc["reference"]
-    from brdfx.artifact.document import GraphRunError
-
     try:
         inputs = {k: np.asarray(v, dtype=np.float32) for k, v in ref["inputs"].items()}
         expected = np.asarray(ref["outputs"]["f"], dtype=np.float64)
         got = model.evaluate(**inputs).astype(np.float64)
     except GraphRunError as exc:
-        raise BrdfxError(str(exc), exit_code=1) from None
+        raise InvalidArtifactError(str(exc)) from None
     except (ValueError, BrdfxError) as exc:
-        raise BrdfxError(f"{source}: the reference inputs do not fit the signature ({exc})", exit_code=1) from None
+        raise InvalidArtifactError(f"{source}: the reference inputs do not fit the signature ({exc})") from None
     if got.shape != expected.shape:
-        raise BrdfxError(f"{source}: reference outputs have shape {list(expected.shape)}, the graph gives "
-                         f"{list(got.shape)}", exit_code=1)
+        raise InvalidArtifactError(f"{source}: reference outputs have shape {list(expected.shape)}, the graph gives "
+                         f"{list(got.shape)}")
     bad = ~(np.abs(got - expected) <= ref["rtol"] * np.abs(expected) + ref["atol"])
     if bad.any():
         row = int(np.argwhere(bad)[0, 0])
-        raise BrdfxError(f"{source}: reference pair {row} replays to {got[row].tolist()}, recorded "
-                         f"{expected[row].tolist()}", exit_code=1)
+        raise InvalidArtifactError(f"{source}: reference pair {row} replays to {got[row].tolist()}, recorded "
+                         f"{expected[row].tolist()}")
     checks = ["replay"]
     if model.artifact.kind in ("abc", "spectral-abc"):
         from brdfx.artifact.document import check_against_float64
@@ -115,7 +111,7 @@ def replay(model) -> list[str]:
         try:
             check_against_float64(doc, got, source)
         except BrdfxError as exc:
-            raise BrdfxError(str(exc), exit_code=1) from None
+            raise InvalidArtifactError(str(exc)) from None
         checks.append("float64-model")
     return checks
 
@@ -127,13 +123,13 @@ def validated_artifact(path: str | Path, checks: list[str] | None = None):
     Converters and the renderer take a user's artifact through this, so files are never made from an
     artifact whose graph, parameters and reference pairs disagree.
     """
-    from brdfx.artifact.document import invalid_artifact, load_artifact
+    from brdfx.artifact.document import load_artifact
     from brdfx.artifact.runtime import Model
 
     checks = [] if checks is None else checks
     artifact = load_artifact(path)
     checks += ["json", "schema", "paths", "sha256"]
-    with invalid_artifact():
+    with as_invalid_artifact():
         checks += check_graph(artifact)
         checks += replay(Model(artifact))
     return artifact
@@ -152,7 +148,7 @@ def validate_measurement(path: Path) -> Report:
     try:
         Measurement.load(path)
     except BrdfxError as exc:
-        raise BrdfxError(str(exc), exit_code=1) from None
+        raise InvalidArtifactError(str(exc)) from None
     report.checks += ["json", "schema", "values"]
     return report
 
@@ -175,12 +171,13 @@ def validate_path(path: str | Path) -> Report:
         if path.is_file() and path.suffix == ".meas":
             report = validate_measurement(path)
         elif not path.exists():
-            raise BrdfxError(f"{path}: no such file or directory")
+            raise InputError(f"{path}: no such file or directory")
         elif path.is_file():
-            raise BrdfxError(f"{path}: not an artifact directory or a .meas measurement")
+            raise InputError(f"{path}: not an artifact directory or a .meas measurement")
         else:
             report = validate_artifact(path)
     except BrdfxError as exc:
-        report = Report(str(path), exit_code=exc.exit_code, error=str(exc))
+        status = "invalid" if isinstance(exc, InvalidArtifactError) else "unusable"
+        report = Report(str(path), status=status, error=str(exc))
     report.seconds = time.perf_counter() - start
     return report

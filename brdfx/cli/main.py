@@ -2,7 +2,8 @@
 
 Each subcommand lives in ``brdfx/cli/commands/<name>.py`` with ``configure(parser)`` and ``run(args) -> int``
 and is imported only when it runs, so ``brdfx --help`` stays fast (no numpy-heavy, torch, USD or
-OpenImageIO imports). A :class:`~brdfx.errors.BrdfxError` becomes one line on stderr and its exit code.
+OpenImageIO imports). A :class:`~brdfx.errors.BrdfxError` becomes one line on stderr and the exit code
+that :mod:`brdfx.cli.exit_codes` assigns to its type.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0 if argv else 2
     name = argv[0]
+    from brdfx.cli.exit_codes import INTERRUPTED, exit_code
     from brdfx.errors import BrdfxError
 
     try:
@@ -69,11 +71,11 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv[1:])
         return int(module.run(args) or 0)
     except BrdfxError as exc:
-        print(f"brdfx {name}: error: {exc}", file=sys.stderr)
-        return exc.exit_code
+        print(f"brdfx {name}: {'' if exit_code(exc) == INTERRUPTED else 'error: '}{exc}", file=sys.stderr)
+        return exit_code(exc)
     except KeyboardInterrupt:
         print(f"brdfx {name}: interrupted", file=sys.stderr)
-        return 130
+        return INTERRUPTED
     except BrokenPipeError:
         return 0
     except Exception as exc:  # a bug, not bad input: one line, the traceback on request

@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from brdfx.model.abc import CONVENTIONS, ABCParameters, evaluate_inplane, geometry_term
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 from brdfx.model.geometry import half_vector_terms, inplane_directions
 from brdfx.measurement.core import Measurement
 from brdfx.model.metrics import eq4_cost, eq4_weights, glossy_rrmse_by_incidence
@@ -415,9 +415,9 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     (geometry, starts, optimisation, metrics), not the Eq. 2 conversion or the plan selection.
     """
     if convention not in CONVENTIONS:
-        raise BrdfxError(f"unknown ABC convention {convention!r} (known: {', '.join(CONVENTIONS)})")
+        raise InputError(f"unknown ABC convention {convention!r} (known: {', '.join(CONVENTIONS)})")
     if spectral and not measurement.is_spectral:
-        raise BrdfxError(f"measurement {measurement.name!r}: a spectral fit needs a spectral measurement (it is RGB)")
+        raise InputError(f"measurement {measurement.name!r}: a spectral fit needs a spectral measurement (it is RGB)")
     full = measurement if spectral else measurement.to_rgb()
     plan_obj = _resolve_plan(plan)
     data = plan_obj.select(full) if plan_obj is not None else full
@@ -425,7 +425,7 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     prob = _InplaneProblem(data.theta_i, data.theta_r, data.values, convention)
     if prob.n_effective_residuals <= prob.p:
         n = prob.n_effective_residuals // prob.nc
-        raise BrdfxError(f"measurement {measurement.name!r}: {n} sample{'s' if n != 1 else ''} with "
+        raise InputError(f"measurement {measurement.name!r}: {n} sample{'s' if n != 1 else ''} with "
                          f"non-zero Eq. 4 weight x {prob.nc} channels = {prob.n_effective_residuals} residuals "
                          f"are too few for the {prob.p} ABC parameters")
     nc = prob.nc

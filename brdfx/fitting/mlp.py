@@ -42,7 +42,7 @@ from typing import Callable
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 from brdfx.measurement.core import Measurement
 
 TABLE2_TEST_INCIDENT_DEG = (-50.0, -35.0, -20.0, -5.0, 10.0, 25.0, 40.0, 55.0)
@@ -72,15 +72,15 @@ class TrainingConfig:
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.gamma) and self.gamma >= 0):
-            raise BrdfxError(f"gamma must be finite and >= 0, not {self.gamma}")
+            raise InputError(f"gamma must be finite and >= 0, not {self.gamma}")
         if self.gamma_unit not in GAMMA_UNITS:
-            raise BrdfxError(f"gamma unit must be one of {', '.join(GAMMA_UNITS)}, not {self.gamma_unit!r}")
+            raise InputError(f"gamma unit must be one of {', '.join(GAMMA_UNITS)}, not {self.gamma_unit!r}")
         if self.epochs < 1:
-            raise BrdfxError(f"epochs must be at least 1, not {self.epochs}")
+            raise InputError(f"epochs must be at least 1, not {self.epochs}")
         if self.batch_size < 1:
-            raise BrdfxError(f"batch size must be at least 1, not {self.batch_size}")
+            raise InputError(f"batch size must be at least 1, not {self.batch_size}")
         if not (0 < self.lr_decay <= 1) or not (self.learning_rate > 0):
-            raise BrdfxError("learning rate must be > 0 and its decay in (0, 1]")
+            raise InputError("learning rate must be > 0 and its decay in (0, 1]")
 
 
 @dataclass(frozen=True)
@@ -102,7 +102,7 @@ class Split:
 def require_spectral(measurement: Measurement) -> None:
     """A one-line error unless the measurement has spectral channels (the MLP's input is a wavelength)."""
     if not measurement.is_spectral:
-        raise BrdfxError(f"measurement {measurement.name!r}: the spectral MLP needs spectral values "
+        raise InputError(f"measurement {measurement.name!r}: the spectral MLP needs spectral values "
                          f"(wavelength channels), this one has {', '.join(measurement.channels)}")
 
 
@@ -112,10 +112,10 @@ def table2_split(measurement: Measurement,
     ti = measurement.theta_i
     is_test = np.isin(np.round(ti, 6), np.round(np.asarray(test_angles, dtype=np.float64), 6))
     if not is_test.any():
-        raise BrdfxError(f"measurement {measurement.name!r}: none of the test incident angles "
+        raise InputError(f"measurement {measurement.name!r}: none of the test incident angles "
                          f"{', '.join(f'{a:g}' for a in test_angles)}° is present, nothing to test on")
     if is_test.all():
-        raise BrdfxError(f"measurement {measurement.name!r}: every incident angle is a test angle, "
+        raise InputError(f"measurement {measurement.name!r}: every incident angle is a test angle, "
                          f"nothing is left to train on")
     return Split(train=measurement.subset(~is_test), test=measurement.subset(is_test))
 
@@ -275,9 +275,9 @@ def _check_float32_range(measurement: Measurement, train: Measurement) -> None:
     low, high = float(f32.tiny) * 1e3, float(f32.max) / 10
     peak, mean = float(train.values.max()), float(train.values.mean())
     if peak == 0.0:
-        raise BrdfxError(f"measurement {measurement.name!r}: every training value is 0; there is nothing to learn")
+        raise InputError(f"measurement {measurement.name!r}: every training value is 0; there is nothing to learn")
     if peak > high or mean < low:
-        raise BrdfxError(f"measurement {measurement.name!r}: training values (mean {mean:.3g}, max {peak:.3g} "
+        raise InputError(f"measurement {measurement.name!r}: training values (mean {mean:.3g}, max {peak:.3g} "
                          f"1/sr) are outside what the float32 network holds (about {low:.0e} to {high:.0e} 1/sr)")
 
 
@@ -324,9 +324,9 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
     split = split or table2_split(measurement)
     train, test = split.train, split.test
     if len(train) < 2:
-        raise BrdfxError(f"measurement {measurement.name!r}: {len(train)} training sample(s), too few to train")
+        raise InputError(f"measurement {measurement.name!r}: {len(train)} training sample(s), too few to train")
     if test.wavelengths_nm is None or not np.array_equal(test.wavelengths_nm, train.wavelengths_nm):
-        raise BrdfxError(f"measurement {measurement.name!r}: training and test parts have different wavelengths")
+        raise InputError(f"measurement {measurement.name!r}: training and test parts have different wavelengths")
     _check_float32_range(measurement, train)
     started = time.perf_counter()
     with _Deterministic():
@@ -355,7 +355,7 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
                 train_loss = float(eq6_loss(net.head(x), y, w))
                 test_loss = float(eq6_loss(net.head(x_test), y_test, w_test))
             if not (np.isfinite(train_loss) and np.isfinite(test_loss)):
-                raise BrdfxError(f"measurement {measurement.name!r}: training diverged at epoch {epoch} "
+                raise InputError(f"measurement {measurement.name!r}: training diverged at epoch {epoch} "
                                  f"(non-finite loss)")
             record = {"epoch": epoch, "lr": lr, "train_loss": train_loss, "test_loss": test_loss}
             history.append(record)

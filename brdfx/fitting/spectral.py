@@ -19,7 +19,7 @@ from typing import Callable
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, InputError
 from brdfx.measurement.core import Measurement
 from brdfx.model.metrics import glossy_rrmse_by_incidence, relative_rmse
 from brdfx.fitting.mlp import Split, TrainedMLP, TrainingConfig, require_spectral, table2_split, train_mlp
@@ -39,7 +39,7 @@ def spectral_scores(test: Measurement, pred: np.ndarray) -> dict:
     require_spectral(test)
     pred = np.asarray(pred, dtype=np.float64)
     if pred.shape != test.values.shape:
-        raise BrdfxError(f"prediction shape {pred.shape} differs from the test data's {test.values.shape}")
+        raise InputError(f"prediction shape {pred.shape} differs from the test data's {test.values.shape}")
     rr = glossy_rrmse_by_incidence(test.theta_i, test.theta_r, pred, test.values, test.channels)
     angles = sorted(rr["by_incidence_by_channel"], key=float)
     matrix = np.array([[np.nan if rr["by_incidence_by_channel"][a][c] is None else rr["by_incidence_by_channel"][a][c]

@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 
 SIMULATED = ("gold", "gonio", "cn", "mag")
 
@@ -51,19 +51,19 @@ def load_measurement(arg: str):
 
         return inplane_measurement(arg.split("/", 1)[1])
     if arg.startswith("loew2012/"):
-        raise BrdfxError(f"{arg} is a published parameter set, not a measurement "
+        raise InputError(f"{arg} is a published parameter set, not a measurement "
                          f"(use 'brdfx export {arg} --format artifact', or fit merl/{arg.split('/', 1)[1]})")
     if Path(arg).exists() or Path(arg).suffix:
         from brdfx.measurement.readers import read_measurement
 
         return read_measurement(arg)
-    raise BrdfxError(f"unknown material {arg!r} (see 'brdfx materials'; or give a measurement file)")
+    raise InputError(f"unknown material {arg!r} (see 'brdfx materials'; or give a measurement file)")
 
 
 def load_parameters(arg: str):
     """Published ABC parameters for ``loew2012/<name>``."""
     if not arg.startswith("loew2012/"):
-        raise BrdfxError(f"{arg!r} is not a published parameter set (loew2012/<name>)")
+        raise InputError(f"{arg!r} is not a published parameter set (loew2012/<name>)")
     from brdfx.materials.loew2012 import loew2012_parameters
 
     return loew2012_parameters(arg.split("/", 1)[1])

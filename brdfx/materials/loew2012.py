@@ -11,7 +11,7 @@ from functools import lru_cache
 from importlib import resources
 
 from brdfx.model.abc import ABCParameters
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 
 CITATION = ("Löw, Kronander, Ynnerman, Unger, 'BRDF models for accurate and efficient rendering of glossy "
             "surfaces', ACM TOG 31 (2012); parameters by J. Kronander, via github.com/jdupuy/dj_brdf "
@@ -39,7 +39,7 @@ def loew2012_parameters(name: str) -> ABCParameters:
     try:
         return _table()[name]
     except KeyError:
-        raise BrdfxError(f"no published loew2012 fit named {name!r} (see 'brdfx materials')") from None
+        raise InputError(f"no published loew2012 fit named {name!r} (see 'brdfx materials')") from None
 
 
 def catalogue():

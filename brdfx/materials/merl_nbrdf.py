@@ -18,7 +18,7 @@ from importlib import resources
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 
 CITATION = ("Sztrajman, Rainer, Ritschel, Weyrich, 'Neural BRDF Representation and Importance Sampling', "
             "CGF 40(6) 2021 (github.com/asztr/Neural-BRDF, MIT), fitted to the MERL BRDF database "
@@ -57,7 +57,7 @@ def nbrdf_evaluate(name: str, l: np.ndarray, v: np.ndarray) -> np.ndarray:
     """RGB BRDF [N, 3] (1/sr, MERL scale) of MERL material ``name`` at directions l, v [N, 3]; 0 below the horizon."""
     w = _weights()
     if f"{name}/W1" not in w:
-        raise BrdfxError(f"no MERL material named {name!r} (see 'brdfx materials')")
+        raise InputError(f"no MERL material named {name!r} (see 'brdfx materials')")
     hr, d = half_diff_vectors(l, v)
     x = np.concatenate([hr, d], axis=-1)
     a = np.maximum(x @ w[f"{name}/W1"] + w[f"{name}/b1"], 0.0)

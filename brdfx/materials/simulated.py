@@ -56,7 +56,7 @@ from functools import lru_cache
 import numpy as np
 
 from brdfx.model.abc import fresnel
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 from brdfx.model.geometry import half_vector_terms, inplane_directions
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
 
@@ -269,7 +269,7 @@ _MODELS = {
 
 def _check_name(name: str) -> None:
     if name not in _MODELS:
-        raise BrdfxError(f"unknown simulated material {name!r} (known: {', '.join(MATERIALS)})")
+        raise InputError(f"unknown simulated material {name!r} (known: {', '.join(MATERIALS)})")
 
 
 def simulate_brdf(name: str, l: np.ndarray, v: np.ndarray,
@@ -285,9 +285,9 @@ def simulate_brdf(name: str, l: np.ndarray, v: np.ndarray,
     v = np.atleast_2d(np.asarray(v, dtype=np.float64))
     w = np.atleast_1d(np.asarray(wavelengths_nm, dtype=np.float64))
     if l.shape != v.shape or l.shape[-1] != 3:
-        raise BrdfxError(f"simulated {name}: l and v must both be [N, 3] arrays")
+        raise InputError(f"simulated {name}: l and v must both be [N, 3] arrays")
     if w.min() < WAVELENGTH_RANGE_NM[0] or w.max() > WAVELENGTH_RANGE_NM[1]:
-        raise BrdfxError(f"simulated {name}: wavelengths must lie within 380-780 nm")
+        raise InputError(f"simulated {name}: wavelengths must lie within 380-780 nm")
     above = (l[:, 2] > 0) & (v[:, 2] > 0)
     f = np.zeros((len(l), len(w)))
     if above.any():
@@ -331,7 +331,7 @@ def simulate(name: str, plan: str = "DS1", *, noise: bool = True) -> Measurement
     same (name, plan, noise) gives the same read-only Measurement.
     """
     if not isinstance(name, str) or not isinstance(plan, str):
-        raise BrdfxError("simulate: the material and the plan are given by name (a plan name or a plan file path)")
+        raise InputError("simulate: the material and the plan are given by name (a plan name or a plan file path)")
     _check_name(name)
     return _simulate(name, plan, bool(noise))
 

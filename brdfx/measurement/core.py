@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, InputError
 from brdfx.fileio import atomic_write_text
 
 SCHEMA_VERSION = "1.0.0"
@@ -62,29 +62,29 @@ class Measurement:
         where = f"measurement {self.name!r}"
         n = len(self.theta_i)
         if n == 0:
-            raise BrdfxError(f"{where}: no samples")
+            raise InputError(f"{where}: no samples")
         if len(self.theta_r) != n or self.values.shape[0] != n:
-            raise BrdfxError(f"{where}: theta_i, theta_r and values have different lengths")
+            raise InputError(f"{where}: theta_i, theta_r and values have different lengths")
         if self.values.shape[1] != len(self.channels):
-            raise BrdfxError(
+            raise InputError(
                 f"{where}: {self.values.shape[1]} value columns but {len(self.channels)} channels")
         for label, arr in (("theta_i", self.theta_i), ("theta_r", self.theta_r), ("values", self.values)):
             if not np.all(np.isfinite(arr)):
-                raise BrdfxError(f"{where}: {label} contains NaN or infinite values")
+                raise InputError(f"{where}: {label} contains NaN or infinite values")
         if np.any(np.abs(self.theta_i) > 90) or np.any(np.abs(self.theta_r) > 90):
-            raise BrdfxError(f"{where}: angles beyond ±90° (signed in-plane angles in degrees expected)")
+            raise InputError(f"{where}: angles beyond ±90° (signed in-plane angles in degrees expected)")
         if np.any(self.values < 0):
             row = int(np.argwhere(self.values < 0)[0, 0])
-            raise BrdfxError(f"{where}: negative BRDF value at theta_i={self.theta_i[row]:g}, theta_r={self.theta_r[row]:g}")
+            raise InputError(f"{where}: negative BRDF value at theta_i={self.theta_i[row]:g}, theta_r={self.theta_r[row]:g}")
         pairs = np.stack([self.theta_i, self.theta_r], axis=1)
         uniq, counts = np.unique(pairs, axis=0, return_counts=True)
         if np.any(counts > 1):
             ti, tr = uniq[np.argmax(counts > 1)]
-            raise BrdfxError(f"{where}: duplicate sample at theta_i={ti:g}, theta_r={tr:g}")
+            raise InputError(f"{where}: duplicate sample at theta_i={ti:g}, theta_r={tr:g}")
         if self.wavelengths_nm is not None:
             w = self.wavelengths_nm
             if not np.all(np.isfinite(w)) or np.any(np.diff(w) <= 0):
-                raise BrdfxError(f"{where}: wavelengths must be finite and strictly increasing")
+                raise InputError(f"{where}: wavelengths must be finite and strictly increasing")
 
     # -- views -----------------------------------------------------------------------------------
     @property
@@ -106,7 +106,7 @@ class Measurement:
         """The samples where ``mask`` is true (raw readings are not carried into a subset)."""
         mask = np.asarray(mask, dtype=bool)
         if not mask.any():
-            raise BrdfxError(f"measurement {self.name!r}: the selection keeps no samples")
+            raise InputError(f"measurement {self.name!r}: the selection keeps no samples")
         return replace(self, theta_i=self.theta_i[mask], theta_r=self.theta_r[mask],
                        values=self.values[mask], raw=None)
 
@@ -149,11 +149,11 @@ class Measurement:
     @classmethod
     def from_document(cls, doc: dict, source: str = "document") -> "Measurement":
         if not isinstance(doc, dict) or doc.get("kind") != "measurement":
-            raise BrdfxError(f"{source}: not a brdfx measurement document")
+            raise InputError(f"{source}: not a brdfx measurement document")
         from brdfx.artifact.schemas import check_document
 
         if _is_newer(doc.get("schema_version"), SCHEMA_VERSION):
-            raise BrdfxError(f"{source}: measurement schema version {doc['schema_version']} is newer than this "
+            raise InputError(f"{source}: measurement schema version {doc['schema_version']} is newer than this "
                              f"brdfx reads ({SCHEMA_VERSION}); upgrade brdfx")
         check_document(_structure_view(doc), "measurement", source)
         arrays = {}
@@ -161,9 +161,9 @@ class Measurement:
             try:
                 arrays[key] = np.array(doc[key], dtype=np.float64)
             except (TypeError, ValueError):
-                raise BrdfxError(f"{source}: {key} must be a rectangular array of numbers") from None
+                raise InputError(f"{source}: {key} must be a rectangular array of numbers") from None
         if arrays["values"].ndim != 2:
-            raise BrdfxError(f"{source}: values must be a [samples][channels] array")
+            raise InputError(f"{source}: values must be a [samples][channels] array")
         try:
             return cls(
                 theta_i=arrays["theta_i_deg"], theta_r=arrays["theta_r_deg"], values=arrays["values"],
@@ -171,7 +171,7 @@ class Measurement:
                 reference_white=doc.get("reference_white"), raw=doc.get("raw"), units=doc["units"],
             )
         except BrdfxError as exc:
-            raise BrdfxError(f"{source}: {exc}") from None
+            raise InputError(f"{source}: {exc}") from None
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the ``.meas`` JSON document atomically."""
@@ -183,13 +183,13 @@ class Measurement:
         try:
             text = path.read_text(encoding="utf-8")
         except FileNotFoundError:
-            raise BrdfxError(f"{path}: no such file") from None
+            raise InputError(f"{path}: no such file") from None
         except (OSError, UnicodeDecodeError) as exc:
-            raise BrdfxError(f"{path}: cannot read ({exc.__class__.__name__})") from None
+            raise InputError(f"{path}: cannot read ({exc.__class__.__name__})") from None
         try:
             doc = json.loads(text)
         except json.JSONDecodeError as exc:
-            raise BrdfxError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+            raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
         return cls.from_document(doc, str(path))
 
 

@@ -30,7 +30,7 @@ from typing import Callable
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_bytes
 from brdfx.materials.merl_nbrdf import half_diff_vectors
 
@@ -127,7 +127,7 @@ class MerlTable:
         keep = np.all(np.isfinite(values), axis=1)
         where = self.file or self.name
         if not keep.any():
-            raise BrdfxError(f"{where}: the table has no data at any of plan {p.name}'s in-plane pairs")
+            raise InputError(f"{where}: the table has no data at any of plan {p.name}'s in-plane pairs")
         processing = [f"in-plane query (Section 3.2) on plan {p.name}'s {len(p)} pairs, nearest bin of "
                       f"the 90x90x180 half/difference table",
                       "MERL channel scales R 1/1500, G 1.15/1500, B 1.66/1500"]
@@ -153,17 +153,17 @@ def read_merl_binary(path: str | os.PathLike) -> MerlTable:
             if len(header) < HEADER_BYTES or size != EXPECTED_BYTES:
                 dims = np.frombuffer(header, "<i4") if len(header) == HEADER_BYTES else None
                 _check_dims(path, dims)
-                raise BrdfxError(f"{path}: a MERL table is {EXPECTED_BYTES} bytes (12-byte header + 3 x 90x90x180 "
+                raise InputError(f"{path}: a MERL table is {EXPECTED_BYTES} bytes (12-byte header + 3 x 90x90x180 "
                                  f"float64), this file has {size} bytes (truncated or not a MERL file)")
             _check_dims(path, np.frombuffer(header, "<i4"))
             data = np.frombuffer(fh.read(), "<f8").reshape((3,) + SHAPE)
     except FileNotFoundError:
-        raise BrdfxError(f"{path}: no such file") from None
+        raise InputError(f"{path}: no such file") from None
     except OSError as exc:
-        raise BrdfxError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
     if not np.all(np.isfinite(data)):
         c, i, j, k = np.argwhere(~np.isfinite(data))[0]
-        raise BrdfxError(f"{path}: NaN or infinite value in channel {'RGB'[c]} at bin "
+        raise InputError(f"{path}: NaN or infinite value in channel {'RGB'[c]} at bin "
                          f"(theta_h {i}, theta_d {j}, phi_d {k})")
     rgb = np.where(data < 0.0, np.nan, data * CHANNEL_SCALE[:, None, None, None])
     return MerlTable(rgb=rgb, name=path.name.split(".")[0], file=str(path))
@@ -171,7 +171,7 @@ def read_merl_binary(path: str | os.PathLike) -> MerlTable:
 
 def _check_dims(path: Path, dims: np.ndarray | None) -> None:
     if dims is not None and tuple(int(d) for d in dims) != SHAPE:
-        raise BrdfxError(f"{path}: MERL header dimensions {'x'.join(str(int(d)) for d in dims)}, expected "
+        raise InputError(f"{path}: MERL header dimensions {'x'.join(str(int(d)) for d in dims)}, expected "
                          f"{'x'.join(map(str, SHAPE))} (isotropic theta_h x theta_d x phi_d)")
 
 
@@ -192,6 +192,6 @@ def write_merl_binary(path: str | os.PathLike,
         values[below] = NO_DATA
         table[:, i] = values.T.reshape(3, RES_THETA_D, RES_PHI_D)
     if not np.all(np.isfinite(table)):
-        raise BrdfxError(f"{path}: the function gave NaN or infinite values; nothing written")
+        raise InputError(f"{path}: the function gave NaN or infinite values; nothing written")
     data = np.array(SHAPE, dtype="<i4").tobytes() + table.astype("<f8").tobytes()
     return atomic_write_bytes(path, data)

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 import brdfx.measurement.merl_binary as merl_binary
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 from brdfx.measurement.core import Measurement
 
 GCMS_FORMAT = "gcms-csv"
@@ -55,7 +55,7 @@ def read_measurement(path: str | os.PathLike) -> Measurement:
     """Read any supported measurement file, choosing the reader by extension and content."""
     path = Path(path)
     if not path.is_file():
-        raise BrdfxError(f"{path}: no such file" if not path.exists() else f"{path}: not a file")
+        raise InputError(f"{path}: no such file" if not path.exists() else f"{path}: not a file")
     if path.suffix.lower() == ".meas":
         return Measurement.load(path)
     if path.suffix.lower() == ".binary" or _starts_with_merl_header(path):
@@ -69,7 +69,7 @@ def read_measurement(path: str | os.PathLike) -> Measurement:
         return _gcms_from_table(table)
     if first == "theta_i":
         return _plain_from_table(table)
-    raise BrdfxError(f"{path}: unrecognised file (expected a .meas document, a MERL .binary table, or a CSV whose "
+    raise InputError(f"{path}: unrecognised file (expected a .meas document, a MERL .binary table, or a CSV whose "
                      f"header starts with 'sample,theta_i,theta_r' (goniospectrophotometer) or 'theta_i,theta_r' "
                      f"(plain); line {table.header_line} starts with {table.header[0]!r})")
 
@@ -93,7 +93,7 @@ def _starts_with_merl_header(path: Path) -> bool:
         with path.open("rb") as fh:
             head = fh.read(12)
     except OSError as exc:
-        raise BrdfxError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
     return len(head) == 12 and tuple(np.frombuffer(head, "<i4")) == merl_binary.SHAPE
 
 
@@ -101,18 +101,18 @@ def _read_text(path: Path) -> str:
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise BrdfxError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
     if not data.strip():
-        raise BrdfxError(f"{path}: the file is empty")
+        raise InputError(f"{path}: the file is empty")
     if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
-        raise BrdfxError(f"{path}: UTF-16 encoded text; save the file as UTF-8")
+        raise InputError(f"{path}: UTF-16 encoded text; save the file as UTF-8")
     if b"\x00" in data[:4096]:
-        raise BrdfxError(f"{path}: binary data, not a text measurement file")
+        raise InputError(f"{path}: binary data, not a text measurement file")
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = data[:exc.start].count(b"\n") + 1
-        raise BrdfxError(f"{path}: line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); "
+        raise InputError(f"{path}: line {line}: not UTF-8 text (byte 0x{data[exc.start]:02x}); "
                          f"save the file as UTF-8") from None
 
 
@@ -152,9 +152,9 @@ class _CsvTable:
             rows.append(stripped)
             lines.append(number)
         if header is None:
-            raise BrdfxError(f"{path}: no header line (only comments)")
+            raise InputError(f"{path}: no header line (only comments)")
         if not rows:
-            raise BrdfxError(f"{path}: a header but no data rows")
+            raise InputError(f"{path}: a header but no data rows")
         return cls(path, metadata, header, header_line, rows, np.asarray(lines))
 
     def column(self, index: int) -> list[str]:
@@ -176,7 +176,7 @@ class _CsvTable:
         for r, (row, number) in enumerate(zip(cells, self.lines)):
             fields = row.split(",")
             if len(fields) != width:
-                raise BrdfxError(f"{self.path}: line {number}: {len(fields) + first_column} fields, the header "
+                raise InputError(f"{self.path}: line {number}: {len(fields) + first_column} fields, the header "
                                  f"(line {self.header_line}) has {len(self.header)}")
             for c, cell in enumerate(fields):
                 try:
@@ -184,7 +184,7 @@ class _CsvTable:
                 except ValueError:
                     what = "empty" if not cell.strip() else f"{cell.strip()!r} is not a number"
                     column = self.header[first_column + c]
-                    raise BrdfxError(f"{self.path}: line {number}: column {column!r}: {what}") from None
+                    raise InputError(f"{self.path}: line {number}: column {column!r}: {what}") from None
         return data  # cells numpy refuses but Python's float() reads, such as 1_000
 
     def check_header(self, expected: tuple[str, ...], layout: str) -> None:
@@ -192,7 +192,7 @@ class _CsvTable:
         if got != expected:
             missing = [e for e in expected if e not in got]
             problem = f"missing column {missing[0]!r}" if missing else "columns out of order"
-            raise BrdfxError(f"{self.path}: line {self.header_line}: {problem}; the header must start with "
+            raise InputError(f"{self.path}: line {self.header_line}: {problem}; the header must start with "
                              f"{','.join(expected)} ({layout})")
 
 
@@ -210,22 +210,22 @@ def _check_samples(table: _CsvTable, theta: np.ndarray, values: np.ndarray, colu
     bad = ~np.isfinite(both)
     if bad.any():
         r, c = np.argwhere(bad)[0]
-        raise BrdfxError(f"{where}: line {lines[r]}: column {names[c]!r} is {both[r, c]} (finite numbers needed)")
+        raise InputError(f"{where}: line {lines[r]}: column {names[c]!r} is {both[r, c]} (finite numbers needed)")
     bad = np.abs(theta) > 90.0
     if bad.any():
         r, c = np.argwhere(bad)[0]
-        raise BrdfxError(f"{where}: line {lines[r]}: {names[c]} = {theta[r, c]:g}° is beyond ±90° "
+        raise InputError(f"{where}: line {lines[r]}: {names[c]} = {theta[r, c]:g}° is beyond ±90° "
                          f"(signed in-plane angles in degrees expected)")
     bad = values < 0.0
     if bad.any():
         r, c = np.argwhere(bad)[0]
-        raise BrdfxError(f"{where}: line {lines[r]}: column {columns[c]!r} is negative ({values[r, c]:g})")
+        raise InputError(f"{where}: line {lines[r]}: column {columns[c]!r} is negative ({values[r, c]:g})")
     _, first, inverse = np.unique(theta, axis=0, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
     dup = np.flatnonzero(first[inverse] != np.arange(len(theta)))
     if dup.size:
         r = dup[0]
-        raise BrdfxError(f"{where}: line {lines[r]}: duplicate pair theta_i={theta[r, 0]:g}, "
+        raise InputError(f"{where}: line {lines[r]}: duplicate pair theta_i={theta[r, 0]:g}, "
                          f"theta_r={theta[r, 1]:g} (first on line {lines[first[inverse[r]]]})")
 
 
@@ -236,13 +236,13 @@ def _wavelength_grid(table: _CsvTable, names: list[str], *, bare_numbers: bool) 
         m = _WAVELENGTH_COLUMN.match(name.lower())
         if not m or (m.group(2) is None and not bare_numbers):
             form = "'<n>' or '<n>nm'" if bare_numbers else "'<n>nm' (e.g. 400nm)"
-            raise BrdfxError(f"{table.path}: line {table.header_line}: column {name!r} is not a wavelength "
+            raise InputError(f"{table.path}: line {table.header_line}: column {name!r} is not a wavelength "
                              f"(expected {form})")
         waves.append(float(m.group(1)))
     w = np.asarray(waves)
     steps = np.diff(w)
     if len(w) > 1 and (np.any(steps <= 0) or np.ptp(steps) > 1e-9):
-        raise BrdfxError(f"{table.path}: line {table.header_line}: wavelength columns "
+        raise InputError(f"{table.path}: line {table.header_line}: wavelength columns "
                          f"{', '.join(f'{x:g}' for x in w)} nm are not strictly increasing in uniform steps")
     return w
 
@@ -280,23 +280,23 @@ def _gcms_from_table(table: _CsvTable) -> Measurement:
     waves = _wavelength_grid(table, table.header[3:], bare_numbers=True)
     lo, hi = GCMS_WAVELENGTH_RANGE_NM
     if len(waves) < 2 or abs(waves[1] - waves[0] - GCMS_STEP_NM) > 1e-9:
-        raise BrdfxError(f"{path}: line {table.header_line}: goniospectrophotometer wavelengths must be in "
+        raise InputError(f"{path}: line {table.header_line}: goniospectrophotometer wavelengths must be in "
                          f"{GCMS_STEP_NM:g} nm steps")
     if waves[0] > lo + 1e-9 or waves[-1] < hi - 1e-9 or np.min(np.abs(waves - lo)) > 1e-9:
-        raise BrdfxError(f"{path}: line {table.header_line}: wavelengths {waves[0]:g}-{waves[-1]:g} nm do not "
+        raise InputError(f"{path}: line {table.header_line}: wavelengths {waves[0]:g}-{waves[-1]:g} nm do not "
                          f"cover {lo:g}-{hi:g} nm at 10 nm")
     samples = np.array(table.column(0))
     if np.any(samples == ""):
-        raise BrdfxError(f"{path}: line {table.lines[np.argmax(samples == '')]}: column 'sample' is empty")
+        raise InputError(f"{path}: line {table.lines[np.argmax(samples == '')]}: column 'sample' is empty")
     is_white = np.char.upper(samples) == REFERENCE_WHITE_ID
     materials = sorted({str(s) for s in samples[~is_white]})
     if not materials:
-        raise BrdfxError(f"{path}: only reference-white rows (sample {REFERENCE_WHITE_ID}), no material rows")
+        raise InputError(f"{path}: only reference-white rows (sample {REFERENCE_WHITE_ID}), no material rows")
     if len(materials) > 1:
-        raise BrdfxError(f"{path}: more than one material ({', '.join(materials[:4])}); one material per file, "
+        raise InputError(f"{path}: more than one material ({', '.join(materials[:4])}); one material per file, "
                          f"plus its {REFERENCE_WHITE_ID} rows")
     if not is_white.any():
-        raise BrdfxError(f"{path}: no Munsell N9 reference-white rows (sample {REFERENCE_WHITE_ID}); Eq. 13 needs them")
+        raise InputError(f"{path}: no Munsell N9 reference-white rows (sample {REFERENCE_WHITE_ID}); Eq. 13 needs them")
     reflectance = _reference_reflectance(table)
 
     data = table.numbers(1)
@@ -311,15 +311,15 @@ def _gcms_from_table(table: _CsvTable) -> Measurement:
     mat = ~is_white & inside
     white = is_white & inside
     if not mat.any():
-        raise BrdfxError(f"{path}: no material rows with |theta_i|, |theta_r| <= {lim:g}°")
+        raise InputError(f"{path}: no material rows with |theta_i|, |theta_r| <= {lim:g}°")
     if not white.any():
-        raise BrdfxError(f"{path}: no {REFERENCE_WHITE_ID} rows with |theta_i|, |theta_r| <= {lim:g}°")
+        raise InputError(f"{path}: no {REFERENCE_WHITE_ID} rows with |theta_i|, |theta_r| <= {lim:g}°")
     theta_m, beta_m = theta[mat], beta[mat][:, band]
     theta_w, beta_w = theta[white], beta[white][:, band]
     if np.any(beta_w <= 0.0):
         r, c = np.argwhere(beta_w <= 0.0)[0]
         line = table.lines[np.flatnonzero(white)[r]]
-        raise BrdfxError(f"{path}: line {line}: the {REFERENCE_WHITE_ID} radiance factor is 0 at "
+        raise InputError(f"{path}: line {line}: the {REFERENCE_WHITE_ID} radiance factor is 0 at "
                          f"{waves[band][c]:g} nm; Eq. 13 divides by it")
     beta_n9, counts = _reference_white_at(theta_m, theta_w, beta_w)
     values = reflectance / np.pi * beta_m / beta_n9  # Eq. 13
@@ -351,7 +351,7 @@ def _reference_reflectance(table: _CsvTable) -> float:
     except ValueError:
         value = float("nan")
     if not 0.0 < value <= 1.0:
-        raise BrdfxError(f"{table.path}: '# reference_reflectance: {text}' must be a number in (0, 1]")
+        raise InputError(f"{table.path}: '# reference_reflectance: {text}' must be a number in (0, 1]")
     return value
 
 
@@ -386,13 +386,13 @@ def _plain_from_table(table: _CsvTable) -> Measurement:
     table.check_header(("theta_i", "theta_r"), "plain CSV")
     columns = table.header[2:]
     if not columns:
-        raise BrdfxError(f"{table.path}: line {table.header_line}: no value columns after theta_i,theta_r "
+        raise InputError(f"{table.path}: line {table.header_line}: no value columns after theta_i,theta_r "
                          f"(expected r,g,b or 400nm,410nm,...)")
     lowered = tuple(c.lower() for c in columns)
     if lowered == RGB_COLUMNS:
         waves = None
     elif any(c in RGB_COLUMNS for c in lowered):
-        raise BrdfxError(f"{table.path}: line {table.header_line}: RGB columns must be exactly r,g,b "
+        raise InputError(f"{table.path}: line {table.header_line}: RGB columns must be exactly r,g,b "
                          f"(got {','.join(columns)})")
     else:
         waves = _wavelength_grid(table, columns, bare_numbers=False)

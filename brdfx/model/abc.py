@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 from brdfx.model.geometry import half_vector_terms, inplane_directions
 
 CONVENTIONS = {"chitnis2024": 1.0, "loew2012": 1.0 / np.pi}
@@ -50,9 +50,9 @@ class ABCParameters:
         if self.wavelengths_nm is not None:
             object.__setattr__(self, "wavelengths_nm", np.asarray(self.wavelengths_nm, dtype=np.float64))
         if self.convention not in CONVENTIONS:
-            raise BrdfxError(f"unknown ABC convention {self.convention!r} (known: {', '.join(CONVENTIONS)})")
+            raise InputError(f"unknown ABC convention {self.convention!r} (known: {', '.join(CONVENTIONS)})")
         if not (len(self.kd) == len(self.A) == len(self.channels)):
-            raise BrdfxError("ABC parameters: kd, A and channels must have the same length")
+            raise InputError("ABC parameters: kd, A and channels must have the same length")
 
     @property
     def n_channels(self) -> int:

@@ -16,7 +16,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 
 
 @lru_cache(maxsize=32)
@@ -27,11 +27,11 @@ def _weights(wavelengths: tuple[float, ...], illuminant: str) -> np.ndarray:
     try:
         sd = colour.SDS_ILLUMINANTS[illuminant]
     except KeyError:
-        raise BrdfxError(f"unknown illuminant {illuminant!r} (colour-science names, e.g. A, D65, D50)") from None
+        raise InputError(f"unknown illuminant {illuminant!r} (colour-science names, e.g. A, D65, D50)") from None
     cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
     w = np.asarray(wavelengths)
     if w.min() < cmfs.wavelengths.min() or w.max() > cmfs.wavelengths.max():
-        raise BrdfxError(f"wavelengths {w.min():g}-{w.max():g} nm are outside the CIE 1931 observer's range")
+        raise InputError(f"wavelengths {w.min():g}-{w.max():g} nm are outside the CIE 1931 observer's range")
     xyz_bar = cmfs[w]  # interpolated, [C, 3]
     E = np.asarray(sd[w], dtype=np.float64)
     k = 1.0 / np.sum(E * xyz_bar[:, 1])

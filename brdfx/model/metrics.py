@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 from brdfx.model.plans import glossy_mask
 
 
@@ -29,7 +29,7 @@ def eq4_cost(theta_i_deg: np.ndarray, theta_r_deg: np.ndarray, pred: np.ndarray,
     pred = np.asarray(pred, dtype=np.float64)
     meas = np.asarray(meas, dtype=np.float64)
     if pred.shape != meas.shape:
-        raise BrdfxError(f"Eq. 4 cost: prediction shape {pred.shape} differs from measurement shape {meas.shape}")
+        raise InputError(f"Eq. 4 cost: prediction shape {pred.shape} differs from measurement shape {meas.shape}")
     if pred.ndim == 1:
         pred, meas = pred[:, None], meas[:, None]
     cos_i = np.cos(np.radians(np.asarray(theta_i_deg, dtype=np.float64)))[:, None]
@@ -42,10 +42,10 @@ def relative_rmse(pred: np.ndarray, meas: np.ndarray) -> float:
     pred = np.asarray(pred, dtype=np.float64).reshape(-1)
     meas = np.asarray(meas, dtype=np.float64).reshape(-1)
     if pred.shape != meas.shape:
-        raise BrdfxError(f"relative RMSE: {pred.size} predictions for {meas.size} measurements")
+        raise InputError(f"relative RMSE: {pred.size} predictions for {meas.size} measurements")
     keep = meas > 0
     if not keep.any():
-        raise BrdfxError("relative RMSE (Eq. 5): every measurement is zero, the relative error is undefined")
+        raise InputError("relative RMSE (Eq. 5): every measurement is zero, the relative error is undefined")
     return float(np.sqrt(np.mean(((pred[keep] - meas[keep]) / meas[keep]) ** 2)))
 
 
@@ -66,12 +66,12 @@ def glossy_rrmse_by_incidence(theta_i_deg: np.ndarray, theta_r_deg: np.ndarray, 
     if pred.ndim == 1:
         pred, meas = pred[:, None], meas[:, None]
     if pred.shape != meas.shape:
-        raise BrdfxError(f"relative RMSE: prediction shape {pred.shape} differs from measurement shape {meas.shape}")
+        raise InputError(f"relative RMSE: prediction shape {pred.shape} differs from measurement shape {meas.shape}")
     n_ch = meas.shape[1]
     channels = tuple(channels) if channels is not None else tuple(str(c) for c in range(n_ch))
     glossy = glossy_mask(ti, tr)
     if not glossy.any():
-        raise BrdfxError("relative RMSE (Eq. 5): no samples in the glossy region (|theta_r - theta_i| <= 7°)")
+        raise InputError("relative RMSE (Eq. 5): no samples in the glossy region (|theta_r - theta_i| <= 7°)")
     p, m = pred[glossy], meas[glossy]
     keep = m > 0
     sq = np.where(keep, (p - m) / np.where(keep, m, 1.0), 0.0) ** 2
@@ -82,7 +82,7 @@ def glossy_rrmse_by_incidence(theta_i_deg: np.ndarray, theta_r_deg: np.ndarray, 
         per = np.sqrt(sums / counts)                                   # [angles, C], NaN where no data
         overall_ch = np.sqrt(sq.sum(0) / keep.sum(0))
     if not np.isfinite(overall_ch).any():
-        raise BrdfxError("relative RMSE (Eq. 5): every glossy measurement is zero, the relative error is undefined")
+        raise InputError("relative RMSE (Eq. 5): every glossy measurement is zero, the relative error is undefined")
     by_angle, by_angle_ch = {}, {}
     for a, row in zip(angles, per):
         known = row[np.isfinite(row)]

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 
 GLOSSY_HALF_WIDTH_DEG = 7.0
 ANGLE_LIMIT_DEG = 60.0
@@ -50,7 +50,7 @@ class Plan:
         for a, b in zip(np.round(self.theta_i, 6), np.round(self.theta_r, 6)):
             k = have.get((float(a), float(b)))
             if k is None:
-                raise BrdfxError(f"measurement {measurement.name!r} has no sample at theta_i={a:g}, "
+                raise InputError(f"measurement {measurement.name!r} has no sample at theta_i={a:g}, "
                                  f"theta_r={b:g}, which plan {self.name} needs")
             idx.append(k)
         mask = np.zeros(len(measurement), dtype=bool)
@@ -99,9 +99,9 @@ def read_plan_file(path: str | Path) -> Plan:
         with path.open(newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
     except OSError as exc:
-        raise BrdfxError(f"{path}: cannot read plan ({exc.strerror or exc})") from None
+        raise InputError(f"{path}: cannot read plan ({exc.strerror or exc})") from None
     if not rows or [c.strip() for c in rows[0]][:2] != ["theta_i", "theta_r"]:
-        raise BrdfxError(f"{path}: a plan file needs the header 'theta_i,theta_r'")
+        raise InputError(f"{path}: a plan file needs the header 'theta_i,theta_r'")
     pairs = []
     for lineno, row in enumerate(rows[1:], start=2):
         if not row or not "".join(row).strip():
@@ -109,14 +109,14 @@ def read_plan_file(path: str | Path) -> Plan:
         try:
             a, b = (float(x) for x in row[:2])
         except ValueError:
-            raise BrdfxError(f"{path}: line {lineno}: non-numeric angle") from None
+            raise InputError(f"{path}: line {lineno}: non-numeric angle") from None
         if not (np.isfinite(a) and np.isfinite(b)) or abs(a) > 90 or abs(b) > 90:
-            raise BrdfxError(f"{path}: line {lineno}: angles must be finite and within ±90°")
+            raise InputError(f"{path}: line {lineno}: angles must be finite and within ±90°")
         pairs.append((a, b))
     if not pairs:
-        raise BrdfxError(f"{path}: the plan has no angle pairs")
+        raise InputError(f"{path}: the plan has no angle pairs")
     if len(set(pairs)) != len(pairs):
-        raise BrdfxError(f"{path}: the plan repeats an angle pair")
+        raise InputError(f"{path}: the plan repeats an angle pair")
     arr = np.array(pairs)
     return Plan(path.stem, arr[:, 0], arr[:, 1], f"read from {path}")
 
@@ -128,4 +128,4 @@ def get_plan(name_or_path: str) -> Plan:
         return _builtin()[key]
     if Path(name_or_path).suffix.lower() == ".csv" or Path(name_or_path).exists():
         return read_plan_file(name_or_path)
-    raise BrdfxError(f"unknown plan {name_or_path!r} (built-in: {', '.join(BUILTIN_PLANS)}, or a CSV plan file)")
+    raise InputError(f"unknown plan {name_or_path!r} (built-in: {', '.join(BUILTIN_PLANS)}, or a CSV plan file)")

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, InputError
 
 KEY_LIGHT = (np.array([-0.55, 0.6, 0.58]), 2.5)
 FILL_LIGHTS = [(np.array([0.9, -0.35, -0.25]), 0.6)]
@@ -49,7 +49,7 @@ def _frames(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def sphere_radiance(model, size: int = 256) -> np.ndarray:
     """Linear sRGB radiance [size, size, 3] of the lit sphere (background where no sphere)."""
     if model.artifact.signature != "direction":
-        raise BrdfxError(f"{model.artifact.path}: rendering needs a model with the direction signature "
+        raise InputError(f"{model.artifact.path}: rendering needs a model with the direction signature "
                          f"(this {model.artifact.kind} artifact takes in-plane angles)")
     c = (np.arange(size) + 0.5) / size * 2.0 - 1.0
     x, y = np.meshgrid(c, -c)
@@ -149,7 +149,7 @@ def write_png(path: str | os.PathLike, pixels: np.ndarray) -> Path:
 
     path = Path(path)
     if not path.parent.is_dir():
-        raise BrdfxError(f"{path}: the folder {path.parent} does not exist")
+        raise InputError(f"{path}: the folder {path.parent} does not exist")
     fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".png", dir=path.parent)
     os.close(fd)
     try:
@@ -157,7 +157,7 @@ def write_png(path: str | os.PathLike, pixels: np.ndarray) -> Path:
         out = oiio.ImageOutput.create(tmp)
         if out is None or not out.open(tmp, oiio.ImageSpec(w, h, c, oiio.UINT8)) \
                 or not out.write_image(np.ascontiguousarray(pixels)) or not out.close():
-            raise BrdfxError(f"{path}: cannot write the PNG ({oiio.geterror()})")
+            raise InputError(f"{path}: cannot write the PNG ({oiio.geterror()})")
         os.chmod(tmp, 0o644)  # mkstemp made it private
         os.replace(tmp, path)
     finally:
@@ -170,7 +170,7 @@ def render(source: str, out_path: str | os.PathLike, size: int = 256) -> Path:
     from brdfx.artifact.runtime import Model
 
     if not 16 <= size <= 2048:
-        raise BrdfxError(f"--size {size}: choose 16..2048 pixels")
+        raise InputError(f"--size {size}: choose 16..2048 pixels")
     model = Model(resolve_artifact(source))
     return write_png(out_path, tone_map(sphere_radiance(model, size)))
 
@@ -185,5 +185,5 @@ def resolve_artifact(source: str):
         try:
             return validated_artifact(source)
         except BrdfxError as exc:
-            raise BrdfxError(str(exc)) from None
+            raise InputError(str(exc)) from None
     return material_artifact(source)

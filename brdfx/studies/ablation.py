@@ -30,7 +30,7 @@ from typing import Callable
 import numpy as np
 
 from brdfx.model.abc import ABCParameters, evaluate_inplane
-from brdfx.errors import BrdfxError, naming
+from brdfx.errors import InputError, naming
 from brdfx.fileio import check_folder_writable, write_folder
 from brdfx.fitting.abc import FitResult, fit_abc, fit_metrics
 from brdfx.measurement.core import Measurement
@@ -84,7 +84,7 @@ def ablation(materials: list[str], plans: tuple[str, ...] = BUILTIN_PLANS, *,
     from brdfx.materials import load_measurement
 
     if not materials:
-        raise BrdfxError("study ablation: name at least one material")
+        raise InputError("study ablation: name at least one material")
     emit = _progress_line(progress)
     total = len(materials) * len(plans)
     done = 0

@@ -17,7 +17,7 @@ import usb.core
 import usb.util
 
 import brdfx.acquisition.gsp.protocol as gsp
-from brdfx.errors import BrdfxError
+from brdfx.errors import DeviceError
 from brdfx.acquisition.instrument import N9_REFLECTANCE, polynomial_wavelengths, usb_failure, usb_identity
 
 DRIVER_NAME = "brdfx.gsp"
@@ -37,7 +37,7 @@ def read_serial(dev: usb.core.Device, label: str) -> str:
     except usb.core.USBError as exc:
         raise usb_failure(exc, label, dev.idVendor) from None
     except ValueError:  # pyusb: no language ids, i.e. the strings could not be read
-        raise BrdfxError(f"{label}: cannot read the device's string descriptors (permissions?)") from None
+        raise DeviceError(f"{label}: cannot read the device's string descriptors (permissions?)") from None
 
 
 class GspInstrument:
@@ -70,7 +70,7 @@ class GspInstrument:
             if serial is None or read_serial(dev, label) == serial:
                 return cls(dev, label)
         wanted = f" with serial {serial}" if serial else ""
-        raise BrdfxError(f"{label}: no GSP/1 instrument{wanted} found "
+        raise DeviceError(f"{label}: no GSP/1 instrument{wanted} found "
                          f"(VID {gsp.VENDOR_ID:04x}, PID {gsp.PRODUCT_ID:04x}; see 'brdfx devices')")
 
     # -- transport ---------------------------------------------------------------------------------
@@ -108,17 +108,17 @@ class GspInstrument:
                     continue
                 raise usb_failure(exc, self.label, self.dev.idVendor) from None
             except gsp.ProtocolError as exc:
-                raise BrdfxError(f"{self.label}: firmware answered garbage to {name} ({exc})") from None
+                raise DeviceError(f"{self.label}: firmware answered garbage to {name} ({exc})") from None
         try:
             frame = gsp.decode(data)
         except gsp.ProtocolError as exc:
-            raise BrdfxError(f"{self.label}: firmware answered garbage to {name} ({exc})") from None
+            raise DeviceError(f"{self.label}: firmware answered garbage to {name} ({exc})") from None
         if (frame.command, frame.sequence) != (command, self._sequence):
-            raise BrdfxError(f"{self.label}: firmware answered garbage to {name} (response to another request)")
+            raise DeviceError(f"{self.label}: firmware answered garbage to {name} (response to another request)")
         if frame.status != gsp.OK:
-            raise BrdfxError(f"{self.label}: {name} refused: {gsp.STATUS_NAMES.get(frame.status, frame.status)}")
+            raise DeviceError(f"{self.label}: {name} refused: {gsp.STATUS_NAMES.get(frame.status, frame.status)}")
         if expect is not None and len(frame.payload) != expect:
-            raise BrdfxError(f"{self.label}: firmware answered garbage to {name} "
+            raise DeviceError(f"{self.label}: firmware answered garbage to {name} "
                              f"({len(frame.payload)} payload bytes, expected {expect})")
         return frame.payload
 
@@ -137,7 +137,7 @@ class GspInstrument:
     def set_integration_time_us(self, microseconds: int) -> None:
         lo, hi = gsp.INTEGRATION_RANGE_US
         if not lo <= microseconds <= hi:
-            raise BrdfxError(f"{self.label}: integration time {microseconds} µs outside the GSP/1's {lo}-{hi} µs")
+            raise DeviceError(f"{self.label}: integration time {microseconds} µs outside the GSP/1's {lo}-{hi} µs")
         self._transact(gsp.SET_INTEGRATION, gsp.U32.pack(int(microseconds)))
         self.integration_time_us = int(microseconds)
 
@@ -146,7 +146,7 @@ class GspInstrument:
         payload = self._transact(gsp.READ_SPECTRUM, expect=size)
         _, integration_us, pixels = gsp.SPECTRUM_HEADER.unpack_from(payload)
         if pixels != self.pixels or integration_us != self.integration_time_us:
-            raise BrdfxError(f"{self.label}: firmware answered garbage to READ_SPECTRUM "
+            raise DeviceError(f"{self.label}: firmware answered garbage to READ_SPECTRUM "
                              f"({pixels} pixels at {integration_us} µs)")
         return np.frombuffer(payload, dtype="<u4", offset=gsp.SPECTRUM_HEADER.size).astype(np.int64)
 

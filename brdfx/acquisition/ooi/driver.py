@@ -33,7 +33,7 @@ import numpy as np
 import usb.core
 import usb.util
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import BrdfxError, DeviceError
 from brdfx.acquisition.instrument import polynomial_wavelengths, usb_failure, usb_identity
 
 VENDOR_ID = 0x2457
@@ -126,7 +126,7 @@ class OOISpectrometer:
         try:
             self.coefficients = [float(self.read_eeprom(slot)) for slot in (1, 2, 3, 4)]
         except ValueError:
-            raise BrdfxError(f"{label}: EEPROM slots 1-4 do not hold a wavelength calibration") from None
+            raise DeviceError(f"{label}: EEPROM slots 1-4 do not hold a wavelength calibration") from None
         self.wavelengths_nm = polynomial_wavelengths(self.coefficients, self.model.pixels)
         self.integration_time_us = 0
         self.set_integration_time_us(integration_time_us)
@@ -142,7 +142,7 @@ class OOISpectrometer:
                 return candidate
             candidate.close()
         wanted = f" with serial {serial}" if serial else ""
-        raise BrdfxError(f"{label}: no Ocean Optics USB2000/USB4000{wanted} found (VID {VENDOR_ID:04x}; "
+        raise DeviceError(f"{label}: no Ocean Optics USB2000/USB4000{wanted} found (VID {VENDOR_ID:04x}; "
                          f"see 'brdfx devices')")
 
     # -- transport ---------------------------------------------------------------------------------
@@ -156,7 +156,7 @@ class OOISpectrometer:
         self._usb(self.dev.write, self.model.ep_out, data, 1000)
 
     def _garbage(self, what: str, detail: str) -> BrdfxError:
-        return BrdfxError(f"{self.label}: firmware answered garbage to {what} ({detail})")
+        return DeviceError(f"{self.label}: firmware answered garbage to {what} ({detail})")
 
     def read_eeprom(self, slot: int) -> str:
         """The ASCII content of EEPROM ``slot`` (command 0x05)."""
@@ -183,7 +183,7 @@ class OOISpectrometer:
     def set_integration_time_us(self, microseconds: int) -> None:
         lo, hi = self.model.integration_range_us
         if not lo <= microseconds <= hi:
-            raise BrdfxError(f"{self.label}: integration time {microseconds} µs outside the "
+            raise DeviceError(f"{self.label}: integration time {microseconds} µs outside the "
                              f"{self.model.name}'s {lo}-{hi} µs")
         if self.model.integration_ms_u16:
             microseconds = round(microseconds / 1000) * 1000

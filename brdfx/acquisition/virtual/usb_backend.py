@@ -36,7 +36,7 @@ from types import SimpleNamespace
 import usb.backend
 import usb.core
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import DeviceError
 
 # libusb error codes (libusb.h) and the strings pyusb's libusb1 backend gives them
 _LIBUSB = {
@@ -86,7 +86,7 @@ class Faults:
             elif kind in READING_FAULTS and n.isdigit():
                 reading[kind] = int(n)
             else:
-                raise BrdfxError(f"--fault {item!r}: expected access, busy, or "
+                raise DeviceError(f"--fault {item!r}: expected access, busy, or "
                                  f"{'|'.join(READING_FAULTS)}@N (N readings delivered first)")
         return cls(access, busy, reading)
 

@@ -52,16 +52,16 @@ def run(args: argparse.Namespace) -> int:
     import math
     from pathlib import Path
 
-    from brdfx.acquisition.run import RunInterrupted, check_output, run_acquisition
+    from brdfx.acquisition.run import check_output, run_acquisition
     from brdfx.acquisition.devices import open_instrument
-    from brdfx.errors import BrdfxError
+    from brdfx.errors import InputError
     from brdfx.model.plans import get_plan
     from brdfx.acquisition.virtual.usb_backend import Faults
 
     if args.integration_ms is not None and not (math.isfinite(args.integration_ms) and args.integration_ms > 0):
-        raise BrdfxError(f"--integration-ms: expected a positive number of milliseconds, not {args.integration_ms:g}")
+        raise InputError(f"--integration-ms: expected a positive number of milliseconds, not {args.integration_ms:g}")
     if not (math.isfinite(args.delay_scale) and args.delay_scale >= 0):
-        raise BrdfxError(f"--delay-scale: expected a number >= 0, not {args.delay_scale:g}")
+        raise InputError(f"--delay-scale: expected a number >= 0, not {args.delay_scale:g}")
     plan = get_plan(args.plan)
     for kind, n in Faults.parse(args.fault).reading.items():
         if n >= len(plan) + 2:
@@ -76,9 +76,6 @@ def run(args: argparse.Namespace) -> int:
         result = run_acquisition(instrument, plan, output, device=args.device, sample_id=args.sample_id,
                                  operator=args.operator, resume=args.resume, overwrite=args.overwrite,
                                  progress=not getattr(instrument.goniometer, "interactive", False))
-    except RunInterrupted as exc:
-        print(f"brdfx acquire: {'' if exc.exit_code == 130 else 'error: '}{exc}", file=sys.stderr)
-        return exc.exit_code
     finally:
         instrument.close()
     m = result.measurement

@@ -31,14 +31,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def _numbers(text: str, what: str, count: int | None = None):
     import numpy as np
 
-    from brdfx.errors import BrdfxError
+    from brdfx.errors import InputError
 
     try:
         values = np.array([float(x) for x in text.split(",")], dtype=np.float64)
     except ValueError:
-        raise BrdfxError(f"{what}: {text!r} is not a comma-separated list of numbers") from None
+        raise InputError(f"{what}: {text!r} is not a comma-separated list of numbers") from None
     if not np.all(np.isfinite(values)) or (count is not None and len(values) != count):
-        raise BrdfxError(f"{what}: expected {count or 'finite'} numbers, got {text!r}")
+        raise InputError(f"{what}: expected {count or 'finite'} numbers, got {text!r}")
     return values
 
 
@@ -47,31 +47,31 @@ def _read_csv(path: str) -> dict:
 
     import numpy as np
 
-    from brdfx.errors import BrdfxError
+    from brdfx.errors import InputError
 
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
     except (OSError, UnicodeDecodeError) as exc:
-        raise BrdfxError(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc.__class__.__name__})") from None
+        raise InputError(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc.__class__.__name__})") from None
     if len(rows) < 2:
-        raise BrdfxError(f"{path}: expected a header line and at least one row")
+        raise InputError(f"{path}: expected a header line and at least one row")
     header = [h.strip() for h in rows[0]]
     columns = {}
     for name in header:
         if name in columns or not name:
-            raise BrdfxError(f"{path}: duplicate or empty column name {name!r}")
+            raise InputError(f"{path}: duplicate or empty column name {name!r}")
         columns[name] = []
     for line, row in enumerate(rows[1:], start=2):
         if not any(cell.strip() for cell in row):
             continue
         if len(row) != len(header):
-            raise BrdfxError(f"{path}: line {line}: {len(row)} cells, the header has {len(header)}")
+            raise InputError(f"{path}: line {line}: {len(row)} cells, the header has {len(header)}")
         for name, cell in zip(header, row):
             try:
                 columns[name].append(float(cell))
             except ValueError:
-                raise BrdfxError(f"{path}: line {line}: column {name}: {cell[:40]!r} is not a number") from None
+                raise InputError(f"{path}: line {line}: column {name}: {cell[:40]!r} is not a number") from None
     return {k: np.asarray(v) for k, v in columns.items()}
 
 
@@ -80,33 +80,33 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from brdfx.errors import BrdfxError
+    from brdfx.errors import BrdfxError, InputError
     from brdfx.fileio import atomic_write_text
     from brdfx.artifact.runtime import load
 
     try:
         model = load(args.artifact)
     except BrdfxError as exc:  # an artifact that fails validation is unusable input here (exit 2, as export/render)
-        raise BrdfxError(str(exc)) from None
+        raise InputError(str(exc)) from None
     wavelength = _numbers(args.wavelength, "--wavelength") if args.wavelength else None
     if args.input:
         if args.wi or args.wo or args.theta_i or args.theta_r:
-            raise BrdfxError("give either --input or directions/angles on the command line, not both")
+            raise InputError("give either --input or directions/angles on the command line, not both")
         cols = _read_csv(args.input)
         if "wavelength_nm" in cols:
             wavelength = cols["wavelength_nm"]
     elif args.wi or args.wo:
         if not (args.wi and args.wo):
-            raise BrdfxError("--wi and --wo go together")
+            raise InputError("--wi and --wo go together")
         wi, wo = _numbers(args.wi, "--wi", 3), _numbers(args.wo, "--wo", 3)
         cols = dict(zip(DIRECTION_COLUMNS, np.concatenate([wi, wo])[:, None]))
     elif args.theta_i and args.theta_r:
         ti, tr = np.broadcast_arrays(_numbers(args.theta_i, "--theta-i"), _numbers(args.theta_r, "--theta-r"))
         cols = {"theta_i": ti, "theta_r": tr}
     else:
-        raise BrdfxError("give --wi/--wo, --theta-i/--theta-r, or --input CSV")
+        raise InputError("give --wi/--wo, --theta-i/--theta-r, or --input CSV")
     if "wavelength_nm" in model.input_names and wavelength is None:
-        raise BrdfxError(f"{args.artifact}: a spectral model needs --wavelength NM (or a wavelength_nm column)")
+        raise InputError(f"{args.artifact}: a spectral model needs --wavelength NM (or a wavelength_nm column)")
     if all(c in cols for c in DIRECTION_COLUMNS):
         wi = np.stack([cols[c] for c in DIRECTION_COLUMNS[:3]], axis=1)
         wo = np.stack([cols[c] for c in DIRECTION_COLUMNS[3:]], axis=1)
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
             if np.any(np.abs(length - 1.0) > UNIT_TOLERANCE):
                 row = int(np.argmax(np.abs(length - 1.0)))
                 where = f"{args.input}: row {row + 1}: " if args.input else ""
-                raise BrdfxError(f"{where}{name} = {','.join(f'{x:g}' for x in d[row])} has length {length[row]:.6g}; "
+                raise InputError(f"{where}{name} = {','.join(f'{x:g}' for x in d[row])} has length {length[row]:.6g}; "
                                  f"directions are unit vectors")
         f = model.evaluate_directions(wi, wo, wavelength)
         inputs = {c: cols[c] for c in DIRECTION_COLUMNS}
@@ -123,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         f = model.evaluate_inplane(cols["theta_i"], cols["theta_r"], wavelength)
         inputs = {c: cols[c] for c in ANGLE_COLUMNS}
     else:
-        raise BrdfxError(f"{args.input}: needs columns {','.join(DIRECTION_COLUMNS)} or {','.join(ANGLE_COLUMNS)}")
+        raise InputError(f"{args.input}: needs columns {','.join(DIRECTION_COLUMNS)} or {','.join(ANGLE_COLUMNS)}")
     n = len(f)
     if wavelength is not None:
         inputs["wavelength_nm"] = wavelength

@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from brdfx.materials import load_measurement
-    from brdfx.errors import BrdfxError, naming
+    from brdfx.errors import InputError, naming
     from brdfx.fitting.abc import fit_abc
     from brdfx.model.plans import get_plan
 
@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             Path(args.output).mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise BrdfxError(f"{args.output}: cannot create the output folder ({exc.strerror or exc})") from None
+            raise InputError(f"{args.output}: cannot create the output folder ({exc.strerror or exc})") from None
         path = write_abc_artifact(result.parameters, Path(args.output) / f"{name}.brdfx", name=name,
                                   metrics=doc["metrics"], provenance=measurement.provenance)
         doc["artifact"] = str(path)

@@ -48,11 +48,11 @@ def run(args: argparse.Namespace) -> int:
     path = Path(args.path)
     if path.is_dir():
         from brdfx.artifact.document import load_artifact
-        from brdfx.errors import BrdfxError
+        from brdfx.errors import InputError
 
         inside = sorted(p.name for p in path.glob("*.brdfx") if p.is_dir())
         if inside and not (path / "artifact.json").exists():
-            raise BrdfxError(f"{path}: a folder of artifacts, not one: give one of {', '.join(inside)}")
+            raise InputError(f"{path}: a folder of artifacts, not one: give one of {', '.join(inside)}")
 
         art = load_artifact(path)
         provenance = art.provenance

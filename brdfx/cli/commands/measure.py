@@ -26,16 +26,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def _wavelengths(text: str | None):
     import numpy as np
 
-    from brdfx.errors import BrdfxError
+    from brdfx.errors import InputError
 
     if text is None:
         return None
     try:
         start, stop, step = (float(x) for x in text.split(":"))
     except ValueError:
-        raise BrdfxError(f"--wavelengths {text!r}: expected START:STOP:STEP in nm, e.g. 400:700:10") from None
+        raise InputError(f"--wavelengths {text!r}: expected START:STOP:STEP in nm, e.g. 400:700:10") from None
     if not (np.isfinite([start, stop, step]).all() and step > 0 and stop >= start):
-        raise BrdfxError(f"--wavelengths {text!r}: need finite START <= STOP and STEP > 0")
+        raise InputError(f"--wavelengths {text!r}: need finite START <= STOP and STEP > 0")
     return np.arange(start, stop + step * 1e-6, step)
 
 
@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from brdfx.materials import SIMULATED
-    from brdfx.errors import BrdfxError
+    from brdfx.errors import InputError
     from brdfx.software_measurement import software_measurement, write_software_measurement
 
     name = args.artifact
@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
             "merl": f"'brdfx fit {name} -o DIR'", "loew2012": f"'brdfx export {name} --format artifact'"}
     kind = "simulated" if name in SIMULATED else name.split("/", 1)[0] if "/" in name else None
     if kind in make and not Path(name).exists():
-        raise BrdfxError(f"{name}: brdfx measure takes an artifact folder, not a material; make one with {make[kind]}")
+        raise InputError(f"{name}: brdfx measure takes an artifact folder, not a material; make one with {make[kind]}")
     m = software_measurement(args.artifact, args.plan, wavelengths_nm=_wavelengths(args.wavelengths))
     path = write_software_measurement(m, args.output, args.layout)
     what = f"{m.values.shape[1]} wavelengths" if m.is_spectral else "RGB"

@@ -28,17 +28,17 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     import brdfx.studies.ablation as study
-    from brdfx.errors import BrdfxError
+    from brdfx.errors import InputError
     from brdfx.model.plans import get_plan
 
     out = args.output or f"out/study-{args.study}"
     study.check_output(out)
     if args.study == "ablation":
         if not args.materials:
-            raise BrdfxError("study ablation: name at least one material (e.g. gold merl/tungsten-carbide)")
+            raise InputError("study ablation: name at least one material (e.g. gold merl/tungsten-carbide)")
         plans = tuple(p.strip() for p in args.plans.split(",") if p.strip())
         if not plans:
-            raise BrdfxError(f"--plans {args.plans!r}: name at least one plan (e.g. DS1,DS2,DS3,DS4)")
+            raise InputError(f"--plans {args.plans!r}: name at least one plan (e.g. DS1,DS2,DS3,DS4)")
         for p in plans:
             get_plan(p)
         studies = study.ablation(args.materials, plans, convention=args.convention)
@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
 
         unknown = sorted(set(names) - set(material_names()))
         if unknown:
-            raise BrdfxError(f"no MERL material named {unknown[0]!r} (see 'brdfx materials')")
+            raise InputError(f"no MERL material named {unknown[0]!r} (see 'brdfx materials')")
     summary = study.compare_with_published(names or None, args.plan, convention=args.convention)
     path = study.write_comparison(summary, out)
     if args.json:

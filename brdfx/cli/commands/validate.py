@@ -16,17 +16,19 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from brdfx.artifact.validate import artifact_root, validate_path
+    from brdfx.cli.exit_codes import STATUS_CODES
 
     paths = list(dict.fromkeys(str(artifact_root(p)) for p in args.paths))
     reports = [validate_path(p) for p in paths]
     if args.format == "json":
-        print(json.dumps({"valid": all(r.ok for r in reports), "reports": [r.to_dict() for r in reports]}, indent=1))
+        documents = [dict(r.to_dict(), exit_code=STATUS_CODES[r.status]) for r in reports]
+        print(json.dumps({"valid": all(r.ok for r in reports), "reports": documents}, indent=1))
     else:
         for r in reports:
             if r.ok:
                 print(f"valid    {r.path} ({r.kind}; {', '.join(r.checks)}; {r.seconds:.2f} s)")
             else:
-                label = "invalid " if r.exit_code == 1 else "unusable"
+                label = f"{r.status:8}"
                 where = "" if r.error.startswith(r.path) else f"{r.path}: "
                 print(f"{label} {where}{r.error}", file=sys.stderr)
-    return max(r.exit_code for r in reports)
+    return max(STATUS_CODES[r.status] for r in reports)
