@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.converters.exr import (bake_inplane, bake_isotropic, inplane_axes, isotropic_axes, model_wavelengths,
-                                  rusinkiewicz_directions)
+from brdfx.converters.exr import PHI_D_DEG, bake_inplane, bake_isotropic, inplane_axes, isotropic_axes
+from brdfx.model.geometry import directions_from_half_diff
 from brdfx.pipeline import material_artifact
 from brdfx.artifact.runtime import Model
 
@@ -71,7 +71,7 @@ def main() -> int:
 
         art = material_artifact("gold", spectral=True)
         model = Model(art)
-        wl = model_wavelengths(art)
+        wl = art.band_wavelengths_nm
         rng = np.random.default_rng(0)
 
         a = inplane_axes()
@@ -85,7 +85,8 @@ def main() -> int:
         t_iso = _best(lambda: bake_isotropic(model, wl))
         picks = []
         for _ in range(LOOP_SUBSET):
-            wi, wo = rusinkiewicz_directions(rng.choice(th, 1), rng.choice(td, 1))
+            wi, wo = directions_from_half_diff(np.radians(rng.choice(th, 1)), np.radians(rng.choice(td, 1)),
+                                               np.radians(PHI_D_DEG))
             picks.append((wi, wo, rng.choice(wl, 1)))
         loop_iso = _loop_per_sample(lambda wi, wo, w: model.evaluate_directions(wi, wo, w), picks) * n_iso
     finally:

@@ -57,7 +57,7 @@ def names_an_artifact(arg: str) -> bool:
     A folder counts unless it lacks ``artifact.json`` and ``arg`` is also a built-in name (so a folder
     called ``gold`` in the working directory does not hide the built-in material).
     """
-    from brdfx.artifact.document import DOCUMENT_FILE
+    from brdfx.artifact.format import DOCUMENT_FILE
     from brdfx.materials import SIMULATED
 
     path = Path(arg)
@@ -95,7 +95,7 @@ def _load_cached(path: Path):
 
 def _build(material: str, path: Path, *, spectral: bool, plan: str | None) -> None:
     from brdfx.artifact.document import write_abc_artifact
-    from brdfx.materials import load_measurement, load_parameters
+    from brdfx.materials import load as load_material, load_parameters
 
     stem = material_stem(material)
     if is_published(material):
@@ -109,7 +109,7 @@ def _build(material: str, path: Path, *, spectral: bool, plan: str | None) -> No
         return
     from brdfx.fitting.abc import fit_abc
 
-    measurement = load_measurement(material)
+    measurement = load_material(material)
     if spectral and not measurement.is_spectral:
         raise InputError(f"{material}: has no spectral data (RGB measurement); a spectral export needs a spectral "
                          f"measurement (gold, gonio, cn, mag, or a spectral file)")

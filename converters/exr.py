@@ -29,12 +29,14 @@ from pathlib import Path
 import numpy as np
 
 from brdfx.pipeline import srgb_matrix
-from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM
+from brdfx.model.geometry import directions_from_half_diff
 
 REQUIRES: tuple[str, ...] = ("artifact",)
 LAYOUT_VERSION = "1.0"
 INPLANE_RANGE_DEG = 60.0
 ISO_COUNT = 90
+PHI_D_DEG = 90.0
+"""The isotropic table's difference azimuth: MERL's symmetric slice (n.l = n.v)."""
 ANGLE_CONVENTION = ("signed in-plane polar angles in degrees; shading frame n = +z, "
                     "l = (-sin theta_i, 0, cos theta_i), v = (sin theta_r, 0, cos theta_r); mirror theta_r = theta_i")
 
@@ -42,28 +44,6 @@ ANGLE_CONVENTION = ("signed in-plane polar angles in degrees; shading frame n = 
 def channel_name(wavelength_nm: float) -> str:
     """``T.550,000000nm``: a reflective spectral channel of the Fichet et al. layout."""
     return "T." + f"{wavelength_nm:.6f}".replace(".", ",") + "nm"
-
-
-def model_wavelengths(artifact) -> np.ndarray:
-    """The wavelengths a spectral artifact is tabulated at (its own bands, or 400-700 nm at 10 nm)."""
-    if artifact.kind == "spectral-abc":
-        return np.asarray(artifact.document["model"]["parameters"]["wavelengths_nm"], dtype=np.float64)
-    lo, hi = artifact.wavelength_range_nm
-    return DEFAULT_WAVELENGTHS_NM[(DEFAULT_WAVELENGTHS_NM >= lo) & (DEFAULT_WAVELENGTHS_NM <= hi)]
-
-
-def rusinkiewicz_directions(theta_h_deg: np.ndarray, theta_d_deg: np.ndarray,
-                            phi_d_deg: float = 90.0) -> tuple[np.ndarray, np.ndarray]:
-    """Unit (wi, wo) [N, 3] for half/difference angles (phi_h = 0): wi = R_y(theta_h) d, wo = 2 (wi.h) h - wi."""
-    th = np.radians(np.asarray(theta_h_deg, dtype=np.float64))
-    td = np.radians(np.asarray(theta_d_deg, dtype=np.float64))
-    th, td = np.broadcast_arrays(th, td)
-    pd = np.radians(phi_d_deg)
-    dx, dy, dz = np.sin(td) * np.cos(pd), np.sin(td) * np.sin(pd), np.cos(td)
-    wi = np.stack([np.cos(th) * dx + np.sin(th) * dz, dy, -np.sin(th) * dx + np.cos(th) * dz], axis=-1)
-    h = np.stack([np.sin(th), np.zeros_like(th), np.cos(th)], axis=-1)
-    wo = 2.0 * np.sum(wi * h, axis=-1, keepdims=True) * h - wi
-    return wi, wo
 
 
 def inplane_axes() -> np.ndarray:
@@ -90,7 +70,7 @@ def bake_isotropic(model, wavelengths_nm: np.ndarray) -> np.ndarray:
     """f [90 (theta_h), 90 (theta_d), L] at phi_d = 90 deg through onnxruntime, one batch."""
     th, td = isotropic_axes()
     TH, TD = np.meshgrid(th, td, indexing="ij")
-    wi, wo = rusinkiewicz_directions(TH.reshape(-1), TD.reshape(-1))
+    wi, wo = directions_from_half_diff(np.radians(TH.reshape(-1)), np.radians(TD.reshape(-1)), np.radians(PHI_D_DEG))
     n, L = wi.shape[0], len(wavelengths_nm)
     f = model.evaluate_directions(np.repeat(wi, L, axis=0), np.repeat(wo, L, axis=0), np.tile(wavelengths_nm, n))
     return f.reshape(len(th), len(td), L)
@@ -140,7 +120,7 @@ def write(job, staging: Path) -> list[str]:
     job.require_spectral()
     artifact = job.spectral
     model = Model(artifact)
-    wl = model_wavelengths(artifact)
+    wl = artifact.band_wavelengths_nm
     a = inplane_axes()
     names = []
     name = f"{job.stem}_inplane.exr"
@@ -157,7 +137,7 @@ def write(job, staging: Path) -> list[str]:
     attrs = _common_attributes(artifact, "isotropic")
     attrs.update(_axis_attributes("x", "theta_d", 0.0, 90.0 / ISO_COUNT, ISO_COUNT, "linear"))
     attrs.update(_axis_attributes("y", "theta_h", 0.0, None, ISO_COUNT, "merl: theta_h = 90 deg (j/90)^2"))
-    attrs["brdfx.phiD"] = 90.0
+    attrs["brdfx.phiD"] = PHI_D_DEG
     write_table(staging / name, bake_isotropic(model, wl), wl, attrs)
     job.files["exr_isotropic"] = name
     names.append(name)

@@ -114,6 +114,6 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
 
 
 def _file_is_spectral(path: Path) -> bool:
-    from brdfx.materials import load_measurement
+    from brdfx.materials import load as load_material
 
-    return load_measurement(str(path)).is_spectral
+    return load_material(str(path)).is_spectral

@@ -15,6 +15,7 @@ import brdfx.model.abc as abc_model
 import brdfx.artifact.document as artifact
 import brdfx.materials.loew2012 as published
 import brdfx.artifact.runtime as runtime
+from brdfx.artifact.format import SCHEMA_VERSION
 from brdfx.errors import BrdfxError, InputError, InvalidArtifactError
 
 FIXTURES = Path(__file__).parent / "fixtures" / "artifacts"
@@ -75,7 +76,7 @@ def test_write_and_load_abc_artifact(abc_dir):
     assert sorted(p.name for p in abc_dir.iterdir()) == ["artifact.json", "model.onnx"]
     assert not [p for p in abc_dir.parent.iterdir() if p.name.startswith(".")]  # no temp dirs left
     doc = art.document
-    assert doc["schema_version"] == artifact.SCHEMA_VERSION and doc["id"].startswith("sha256:")
+    assert doc["schema_version"] == SCHEMA_VERSION and doc["id"].startswith("sha256:")
     assert doc["signature"]["inputs"] == [{"name": "wi", "dtype": "float32", "shape": ["N", 3]},
                                           {"name": "wo", "dtype": "float32", "shape": ["N", 3]}]
     assert doc["signature"]["outputs"] == [{"name": "f", "dtype": "float32", "shape": ["N", 3]}]

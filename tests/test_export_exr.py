@@ -13,9 +13,9 @@ import OpenEXR
 from brdfx.model.abc import ABCParameters, evaluate, evaluate_inplane
 from brdfx.artifact.document import write_abc_artifact
 from brdfx.converters import export
-from brdfx.converters.exr import channel_name, isotropic_axes, rusinkiewicz_directions
+from brdfx.converters.exr import PHI_D_DEG, channel_name, isotropic_axes
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM
-from brdfx.materials.merl_nbrdf import half_diff_vectors
+from brdfx.model.geometry import directions_from_half_diff, half_diff_vectors
 from brdfx.artifact.runtime import load
 
 WL = DEFAULT_WAVELENGTHS_NM
@@ -84,10 +84,10 @@ def test_rgb_preview_is_eq2_of_the_spectrum(exported):
     np.testing.assert_allclose([ch["R"][70, 75], ch["G"][70, 75], ch["B"][70, 75]], rgb, rtol=1e-5)
 
 
-def test_rusinkiewicz_directions_invert_merls_half_diff():
+def test_half_diff_directions_invert_merls_half_diff():
     th = np.array([0.0, 5.0, 30.0, 60.0])
     td = np.array([10.0, 45.0, 20.0, 5.0])
-    wi, wo = rusinkiewicz_directions(th, td, phi_d_deg=90.0)
+    wi, wo = directions_from_half_diff(np.radians(th), np.radians(td), np.radians(PHI_D_DEG))
     h, d = half_diff_vectors(wi, wo)
     np.testing.assert_allclose(np.degrees(np.arccos(h[:, 2])), th, atol=1e-9)
     np.testing.assert_allclose(np.degrees(np.arccos(d[:, 2])), td, atol=1e-9)
@@ -105,7 +105,7 @@ def test_isotropic_table_matches_the_model_at_its_axes(exported):
     assert th[1] == pytest.approx(90.0 / 8100.0)
     model = load(art)
     for j, i, w in [(0, 0, 550.0), (3, 20, 400.0), (30, 40, 700.0), (89, 5, 620.0)]:
-        wi, wo = rusinkiewicz_directions(th[j:j + 1], td[i:i + 1])
+        wi, wo = directions_from_half_diff(np.radians(th[j:j + 1]), np.radians(td[i:i + 1]), np.radians(PHI_D_DEG))
         want = model.evaluate_directions(wi, wo, [w])[0, 0]
         assert ch[channel_name(w)][j, i] == pytest.approx(want, rel=1e-6)
         band = list(WL).index(w)

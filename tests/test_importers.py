@@ -167,7 +167,7 @@ def test_dispatch_reads_meas_documents_by_extension_and_content(tmp_path):
     assert read_measurement(m.save(tmp_path / "a.meas")) == m
     (tmp_path / "a.json").write_text((tmp_path / "a.meas").read_text())
     assert read_measurement(tmp_path / "a.json") == m
-    assert catalogue.load_measurement(str(tmp_path / "a.csv")) == m
+    assert catalogue.load(str(tmp_path / "a.csv")) == m
 
 
 def best_time(fn, repeat=3):
@@ -259,7 +259,7 @@ def test_bad_input_is_one_line_naming_file_and_problem(tmp_path, case):
     text = str(err.value)
     assert str(path) in text and message in text and "\n" not in text and isinstance(err.value, InputError)
     with pytest.raises(BrdfxError, match=f"{case}.csv"):
-        catalogue.load_measurement(str(path))
+        catalogue.load(str(path))
 
 
 def test_format_readers_refuse_the_other_layout(tmp_path):

@@ -130,11 +130,11 @@ def test_train_command_writes_a_valid_artifact_figures_and_json(tmp_path, capsys
     assert set(s["glossy_by_wavelength"]) == {f"{w:g}" for w in LAM}
     assert s["glossy_matrix"]["theta_i_deg"] == list(mlp.TABLE2_TEST_INCIDENT_DEG)
     # the Fig. 11 matrix entries are Eq. 5 recomputed here from the artifact itself
-    from brdfx.materials import load_measurement
+    from brdfx.materials import load as load_material
     from brdfx.model.metrics import relative_rmse
     from brdfx.model.plans import glossy_mask
 
-    m = load_measurement("gold")
+    m = load_material("gold")
     rows = (m.theta_i == -50) & glossy_mask(m.theta_i, m.theta_r)
     pred = load(out / "gold-mlp.brdfx").evaluate_inplane(m.theta_i[rows], m.theta_r[rows], np.full(rows.sum(), 500.0))
     k = list(LAM).index(500.0)

@@ -10,6 +10,7 @@ import brdfx.materials as catalogue
 
 import brdfx.materials.merl_nbrdf as merl
 import brdfx.measurement.merl_binary as mb
+from brdfx.model.geometry import directions_from_half_diff, half_diff_angles
 from brdfx.errors import BrdfxError
 from brdfx.model.geometry import inplane_directions
 from brdfx.measurement.readers import read_measurement
@@ -76,10 +77,10 @@ def test_index_mapping_edges():
 def test_bin_centres_round_trip_exactly():
     th, td, pd = mb.bin_centres()
     TH, TD, PD = np.meshgrid(th, td, pd, indexing="ij")
-    l, v = mb.directions_from_half_diff(TH.reshape(-1), TD.reshape(-1), PD.reshape(-1))
+    l, v = directions_from_half_diff(TH.reshape(-1), TD.reshape(-1), PD.reshape(-1))
     np.testing.assert_allclose(np.linalg.norm(l, axis=1), 1.0, atol=1e-14)
     np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0, atol=1e-14)
-    back = mb.half_diff_angles(l, v)
+    back = half_diff_angles(l, v)
     got = mb.bin_indices(*back)
     want = np.meshgrid(np.arange(90), np.arange(90), np.arange(180), indexing="ij")
     for g, w in zip(got, want):
@@ -99,9 +100,9 @@ def test_written_table_holds_the_function_at_bin_centres(gold_file, gold_table):
     l[:, 2], v[:, 2] = np.abs(l[:, 2]), np.abs(v[:, 2])
     l /= np.linalg.norm(l, axis=1, keepdims=True)
     v /= np.linalg.norm(v, axis=1, keepdims=True)
-    i, j, k = mb.bin_indices(*mb.half_diff_angles(l, v))
+    i, j, k = mb.bin_indices(*half_diff_angles(l, v))
     th, td, pd = mb.bin_centres()
-    lc, vc = mb.directions_from_half_diff(th[i], td[j], pd[k])
+    lc, vc = directions_from_half_diff(th[i], td[j], pd[k])
     got = gold_table.evaluate(l, v)
     ok = np.isfinite(got).all(axis=1)
     assert ok.mean() > 0.7
@@ -124,7 +125,7 @@ def test_inplane_query_matches_the_network_within_quantisation(gold_file, gold_t
     assert prov["source"] == "imported" and prov["format"] == "merl-binary"
     assert prov["file"] == f"{MATERIAL}.binary" and prov["plan"] == "DS1" and m.name == MATERIAL
     assert "Section 3.2" in prov["processing"][0] and "1.15/1500" in prov["processing"][1]
-    assert read_measurement(gold_file) == m == catalogue.load_measurement(str(gold_file))
+    assert read_measurement(gold_file) == m == catalogue.load(str(gold_file))
     assert len(gold_table.inplane_measurement("DS3")) == 53
 
 
@@ -155,7 +156,7 @@ def test_bad_merl_files(tmp_path, content, message):
         mb.read_merl_binary(path)
     assert str(path) in str(err.value) and message in str(err.value) and "\n" not in str(err.value)
     with pytest.raises(BrdfxError, match="bad.binary"):
-        catalogue.load_measurement(str(path))
+        catalogue.load(str(path))
 
 
 def test_nan_in_table_is_refused(tmp_path):

@@ -10,7 +10,7 @@ import torch
 
 import brdfx.fitting.mlp as mlp
 from brdfx.model.abc import ABCParameters, evaluate_inplane
-from brdfx.artifact.document import IR_VERSION, OPSET
+from brdfx.artifact.format import IR_VERSION, OPSET
 from brdfx.cli.main import main
 from brdfx.errors import BrdfxError
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names

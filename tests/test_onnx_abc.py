@@ -11,7 +11,8 @@ import pytest
 import brdfx.model.abc as abc_model
 
 import brdfx.materials.loew2012 as published
-from brdfx.artifact.document import IR_VERSION, OPSET, abc_float64
+from brdfx.artifact.format import IR_VERSION, OPSET
+from brdfx.artifact.document import abc_float64
 from brdfx.artifact.onnx_abc import build_abc_graph
 
 ROOT = Path(__file__).resolve().parents[1]

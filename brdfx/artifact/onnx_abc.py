@@ -1,6 +1,6 @@
 """The ABC model (Eq. 3 with Eqs. 8-10) as an ONNX graph, built with ``onnx.helper``.
 
-One float32 graph per parameter set, dynamic batch ``N``, opset :data:`brdfx.artifact.document.OPSET`:
+One float32 graph per parameter set, dynamic batch ``N``, opset :data:`brdfx.artifact.format.OPSET`:
 
 * RGB (kind ``abc``): inputs ``wi``, ``wo`` [N, 3] (unit vectors, shading frame, z = normal, ``wi``
   toward the light), output ``f`` [N, 3] in 1/sr.
@@ -114,7 +114,7 @@ def _lobe_scale(params: ABCParameters) -> float:
 
 
 def _model(g: _Graph, inputs: list, output: onnx.ValueInfoProto, doc: str) -> onnx.ModelProto:
-    from brdfx.artifact.document import IR_VERSION, OPSET
+    from brdfx.artifact.format import IR_VERSION, OPSET
 
     graph = helper.make_graph(g.nodes, "abc_brdf", inputs, [output], initializer=g.initializers, doc_string=doc)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="brdfx",

@@ -48,7 +48,9 @@ def check_graph(artifact) -> list[str]:
     """ONNX-level checks of a loaded artifact; returns the names of the checks passed."""
     import onnx
 
-    from brdfx.artifact.document import OPSET, metadata_of
+    from brdfx.artifact.format import OPSET
+
+    from brdfx.artifact.document import metadata_of
     from brdfx.artifact.document import parse_onnx
 
     source = str(artifact.path)
@@ -155,7 +157,7 @@ def validate_measurement(path: Path) -> Report:
 
 def artifact_root(path: str | Path) -> Path:
     """``path``, or its folder when it names ``artifact.json``/``model.onnx`` inside an artifact."""
-    from brdfx.artifact.document import DOCUMENT_FILE, MODEL_FILE
+    from brdfx.artifact.format import DOCUMENT_FILE, MODEL_FILE
 
     path = Path(path)
     if path.name in (DOCUMENT_FILE, MODEL_FILE) and (path.parent / DOCUMENT_FILE).exists():

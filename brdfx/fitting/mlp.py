@@ -376,11 +376,11 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
 def export_onnx(network) -> bytes:
     """ONNX bytes of ``network`` with the in-plane signature: inputs ``theta_i_deg``, ``theta_r_deg``,
     ``wavelength_nm`` float32 [N] (dynamic N), output ``f`` float32 [N, 1]; normalisation and exp
-    inside the graph; opset and IR version pinned to :data:`brdfx.artifact.document.OPSET` / ``IR_VERSION``."""
+    inside the graph; opset and IR version pinned to :data:`brdfx.artifact.format.OPSET` / ``IR_VERSION``."""
     import torch
     import onnx
 
-    from brdfx.artifact.document import IR_VERSION, OPSET
+    from brdfx.artifact.format import IR_VERSION, OPSET
 
     example = tuple(torch.tensor([0.0, 10.0, -30.0], dtype=torch.float32) + d for d in (0.0, 5.0, 500.0))
     batch = torch.export.Dim("N", min=1)

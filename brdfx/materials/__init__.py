@@ -15,55 +15,49 @@ CSV, MERL ``.binary``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 from brdfx.errors import InputError
+from brdfx.materials import loew2012, merl_nbrdf, simulated
+from brdfx.materials.info import MaterialInfo
+from brdfx.measurement.core import Measurement
+from brdfx.measurement.readers import read_measurement
+from brdfx.model.abc import ABCParameters
 
-SIMULATED = ("gold", "gonio", "cn", "mag")
+SIMULATED = simulated.MATERIALS
 
-
-@dataclass(frozen=True)
-class MaterialInfo:
-    name: str
-    kind: str  # "measurement" or "parameters"
-    description: str
-    source: str
+__all__ = ["MaterialInfo", "SIMULATED", "list_materials", "load", "load_parameters"]
 
 
 def list_materials() -> list[MaterialInfo]:
     """Every built-in material with a one-line description and its source."""
-    import brdfx.materials.merl_nbrdf as merl
-    import brdfx.materials.loew2012 as published
-    import brdfx.materials.simulated as simulated
-
-    return simulated.catalogue() + merl.catalogue() + published.catalogue()
+    return simulated.catalogue() + merl_nbrdf.catalogue() + loew2012.catalogue()
 
 
-def load_measurement(arg: str):
-    """A :class:`~brdfx.measurement.core.Measurement` for a built-in material name or a measurement file."""
+def load(arg: str) -> Measurement:
+    """The :class:`~brdfx.measurement.core.Measurement` of a built-in material name or a measurement file.
+
+    Examples
+    --------
+    >>> import brdfx
+    >>> m = brdfx.materials.load("gold")
+    >>> len(m), m.channels[0], m.provenance["simulated"]
+    (909, '400', True)
+    """
     if arg in SIMULATED:
-        from brdfx.materials.simulated import simulate
-
-        return simulate(arg)
+        return simulated.simulate(arg)
     if arg.startswith("merl/"):
-        from brdfx.materials.merl_nbrdf import inplane_measurement
-
-        return inplane_measurement(arg.split("/", 1)[1])
+        return merl_nbrdf.inplane_measurement(arg.split("/", 1)[1])
     if arg.startswith("loew2012/"):
         raise InputError(f"{arg} is a published parameter set, not a measurement "
                          f"(use 'brdfx export {arg} --format artifact', or fit merl/{arg.split('/', 1)[1]})")
     if Path(arg).exists() or Path(arg).suffix:
-        from brdfx.measurement.readers import read_measurement
-
         return read_measurement(arg)
     raise InputError(f"unknown material {arg!r} (see 'brdfx materials'; or give a measurement file)")
 
 
-def load_parameters(arg: str):
+def load_parameters(arg: str) -> ABCParameters:
     """Published ABC parameters for ``loew2012/<name>``."""
     if not arg.startswith("loew2012/"):
         raise InputError(f"{arg!r} is not a published parameter set (loew2012/<name>)")
-    from brdfx.materials.loew2012 import loew2012_parameters
-
-    return loew2012_parameters(arg.split("/", 1)[1])
+    return loew2012.loew2012_parameters(arg.split("/", 1)[1])

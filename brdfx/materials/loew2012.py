@@ -12,6 +12,7 @@ from importlib import resources
 
 from brdfx.model.abc import ABCParameters
 from brdfx.errors import InputError
+from brdfx.materials.info import MaterialInfo
 
 CITATION = ("Löw, Kronander, Ynnerman, Unger, 'BRDF models for accurate and efficient rendering of glossy "
             "surfaces', ACM TOG 31 (2012); parameters by J. Kronander, via github.com/jdupuy/dj_brdf "
@@ -43,7 +44,5 @@ def loew2012_parameters(name: str) -> ABCParameters:
 
 
 def catalogue():
-    from brdfx.materials import MaterialInfo
-
     return [MaterialInfo(f"loew2012/{n}", "parameters", f"published ABC fit of MERL {n} (loew2012 convention)",
                          CITATION) for n in material_names()]

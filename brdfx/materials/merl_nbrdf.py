@@ -19,6 +19,8 @@ from importlib import resources
 import numpy as np
 
 from brdfx.errors import InputError
+from brdfx.model.geometry import half_diff_vectors
+from brdfx.materials.info import MaterialInfo
 
 CITATION = ("Sztrajman, Rainer, Ritschel, Weyrich, 'Neural BRDF Representation and Importance Sampling', "
             "CGF 40(6) 2021 (github.com/asztr/Neural-BRDF, MIT), fitted to the MERL BRDF database "
@@ -34,23 +36,6 @@ def _weights() -> dict[str, np.ndarray]:
 
 def material_names() -> list[str]:
     return [str(n) for n in _weights()["materials"]]
-
-
-def half_diff_vectors(l: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rusinkiewicz half vector h (rotated so phi_h = 0) and difference vector d = R_y(-th_h) R_z(-phi_h) l."""
-    l = np.asarray(l, dtype=np.float64)
-    h = l + np.asarray(v, dtype=np.float64)
-    h /= np.linalg.norm(h, axis=-1, keepdims=True)
-    th = np.arccos(np.clip(h[..., 2], -1.0, 1.0))
-    ph = np.arctan2(h[..., 1], h[..., 0])
-    cp, sp = np.cos(-ph), np.sin(-ph)
-    x1 = cp * l[..., 0] - sp * l[..., 1]
-    y1 = sp * l[..., 0] + cp * l[..., 1]
-    z1 = l[..., 2]
-    ct, st = np.cos(-th), np.sin(-th)
-    d = np.stack([ct * x1 + st * z1, y1, -st * x1 + ct * z1], axis=-1)
-    hr = np.stack([np.sin(th), np.zeros_like(th), np.cos(th)], axis=-1)
-    return hr, d
 
 
 def nbrdf_evaluate(name: str, l: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -86,7 +71,5 @@ def inplane_measurement(name: str, plan: str = "DS1"):
 
 
 def catalogue():
-    from brdfx.materials import MaterialInfo
-
     return [MaterialInfo(f"merl/{n}", "measurement", f"MERL {n}, in-plane RGB from its Neural-BRDF network",
                          CITATION) for n in material_names()]

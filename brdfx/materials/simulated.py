@@ -57,6 +57,7 @@ import numpy as np
 
 from brdfx.model.abc import fresnel
 from brdfx.errors import InputError
+from brdfx.materials.info import MaterialInfo
 from brdfx.model.geometry import half_vector_terms, inplane_directions
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
 
@@ -390,6 +391,4 @@ simulate.cache_clear = _simulate.cache_clear
 
 def catalogue() -> list:
     """The four simulated materials as :class:`brdfx.materials.MaterialInfo` entries."""
-    from brdfx.materials import MaterialInfo
-
     return [MaterialInfo(n, "measurement", _DESCRIPTIONS[n], _SOURCES[n]) for n in MATERIALS]

@@ -14,7 +14,7 @@ with the index mapping of MERL's reference reader ``BRDFRead.cpp`` (each index t
 
 A stored value times the channel's scale (R 1/1500, G 1.15/1500, B 1.66/1500) is the BRDF in 1/sr;
 a negative stored value means "no data" (NaN in a :class:`MerlTable`). The half/difference
-decomposition is :func:`brdfx.materials.merl_nbrdf.half_diff_vectors` (the same rotations as ``BRDFRead.cpp``).
+decomposition is :func:`brdfx.model.geometry.half_diff_vectors` (the same rotations as ``BRDFRead.cpp``).
 
 :func:`write_merl_binary` tabulates a function of (l, v) at the bin centres, the inverse of the index
 mapping at the middle of each index interval (so reading a bin centre back hits its own bin exactly);
@@ -32,7 +32,7 @@ import numpy as np
 
 from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_bytes
-from brdfx.materials.merl_nbrdf import half_diff_vectors
+from brdfx.model.geometry import directions_from_half_diff, half_diff_angles
 
 RES_THETA_H = 90
 RES_THETA_D = 90
@@ -45,15 +45,6 @@ NO_DATA = -1.0
 FORMAT = "merl-binary"
 CITATION = ("Matusik, Pfister, Brand, McMillan, 'A Data-Driven Reflectance Model', ACM TOG 22(3) 2003 "
             "(MERL BRDF database, table layout of BRDFRead.cpp)")
-
-
-def half_diff_angles(l: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rusinkiewicz (theta_h, theta_d, phi_d) in radians of light/view directions [N, 3], phi_d in (-pi, pi]."""
-    h, d = half_diff_vectors(l, v)
-    theta_h = np.arctan2(h[..., 0], h[..., 2])  # h = (sin theta_h, 0, cos theta_h)
-    theta_d = np.arctan2(np.hypot(d[..., 0], d[..., 1]), d[..., 2])
-    phi_d = np.arctan2(d[..., 1], d[..., 0])
-    return theta_h, theta_d, phi_d
 
 
 def bin_indices(theta_h: np.ndarray, theta_d: np.ndarray, phi_d: np.ndarray
@@ -74,22 +65,6 @@ def bin_centres() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     theta_d = (np.arange(RES_THETA_D) + 0.5) / RES_THETA_D * (np.pi / 2)
     phi_d = (np.arange(RES_PHI_D) + 0.5) / RES_PHI_D * np.pi
     return theta_h, theta_d, phi_d
-
-
-def directions_from_half_diff(theta_h: np.ndarray, theta_d: np.ndarray, phi_d: np.ndarray
-                              ) -> tuple[np.ndarray, np.ndarray]:
-    """Light and view directions [N, 3] for half/difference angles (radians), with phi_h = 0.
-
-    d = (sin theta_d cos phi_d, sin theta_d sin phi_d, cos theta_d), l = R_y(theta_h) d, and v is l
-    mirrored about h = (sin theta_h, 0, cos theta_h): the inverse of :func:`half_diff_angles`.
-    """
-    th, td, pd = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64) for a in (theta_h, theta_d, phi_d)))
-    dx, dy, dz = np.sin(td) * np.cos(pd), np.sin(td) * np.sin(pd), np.cos(td)
-    ct, st = np.cos(th), np.sin(th)
-    l = np.stack([ct * dx + st * dz, dy, -st * dx + ct * dz], axis=-1)
-    h = np.stack([st, np.zeros_like(st), ct], axis=-1)
-    v = 2.0 * np.sum(l * h, axis=-1, keepdims=True) * h - l
-    return l, v
 
 
 @dataclass(frozen=True)

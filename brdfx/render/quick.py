@@ -118,10 +118,9 @@ def _evaluate_rgb(model, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
     if "wavelength_nm" not in model.input_names:
         return np.concatenate([model.evaluate_directions(wi[k:k + CHUNK], wo[k:k + CHUNK]).astype(np.float64)
                                for k in range(0, len(wi), CHUNK)])
-    from brdfx.converters.exr import model_wavelengths
     from brdfx.pipeline import srgb_matrix
 
-    wl = model_wavelengths(model.artifact)
+    wl = model.artifact.band_wavelengths_nm
     M = srgb_matrix(wl)
     step = max(1, CHUNK // len(wl))
     out = []

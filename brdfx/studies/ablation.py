@@ -81,7 +81,7 @@ def _published_for(material: str) -> ABCParameters | None:
 def ablation(materials: list[str], plans: tuple[str, ...] = BUILTIN_PLANS, *,
              convention: str = "chitnis2024", progress=True) -> list[MaterialStudy]:
     """Fit each plan to each material and evaluate every fit on all the material's samples."""
-    from brdfx.materials import load_measurement
+    from brdfx.materials import load as load_material
 
     if not materials:
         raise InputError("study ablation: name at least one material")
@@ -90,7 +90,7 @@ def ablation(materials: list[str], plans: tuple[str, ...] = BUILTIN_PLANS, *,
     done = 0
     out = []
     for material in materials:
-        measurement = load_measurement(material).to_rgb()
+        measurement = load_material(material).to_rgb()
         fits = []
         for plan in plans:
             with naming(material if Path(material).exists() else None):

@@ -72,13 +72,13 @@ def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
-    from brdfx.materials import load_measurement
+    from brdfx.materials import load as load_material
     from brdfx.errors import InputError, naming
     from brdfx.fitting.abc import fit_abc
     from brdfx.model.plans import get_plan
 
     plan = get_plan(args.plan) if args.plan else None
-    measurement = load_measurement(args.material)
+    measurement = load_material(args.material)
     with naming(args.material if Path(args.material).exists() else None):
         result = fit_abc(measurement, plan, convention=args.convention, spectral=args.spectral)
     doc = result.to_dict()

@@ -80,9 +80,9 @@ def run(args: argparse.Namespace) -> int:
         summary = [f"{path}: acquisition journal of {output}, {done} of {len(h['pairs']) + 2} readings "
                    f"(plan {h['plan']}, device {h['device']}, serial {h['serial_number']}), {status}"]
     else:
-        from brdfx.materials import load_measurement
+        from brdfx.materials import load as load_material
 
-        m = load_measurement(str(path))
+        m = load_material(str(path))
         provenance = m.provenance
         channels = (f"{len(m.channels)} wavelengths {m.wavelengths_nm[0]:g}-{m.wavelengths_nm[-1]:g} nm"
                     if m.is_spectral else "RGB")

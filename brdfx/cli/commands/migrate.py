@@ -11,7 +11,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from brdfx.artifact.document import SCHEMA_VERSION, migrate_artifact
+    from brdfx.artifact.format import SCHEMA_VERSION
+    from brdfx.artifact.document import migrate_artifact
 
     out = migrate_artifact(args.old, args.output)
     print(f"wrote {out} (schema {SCHEMA_VERSION})")

@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
 
     import brdfx.studies.figures as figs
     from brdfx.artifact.document import write_abc_artifact, write_artifact
-    from brdfx.materials import load_measurement
+    from brdfx.materials import load as load_material
     from brdfx.errors import naming
     from brdfx.fileio import atomic_write_text, check_folder_writable, write_folder
     from brdfx.fitting.mlp import TrainingConfig, require_spectral, table2_split, train_mlp
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
 
     config = TrainingConfig(gamma=args.gamma, gamma_unit=args.gamma_unit, epochs=args.epochs, seed=args.seed,
                             batch_size=args.batch_size)
-    m = load_measurement(args.material)
+    m = load_material(args.material)
     source = args.material if Path(args.material).exists() else None
     with naming(source):
         require_spectral(m)
