@@ -1,32 +1,68 @@
-"""The artifacts ``brdfx export`` and ``brdfx render`` make from a material name, cached on disk.
+"""Measurement -> fitted model -> artifact, for a material name or file, with an on-disk cache.
 
 A built-in material (``gold``, ``merl/<n>``, ...) or a measurement file is fitted with the ABC model
-(:func:`brdfx.fitting.abc.fit_abc`, Eq. 4 on all its samples; RGB by Eq. 2, or per band for the spectral ABC);
-a published set (``loew2012/<n>``) is used as it is. The resulting artifact
-(:func:`brdfx.artifact.document.write_abc_artifact`) is kept under ``$BRDFX_CACHE`` (default
-``~/.cache/brdfx``) in ``artifacts/<key>.brdfx``, keyed by material, model kind, plan and brdfx version
-(and the content hash of a file), so a second export skips the fit. A cached artifact is loaded and
-checked like any other (:func:`brdfx.artifact.document.load_artifact`); one that does not load is rebuilt. The
-measurement's provenance is carried into the artifact unchanged.
+(:func:`brdfx.fitting.abc.fit_abc`, Eq. 4 on all its samples; RGB by Eq. 2, or per band for the spectral
+ABC); a published set (``loew2012/<n>``) is used as it is. The artifact
+(:func:`brdfx.artifact.document.write_abc_artifact`) carries the measurement's provenance unchanged.
+
+The cache lives in :func:`cache_root` (``$BRDFX_CACHE``, else ``platformdirs.user_cache_dir("brdfx")``).
+An entry's key covers everything the artifact depends on: the material name, or the SHA-256 of a file's
+content; every option (model kind, plan); and :data:`FIT_VERSION`, a hash of the source code and data
+that compute it, so a change to the fitting code, a reader or a built-in material never serves an old
+fit. A cached artifact is loaded and checked like any other; one that does not load is rebuilt.
+Progress and cache events go to the ``brdfx.pipeline`` logger.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
+import logging
 import os
 import re
-import sys
+from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+import platformdirs
+
+from brdfx import __version__
+from brdfx.artifact.document import Artifact, load_artifact, write_abc_artifact
+from brdfx.artifact.format import DOCUMENT_FILE
 from brdfx.errors import BrdfxError, InputError
+from brdfx.fileio import atomic_write_text
+from brdfx.fitting.abc import fit_abc
+from brdfx.materials import SIMULATED, load as load_material, load_parameters
+from brdfx.materials.loew2012 import CITATION as LOEW2012_CITATION
+from brdfx.model.colour import spectral_to_linear_srgb
+
+log = logging.getLogger(__name__)
 
 DEFAULT_PLAN = None
 """Fit every sample of the measurement (the built-in materials are on DS1's pairs)."""
 
+_PACKAGE = Path(__file__).resolve().parent
+_FIT_SOURCES = ("model", "measurement", "materials", "fitting/abc.py", "artifact", "data", "pipeline.py")
+
+
+@lru_cache(maxsize=1)
+def _fit_version() -> str:
+    digest = hashlib.sha256(__version__.encode())
+    for part in _FIT_SOURCES:
+        root = _PACKAGE / part
+        for f in sorted(root.rglob("*") if root.is_dir() else [root]):
+            if f.is_file() and f.suffix in (".py", ".csv", ".npz", ".json"):
+                digest.update(f.relative_to(_PACKAGE).as_posix().encode() + b"\0" + f.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+FIT_VERSION = _fit_version()
+"""Hash of brdfx's version and of the code and data a cached artifact depends on (part of every key)."""
+
 
 def cache_root() -> Path:
-    """``$BRDFX_CACHE`` or ``~/.cache/brdfx``."""
-    return Path(os.environ.get("BRDFX_CACHE") or Path.home() / ".cache" / "brdfx")
+    """``$BRDFX_CACHE``, else the platform's user cache folder for brdfx."""
+    return Path(os.environ.get("BRDFX_CACHE") or platformdirs.user_cache_dir("brdfx"))
 
 
 def material_stem(material: str) -> str:
@@ -35,16 +71,12 @@ def material_stem(material: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "material"
 
 
-def _key(material: str, kind: str, plan: str | None) -> str:
-    from brdfx import __version__
-
-    parts = [material_stem(material), kind, plan or "all", f"brdfx{__version__}"]
+def cache_key(material: str, kind: str, plan: str | None) -> str:
+    """The cache entry name of ``material`` fitted as ``kind`` on ``plan``: readable stem + content hash."""
     path = Path(material)
-    if path.is_file():
-        parts.append(hashlib.sha256(path.read_bytes()).hexdigest()[:16])
-    elif "/" in material:
-        parts.insert(0, material.split("/", 1)[0])
-    return "-".join(parts)
+    source = {"file_sha256": hashlib.sha256(path.read_bytes()).hexdigest()} if path.is_file() else {"name": material}
+    key = json.dumps({**source, "kind": kind, "plan": plan, "fit_version": FIT_VERSION}, sort_keys=True)
+    return f"{material_stem(material)}-{kind}-{hashlib.sha256(key.encode()).hexdigest()[:20]}"
 
 
 def is_published(material: str) -> bool:
@@ -57,9 +89,6 @@ def names_an_artifact(arg: str) -> bool:
     A folder counts unless it lacks ``artifact.json`` and ``arg`` is also a built-in name (so a folder
     called ``gold`` in the working directory does not hide the built-in material).
     """
-    from brdfx.artifact.format import DOCUMENT_FILE
-    from brdfx.materials import SIMULATED
-
     path = Path(arg)
     if not path.is_dir():
         return False
@@ -67,26 +96,22 @@ def names_an_artifact(arg: str) -> bool:
     return (path / DOCUMENT_FILE).exists() or not builtin
 
 
-def material_artifact(material: str, *, spectral: bool = False, plan: str | None = DEFAULT_PLAN):
+def material_artifact(material: str, *, spectral: bool = False, plan: str | None = DEFAULT_PLAN) -> Artifact:
     """The (cached) ABC artifact of ``material``: RGB (kind ``abc``) or per band (``spectral-abc``)."""
-    from brdfx.artifact.document import load_artifact
-
     kind = "spectral-abc" if spectral else "abc"
-    path = cache_root() / "artifacts" / f"{_key(material, kind, plan)}.brdfx"
+    path = cache_root() / "artifacts" / f"{cache_key(material, kind, plan)}.brdfx"
     if path.is_dir():
         cached = _load_cached(path)
         if cached is not None:
             return cached
-        print(f"brdfx: cached {path} does not load; rebuilding it", file=sys.stderr)
+        log.warning("cached %s does not load; rebuilding it", path)
     _build(material, path, spectral=spectral, plan=plan)
     return load_artifact(path)
 
 
-def _load_cached(path: Path):
+def _load_cached(path: Path) -> Artifact | None:
     """A cached artifact, loaded and checked like any other (schema, hashes, metadata); None when it does
     not load (damaged, or written by an older state of brdfx), so it is rebuilt."""
-    from brdfx.artifact.document import load_artifact
-
     try:
         return load_artifact(path)
     except (BrdfxError, OSError):
@@ -94,45 +119,32 @@ def _load_cached(path: Path):
 
 
 def _build(material: str, path: Path, *, spectral: bool, plan: str | None) -> None:
-    from brdfx.artifact.document import write_abc_artifact
-    from brdfx.materials import load as load_material, load_parameters
-
     stem = material_stem(material)
     if is_published(material):
         if spectral:
             raise InputError(f"{material}: a published RGB parameter set has no spectral data")
-        from brdfx.materials.loew2012 import CITATION
-
-        params = load_parameters(material)
-        write_abc_artifact(params, path, name=stem, metrics={},
-                           provenance={"source": "published", "citation": CITATION})
+        write_abc_artifact(load_parameters(material), path, name=stem, metrics={},
+                           provenance={"source": "published", "citation": LOEW2012_CITATION})
         return
-    from brdfx.fitting.abc import fit_abc
-
     measurement = load_material(material)
     if spectral and not measurement.is_spectral:
         raise InputError(f"{material}: has no spectral data (RGB measurement); a spectral export needs a spectral "
                          f"measurement (gold, gonio, cn, mag, or a spectral file)")
     what = "spectral ABC (per band)" if spectral else "ABC (RGB, Eq. 2)"
     on = f"the {plan} pairs" if plan else f"all {len(measurement)} samples"
-    print(f"brdfx: fitting the {what} model to {material} on {on} (cached in {path.parent})", file=sys.stderr)
+    log.info("fitting the %s model to %s on %s (cached in %s)", what, material, on, path.parent)
     fit = fit_abc(measurement, plan, spectral=spectral)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_abc_artifact(fit.parameters, path, name=stem, metrics=fit.metrics, provenance=measurement.provenance)
 
 
 def memo(kind: str, key: str, compute) -> dict:
-    """A JSON-able result of ``compute()`` kept under ``derived/`` (keyed by ``kind``, ``key``, brdfx version).
+    """A JSON-able result of ``compute()`` kept under ``derived/`` (keyed by ``kind``, ``key`` and the code).
 
     Used for what a warm export would otherwise recompute or import heavy libraries for: preview-lobe
     fits of an artifact (keyed by its id) and the Eq. 2 matrix of a wavelength grid.
     """
-    import json
-
-    from brdfx import __version__
-    from brdfx.fileio import atomic_write_text
-
-    digest = hashlib.sha256(f"{kind}\n{key}\n{__version__}".encode()).hexdigest()[:24]
+    digest = hashlib.sha256(f"{kind}\n{key}\n{_code_version()}".encode()).hexdigest()[:24]
     path = cache_root() / "derived" / f"{kind}-{digest}.json"
     try:
         return json.loads(path.read_text(encoding="utf-8"))
@@ -147,17 +159,28 @@ def memo(kind: str, key: str, compute) -> dict:
     return value
 
 
-def srgb_matrix(wavelengths_nm) -> "np.ndarray":
+def srgb_matrix(wavelengths_nm) -> np.ndarray:
     """[L, 3] with linear sRGB = f @ M for spectra f on ``wavelengths_nm`` (cached).
 
     Eq. 2 followed by XYZ -> sRGB is linear in f, so M is :func:`brdfx.model.colour.spectral_to_linear_srgb`
     of the unit spectra; caching it spares a warm export the import of colour-science.
     """
-    import numpy as np
-
-    from brdfx.model.colour import spectral_to_linear_srgb
-
     wl = np.asarray(wavelengths_nm, dtype=np.float64)
     key = ",".join(repr(float(w)) for w in wl)
     value = memo("srgb-A", key, lambda: {"matrix": spectral_to_linear_srgb(np.eye(len(wl)), wl).tolist()})
     return np.asarray(value["matrix"], dtype=np.float64)
+
+
+@lru_cache(maxsize=1)
+def _code_version() -> str:
+    """Hash of every source file of brdfx and its converters: derived results (preview-lobe fits) depend
+    on code outside the fit."""
+    digest = hashlib.sha256(FIT_VERSION.encode())
+    for f in sorted(_PACKAGE.rglob("*.py")):
+        digest.update(f.read_bytes())
+    from brdfx import converters
+
+    for f in sorted(Path(converters.__file__).parent.rglob("*")):
+        if f.is_file() and f.suffix in (".py", ".glsl", ".mtlx"):
+            digest.update(f.read_bytes())
+    return digest.hexdigest()[:16]

@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import importlib
 import os
+import logging
 import shutil
-import sys
 import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -35,6 +35,8 @@ FORMATS: dict[str, str] = {
     "usd": "brdfx.converters.usd",
 }
 """Format name -> converter module, in writing order (a format comes after those it points at)."""
+
+log = logging.getLogger(__name__)
 
 ALL = "all"
 NEEDS_ABC = ("mtlx", "usd")
@@ -63,7 +65,7 @@ def plan_formats(requested: list[str], job) -> list[str]:
     """The formats to write, requirements included, in :data:`FORMATS` order.
 
     ``all`` means every format the source supports (EXR only with a spectral model, MaterialX and USD only
-    with an ABC model; skips are noted on stderr); a format asked for by name that the source cannot
+    with an ABC model; skips are logged as warnings); a format asked for by name that the source cannot
     supply is an error.
     """
     def supported(n: str) -> bool:
@@ -74,7 +76,7 @@ def plan_formats(requested: list[str], job) -> list[str]:
         wanted.update(n for n in FORMATS if supported(n))
         skipped = [n for n in FORMATS if not supported(n)]
         if skipped:
-            print(f"brdfx export: {job.name} supports no {', '.join(skipped)} export; skipping", file=sys.stderr)
+            log.warning("%s supports no %s export; skipping", job.name, ", ".join(skipped))
     wanted.update(n for n in requested if n != ALL)
     if "exr" in wanted:
         job.require_spectral()

@@ -24,12 +24,15 @@ the artifact id and the provenance (JSON).
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
 
 from brdfx.pipeline import srgb_matrix
 from brdfx.model.geometry import directions_from_half_diff
+
+log = logging.getLogger(__name__)
 
 REQUIRES: tuple[str, ...] = ("artifact",)
 LAYOUT_VERSION = "1.0"
@@ -113,8 +116,6 @@ def _common_attributes(artifact, table: str) -> dict:
 
 def write(job, staging: Path) -> list[str]:
     """Write the in-plane table and (direction-signature models) the isotropic table into ``staging``."""
-    import sys
-
     from brdfx.artifact.runtime import Model
 
     job.require_spectral()
@@ -131,7 +132,7 @@ def write(job, staging: Path) -> list[str]:
     job.files["exr_inplane"] = name
     names.append(name)
     if artifact.signature != "direction":
-        print(f"brdfx export: {artifact.name} has the in-plane signature; no isotropic table", file=sys.stderr)
+        log.warning("%s has the in-plane signature; no isotropic table", artifact.name)
         return names
     name = f"{job.stem}_isotropic.exr"
     attrs = _common_attributes(artifact, "isotropic")

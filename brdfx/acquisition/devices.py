@@ -15,6 +15,7 @@ Simulated devices take ``seed``, ``delay_scale`` (instrument timing; 0 = no wait
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TextIO
 
 from brdfx.errors import BrdfxError, DeviceError
 from brdfx.acquisition.instrument import Instrument
@@ -41,8 +42,13 @@ def _no_backend(spec: str) -> BrdfxError:
 
 
 def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, faults: list[str] | None = None,
-                    integration_time_us: int | None = None) -> Instrument:
-    """Open the instrument ``spec`` names (see the module docstring)."""
+                    integration_time_us: int | None = None,
+                    operator_streams: tuple[TextIO, TextIO] | None = None) -> Instrument:
+    """Open the instrument ``spec`` names (see the module docstring).
+
+    ``operator_streams`` (answers in, prompts out) serve a bench without motors (``ooi``), whose operator
+    sets each position at a prompt.
+    """
     import usb.core
 
     from brdfx.acquisition.virtual.usb_backend import Faults, VirtualUSBBackend
@@ -77,8 +83,10 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
         elif kind == "ooi":
             from brdfx.acquisition.ooi.driver import OOISpectrometer, OperatorStage
 
+            if operator_streams is None:
+                raise DeviceError(f"--device {spec}: a manual goniometer needs an operator (prompt streams)")
             spectrometer = OOISpectrometer.open(None, serial=rest or None, label=spec)
-            instrument = Instrument(goniometer=OperatorStage(), spectrometer=spectrometer)
+            instrument = Instrument(goniometer=OperatorStage(*operator_streams), spectrometer=spectrometer)
         elif kind == "gsp":
             from brdfx.acquisition.gsp.driver import GspInstrument
 

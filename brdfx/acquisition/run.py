@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import datetime as _dt
 import json
-import sys
+
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -115,11 +116,12 @@ def _read(instrument: Instrument, journal: Journal, resampler: BandResampler, re
 def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, device: str,
                     sample_id: str | None = None, operator: str | None = None, resume: bool = False,
                     overwrite: bool = False, wavelengths_nm: np.ndarray = DEFAULT_WAVELENGTHS_NM,
-                    progress: bool = True) -> RunResult:
+                    progress: Callable[[int, int], None] | None = None) -> RunResult:
     """Execute ``plan`` on ``instrument`` and save the Measurement atomically to ``output``.
 
     ``sample_id`` and ``operator`` of a resumed run come from the journal (given, they must match);
-    an existing ``output`` is replaced only with ``overwrite`` or ``resume``.
+    an existing ``output`` is replaced only with ``overwrite`` or ``resume``. ``progress(done, total)`` is
+    called once before the first reading of this session and after each reading.
     """
     output = Path(output)
     check_output(output, resume=resume, overwrite=overwrite)
@@ -141,25 +143,21 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
     done = (state.dark is not None) + (state.white is not None) + len(state.samples)
     start = time.perf_counter()
     taken = 0
-    bar = None
+    report = progress or (lambda done, total: None)
     try:
-        if progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=total, initial=done, unit="reading", desc=f"acquire {plan.name}", file=sys.stderr,
-                       dynamic_ncols=True, leave=False)
+        report(done, total)
         if state.dark is None:
             instrument.goniometer.select("dark")
             state.dark = _read(instrument, journal, resampler, {"type": "dark"})
             taken += 1
-            bar and bar.update()
+            report(done + taken, total)
         if state.white is None:
             instrument.goniometer.move_to(*WHITE_GEOMETRY_DEG)
             instrument.goniometer.select("white")
             state.white = _read(instrument, journal, resampler, {"type": "white", "theta_i": WHITE_GEOMETRY_DEG[0],
                                                                   "theta_r": WHITE_GEOMETRY_DEG[1]})
             taken += 1
-            bar and bar.update()
+            report(done + taken, total)
         if len(state.samples) < len(plan):
             instrument.goniometer.select("sample")
         for index in range(len(state.samples), len(plan)):
@@ -168,7 +166,7 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
             state.samples.append(_read(instrument, journal, resampler,
                                        {"type": "sample", "index": index, "theta_i": ti, "theta_r": tr}))
             taken += 1
-            bar and bar.update()
+            report(done + taken, total)
         if not state.complete:
             state.finished = _now()
             journal.append({"type": "end", "time": state.finished})
@@ -181,8 +179,6 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
         raise RunInterrupted(f"{exc} after {done} of {total} readings; journal {path} kept "
                              f"(continue with --resume)", done, total, cause=exc) from None
     finally:
-        if bar is not None:
-            bar.close()
         journal.close()
     measurement = measurement_from_journal(state, name=state.header["sample_id"] or output.stem,
                                            finished=state.finished or _now())

@@ -50,6 +50,27 @@ def _top_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _log_to_stderr(command: str) -> None:
+    """The library's log records (``brdfx.*`` loggers: fits run, formats skipped) as ``brdfx CMD: message``
+    lines on stderr; warnings get ``warning:``."""
+    import logging
+
+    class Line(logging.Formatter):
+        def format(self, record: logging.LogRecord) -> str:
+            level = "warning: " if record.levelno >= logging.WARNING else ""
+            return f"brdfx {command}: {level}{record.getMessage()}"
+
+    class Stderr(logging.StreamHandler):  # sys.stderr as it is at each record (tests swap it)
+        stream = property(lambda self: sys.stderr, lambda self, value: None)
+
+    handler = Stderr()
+    handler.setFormatter(Line())
+    logger = logging.getLogger("brdfx")
+    logger.handlers[:] = [handler]
+    logger.setLevel(logging.INFO)
+    logger.propagate = False
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``brdfx`` console script; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -64,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     from brdfx.cli.exit_codes import INTERRUPTED, exit_code
     from brdfx.errors import BrdfxError
 
+    _log_to_stderr(name)
     try:
         module = importlib.import_module(f"brdfx.cli.commands.{name}")
         parser = argparse.ArgumentParser(prog=f"brdfx {name}", description=COMMANDS[name])

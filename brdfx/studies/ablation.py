@@ -22,7 +22,6 @@ import csv
 import io
 import json
 import os
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -60,16 +59,6 @@ class MaterialStudy:
     fits: list[StudyFit]
 
 
-def _progress_line(progress) -> Callable[[str], None]:
-    """One progress line per fit: ``progress`` True (stderr, looked up at call time), a stream, or None/False."""
-    stream = sys.stderr if progress is True else (progress or None)
-
-    def emit(text: str) -> None:
-        if stream is not None:
-            print(text, file=stream, flush=True)
-    return emit
-
-
 def _published_for(material: str) -> ABCParameters | None:
     if not material.startswith("merl/"):
         return None
@@ -79,13 +68,13 @@ def _published_for(material: str) -> ABCParameters | None:
 
 
 def ablation(materials: list[str], plans: tuple[str, ...] = BUILTIN_PLANS, *,
-             convention: str = "chitnis2024", progress=True) -> list[MaterialStudy]:
+             convention: str = "chitnis2024", progress: Callable[[str], None] | None = None) -> list[MaterialStudy]:
     """Fit each plan to each material and evaluate every fit on all the material's samples."""
     from brdfx.materials import load as load_material
 
     if not materials:
         raise InputError("study ablation: name at least one material")
-    emit = _progress_line(progress)
+    emit = progress or (lambda line: None)
     total = len(materials) * len(plans)
     done = 0
     out = []
@@ -314,7 +303,7 @@ def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike) -> 
 # -- DS1 vs the published full-data fits ---------------------------------------------------------------
 
 def compare_with_published(names: list[str] | None = None, plan: str = "DS1", *,
-                           convention: str = "chitnis2024", progress=True) -> dict:
+                           convention: str = "chitnis2024", progress: Callable[[str], None] | None = None) -> dict:
     """For MERL materials: does a ``plan`` in-plane fit match the in-plane data at least as well as the
     published full-data ``loew2012`` fit? Both are evaluated on the material's DS1 samples (Eq. 5 in
     the glossy region, channel-averaged; and Eq. 4). Returns counts, medians and one row per material.
@@ -323,7 +312,7 @@ def compare_with_published(names: list[str] | None = None, plan: str = "DS1", *,
     from brdfx.materials.loew2012 import loew2012_parameters
 
     names = list(names) if names else material_names()
-    emit = _progress_line(progress)
+    emit = progress or (lambda line: None)
     rows = []
     for k, name in enumerate(names, start=1):
         m = inplane_measurement(name)

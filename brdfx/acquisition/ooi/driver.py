@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import errno
 import struct
-import sys
+from typing import TextIO
 from dataclasses import dataclass
 
 import numpy as np
@@ -252,16 +252,16 @@ class OOISpectrometer:
 class OperatorStage:
     """A manual goniometer: the operator sets each position and target and confirms at a prompt.
 
-    Prompts go to ``prompt_stream`` (stderr), answers come from ``input_stream`` (stdin); an empty
-    line confirms, ``q`` (or end of input) stops the run as Ctrl-C does, keeping the journal.
+    Prompts go to ``prompt_stream``, answers come from ``input_stream`` (the command line gives stderr
+    and stdin); an empty line confirms, ``q`` (or end of input) stops the run as Ctrl-C does, keeping the journal.
     ``interactive`` tells the run to leave stderr to the prompts (no progress bar).
     """
 
     interactive = True
 
-    def __init__(self, input_stream=None, prompt_stream=None):
-        self.input = input_stream or sys.stdin
-        self.prompt = prompt_stream or sys.stderr
+    def __init__(self, input_stream: TextIO, prompt_stream: TextIO):
+        self.input = input_stream
+        self.prompt = prompt_stream
 
     def _ask(self, text: str) -> None:
         self.prompt.write(f"{text} -- press Enter when done (q to stop): ")

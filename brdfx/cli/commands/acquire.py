@@ -53,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from brdfx.acquisition.run import check_output, run_acquisition
+    from brdfx.cli.progress import progress_bar
     from brdfx.acquisition.devices import open_instrument
     from brdfx.errors import InputError
     from brdfx.model.plans import get_plan
@@ -71,11 +72,13 @@ def run(args: argparse.Namespace) -> int:
     check_output(output, resume=args.resume, overwrite=args.overwrite)  # before the device is opened
     integration = None if args.integration_ms is None else round(args.integration_ms * 1000)
     instrument = open_instrument(args.device, seed=args.seed, delay_scale=args.delay_scale, faults=args.fault,
-                                 integration_time_us=integration)
+                                 integration_time_us=integration, operator_streams=(sys.stdin, sys.stderr))
+    interactive = getattr(instrument.goniometer, "interactive", False)  # stderr belongs to the prompts
     try:
-        result = run_acquisition(instrument, plan, output, device=args.device, sample_id=args.sample_id,
-                                 operator=args.operator, resume=args.resume, overwrite=args.overwrite,
-                                 progress=not getattr(instrument.goniometer, "interactive", False))
+        with progress_bar(f"acquire {plan.name}", "reading") as bar:
+            result = run_acquisition(instrument, plan, output, device=args.device, sample_id=args.sample_id,
+                                     operator=args.operator, resume=args.resume, overwrite=args.overwrite,
+                                     progress=None if interactive else bar)
     finally:
         instrument.close()
     m = result.measurement

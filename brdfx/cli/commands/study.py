@@ -28,6 +28,7 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     import brdfx.studies.ablation as study
+    from brdfx.cli.progress import progress_lines
     from brdfx.errors import InputError
     from brdfx.model.plans import get_plan
 
@@ -41,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--plans {args.plans!r}: name at least one plan (e.g. DS1,DS2,DS3,DS4)")
         for p in plans:
             get_plan(p)
-        studies = study.ablation(args.materials, plans, convention=args.convention)
+        studies = study.ablation(args.materials, plans, convention=args.convention, progress=progress_lines())
         path = study.write_ablation(studies, out)
         rows = study.table_rows(studies)
         if args.json:
@@ -60,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
         unknown = sorted(set(names) - set(material_names()))
         if unknown:
             raise InputError(f"no MERL material named {unknown[0]!r} (see 'brdfx materials')")
-    summary = study.compare_with_published(names or None, args.plan, convention=args.convention)
+    summary = study.compare_with_published(names or None, args.plan, convention=args.convention,
+                                           progress=progress_lines())
     path = study.write_comparison(summary, out)
     if args.json:
         print(json.dumps({k: v for k, v in summary.items() if k != "rows"}, indent=1))
