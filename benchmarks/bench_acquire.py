@@ -23,7 +23,7 @@ from brdfx.acquisition.run import WHITE_GEOMETRY_DEG, run_acquisition
 from brdfx.acquisition.gsp.sim import VirtualGoniospectrophotometer
 from brdfx.acquisition.gsp.driver import GspInstrument
 from brdfx.acquisition.instrument import Instrument
-from brdfx.model.plans import get_plan
+from brdfx.measurement.plan_file import get_plan
 from brdfx.acquisition.virtual.usb_backend import VirtualUSBBackend
 
 TARGET_S = 5.0

@@ -16,6 +16,7 @@ Progress and cache events go to the ``brdfx.pipeline`` logger.
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
 import logging
 import os
@@ -178,9 +179,8 @@ def _code_version() -> str:
     digest = hashlib.sha256(FIT_VERSION.encode())
     for f in sorted(_PACKAGE.rglob("*.py")):
         digest.update(f.read_bytes())
-    from brdfx import converters
-
-    for f in sorted(Path(converters.__file__).parent.rglob("*")):
+    converters = Path(importlib.util.find_spec("brdfx.converters").submodule_search_locations[0])
+    for f in sorted(converters.rglob("*")):
         if f.is_file() and f.suffix in (".py", ".glsl", ".mtlx"):
             digest.update(f.read_bytes())
     return digest.hexdigest()[:16]

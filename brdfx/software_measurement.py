@@ -34,7 +34,8 @@ import numpy as np
 from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_text
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
-from brdfx.model.plans import Plan, get_plan
+from brdfx.model.plans import Plan
+from brdfx.measurement.plan_file import get_plan
 
 
 def _spectral_grid(artifact, wavelengths_nm: np.ndarray | None) -> np.ndarray | None:

@@ -25,6 +25,7 @@ import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
+from brdfx.artifact.document import Artifact
 from brdfx.errors import BrdfxError, InputError
 from brdfx.fileio import staging_folder
 
@@ -133,16 +134,32 @@ def _remove(path: Path) -> None:
         path.unlink()
 
 
-def export(source: str | os.PathLike, formats: Iterable[str], out_dir: str | os.PathLike | None = None,
+def export(source: Artifact | str | os.PathLike, formats: Iterable[str], out_dir: str | os.PathLike | None = None,
            force: bool = False, *, report: Callable[[str], None] | None = None, **options) -> list[Path]:
-    """Export a material name, measurement file or artifact directory; returns the files written.
+    """Export an artifact, a material name, a measurement file or an artifact directory.
 
-    ``options``: ``usdz`` (also package the stage as ``.usdz``), ``preview_scene`` (a sphere, lights
-    and a camera in the stage). ``report`` receives one line per fallback lobe (fitted or closed-form) with its Eq. 5 error.
+    Parameters
+    ----------
+    source : Artifact, str or path
+        What to convert; a material or measurement is fitted with the ABC model (Eq. 3, cost Eq. 4) first.
+    formats : iterable of str
+        Format names (``artifact``, ``mtlx``, ``exr``, ``usd``, or ``all``); required formats are added.
+    out_dir : path, optional
+        The output folder (default ``out/<name>``); an existing file is replaced only with ``force``.
+    report : callable, optional
+        Receives one line per fallback lobe (fitted or closed-form) with its Eq. 5 error.
+    **options
+        ``usdz`` (also package the stage as ``.usdz``), ``preview_scene`` (a sphere, lights and a camera).
+
+    Returns
+    -------
+    list of Path
+        Every file written.
     """
     from .source import resolve
 
     requested = parse_formats(formats)
+    source = source.path if isinstance(source, Artifact) else source
     job = resolve(str(source), options, require_spectral="exr" in requested)
     todo = plan_formats(requested, job)
     out_dir = Path(out_dir) if out_dir is not None else Path("out") / job.stem

@@ -23,7 +23,7 @@ from brdfx.acquisition.journal import read_journal
 from brdfx.measurement.core import Measurement
 from brdfx.acquisition.ooi.driver import OOISpectrometer, OperatorStage
 from brdfx.acquisition.ooi.sim import VirtualOOISpectrometer
-from brdfx.model.plans import get_plan
+from brdfx.measurement.plan_file import get_plan
 from brdfx.acquisition.virtual.usb_backend import VirtualUSBBackend
 from brdfx.acquisition.virtual.optics import VirtualBench
 

@@ -217,7 +217,7 @@ def test_a_measurement_file_is_fitted_cached_and_its_provenance_travels(tmp_path
 
     from brdfx.model.abc import ABCParameters, evaluate_inplane
     from brdfx.measurement.core import Measurement
-    from brdfx.model.plans import get_plan
+    from brdfx.measurement.plan_file import get_plan
 
     p = get_plan("DS3")
     truth = ABCParameters(kd=[0.1, 0.05, 0.02], A=[2.0, 1.5, 1.0], B=200.0, C=1.5, eta=1.8)

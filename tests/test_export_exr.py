@@ -117,7 +117,7 @@ def test_an_mlp_artifact_gives_the_inplane_table_only(tmp_path, capsys):
     import brdfx.fitting.mlp as mlp
     from brdfx.artifact.document import write_artifact
     from brdfx.measurement.core import Measurement
-    from brdfx.model.plans import get_plan
+    from brdfx.measurement.plan_file import get_plan
 
     p = get_plan("DS1")
     bands = slice(None, None, 5)  # 400, 450, ..., 700 nm: a quick training is all this test needs

@@ -12,7 +12,7 @@ from brdfx.fitting.abc import fit_abc, fit_metrics
 from brdfx.measurement.core import Measurement
 from brdfx.materials.merl_nbrdf import inplane_measurement, material_names
 from brdfx.model.metrics import eq4_cost, glossy_rrmse_by_incidence, relative_rmse
-from brdfx.model.plans import get_plan
+from brdfx.measurement.plan_file import get_plan
 from brdfx.materials.loew2012 import loew2012_parameters
 
 TRUTH = ABCParameters(kd=[0.12, 0.06, 0.02], A=[2.0, 1.5, 0.8], B=300.0, C=1.2, eta=1.6)

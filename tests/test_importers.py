@@ -9,7 +9,7 @@ import brdfx.materials as catalogue
 from brdfx.errors import BrdfxError, InputError
 from brdfx.measurement.readers import read_gcms_csv, read_measurement, read_plain_csv
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
-from brdfx.model.plans import get_plan
+from brdfx.measurement.plan_file import get_plan
 
 GCMS_WAVES = np.arange(390.0, 731.0, 10.0)  # the instrument's 35 bands
 FULL_ANGLES = np.arange(-80.0, 81.0, 5.0)  # the instrument's 33 angles

@@ -11,7 +11,7 @@ from brdfx.artifact.document import load_artifact, write_abc_artifact, write_art
 from brdfx.cli.main import main
 from brdfx.measurement.readers import read_measurement
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
-from brdfx.model.plans import get_plan
+from brdfx.measurement.plan_file import get_plan
 from brdfx.artifact.runtime import load
 from brdfx.software_measurement import software_measurement
 

@@ -14,7 +14,8 @@ from brdfx.model.geometry import directions_from_half_diff, half_diff_angles
 from brdfx.errors import BrdfxError
 from brdfx.model.geometry import inplane_directions
 from brdfx.measurement.readers import read_measurement
-from brdfx.model.plans import get_plan, glossy_mask
+from brdfx.model.plans import glossy_mask
+from brdfx.measurement.plan_file import get_plan
 
 MATERIAL = "gold-metallic-paint"
 N = 90 * 90 * 180

@@ -14,7 +14,7 @@ from brdfx.artifact.format import IR_VERSION, OPSET
 from brdfx.cli.main import main
 from brdfx.errors import BrdfxError
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
-from brdfx.model.plans import get_plan
+from brdfx.measurement.plan_file import get_plan
 
 FAST = mlp.TrainingConfig(epochs=3, batch_size=1024)
 

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from brdfx.errors import BrdfxError
-from brdfx.model.plans import get_plan, glossy_mask
+from brdfx.model.plans import glossy_mask
+from brdfx.measurement.plan_file import get_plan
 
 
 def test_ds1_matches_table_1():

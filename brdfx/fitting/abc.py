@@ -47,16 +47,20 @@ A spectral measurement is converted to RGB with Eq. 2 (:meth:`Measurement.to_rgb
 from __future__ import annotations
 
 import time
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from brdfx.artifact.document import Artifact, load_artifact, write_abc_artifact
 from brdfx.model.abc import CONVENTIONS, ABCParameters, evaluate_inplane, geometry_term
 from brdfx.errors import InputError
 from brdfx.model.geometry import half_vector_terms, inplane_directions
 from brdfx.measurement.core import Measurement
 from brdfx.model.metrics import eq4_cost, eq4_weights, glossy_rrmse_by_incidence
-from brdfx.model.plans import Plan, get_plan, glossy_mask
+from brdfx.model.plans import Plan, glossy_mask
+from brdfx.measurement.plan_file import get_plan
 
 LOG_BOUNDS = {"B": (np.log(1e-2), np.log(1e9)), "C": (np.log(1e-3), np.log(20.0)),
               "eta": (np.log(1e-3), np.log(1e3))}
@@ -103,6 +107,7 @@ class _InplaneProblem:
     """
 
     def __init__(self, theta_i: np.ndarray, theta_r: np.ndarray, values: np.ndarray, convention: str):
+        self.convention = convention
         l, v = inplane_directions(theta_i, theta_r)
         nl, nv = l[:, 2], v[:, 2]
         nh, u, vh = half_vector_terms(l, v)
@@ -340,10 +345,35 @@ class FitResult:
     n_starts: int
     measurement: str = ""
     covariance: np.ndarray | None = field(default=None, repr=False)
+    provenance: dict = field(default_factory=dict, repr=False)
 
     @property
     def parameter_names(self) -> list[str]:
         return parameter_names(self.parameters.channels)
+
+    def predict(self, theta_i_deg: np.ndarray, theta_r_deg: np.ndarray) -> np.ndarray:
+        """The fitted model's f [N, C] (1/sr) at signed in-plane angles in degrees, in the fit's convention
+        and channels (Eq. 3).
+
+        Examples
+        --------
+        >>> import brdfx
+        >>> fit = brdfx.fit_abc(brdfx.materials.load("gold"), plan="DS4")
+        >>> fit.predict([30.0], [30.0]).shape
+        (1, 3)
+        """
+        return evaluate_inplane(self.parameters, theta_i_deg, theta_r_deg)
+
+    def to_artifact(self, path: str | os.PathLike, name: str | None = None) -> Artifact:
+        """Write the fit as an artifact folder (JSON + ONNX, validated on write) carrying the measurement's
+        provenance; returns the loaded :class:`~brdfx.artifact.document.Artifact`.
+
+        ``name`` defaults to the folder's stem (``gold.brdfx`` -> ``gold``).
+        """
+        path = Path(path)
+        written = write_abc_artifact(self.parameters, path, name=name or path.stem, metrics=self.metrics,
+                                     provenance=self.provenance)
+        return load_artifact(written)
 
     def to_dict(self) -> dict:
         """A JSON-ready summary (no NaN: undefined values are None)."""
@@ -408,11 +438,32 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
             spectral: bool = False, n_starts: int = DEFAULT_STARTS) -> FitResult:
     """Fit the ABC model (Eq. 3) to ``measurement`` (restricted to ``plan``'s pairs) by minimising Eq. 4.
 
-    ``plan``: None (all samples), a plan name (DS1-DS4, a plan CSV) or a :class:`~brdfx.model.plans.Plan`.
-    ``spectral``: fit the bands of a spectral measurement (kd, A per band; B, C, eta shared) instead of
-    its Eq. 2 RGB. The metrics are evaluated on the fitted samples; when the plan drops samples, also on
-    every sample of ``measurement`` (``metrics["all_samples"]``). ``time_s`` counts the fit itself
-    (geometry, starts, optimisation, metrics), not the Eq. 2 conversion or the plan selection.
+    Parameters
+    ----------
+    measurement : Measurement
+        In-plane data (spectral or RGB).
+    plan : str, Plan or None
+        None (all samples), a plan name (DS1-DS4, a plan CSV) or a :class:`~brdfx.model.plans.Plan`.
+    convention : {"chitnis2024", "loew2012"}
+        The ABC convention of Eq. 3 to fit (see :mod:`brdfx.model.abc`).
+    spectral : bool
+        Fit the bands of a spectral measurement (kd, A per band; B, C, eta shared) instead of its Eq. 2 RGB.
+    n_starts : int
+        Multi-start grid size of the variable-projection initialisation.
+
+    Returns
+    -------
+    FitResult
+        Parameters, 1-sigma uncertainties and Eq. 4/Eq. 5 metrics on the fitted samples (and, when the plan
+        drops samples, on every sample: ``metrics["all_samples"]``). ``time_s`` counts the fit itself
+        (geometry, starts, optimisation, metrics), not the Eq. 2 conversion or the plan selection.
+
+    Examples
+    --------
+    >>> import brdfx
+    >>> fit = brdfx.fit_abc(brdfx.materials.load("gold"), plan="DS1")
+    >>> round(fit.parameters.eta, 2) > 1, fit.success
+    (True, True)
     """
     if convention not in CONVENTIONS:
         raise InputError(f"unknown ABC convention {convention!r} (known: {', '.join(CONVENTIONS)})")
@@ -423,11 +474,35 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     data = plan_obj.select(full) if plan_obj is not None else full
     t0 = time.perf_counter()                 # fit time: geometry, starts, optimisation, metrics
     prob = _InplaneProblem(data.theta_i, data.theta_r, data.values, convention)
+    _check_enough_residuals(prob, measurement.name)
+    sol, initial_cost, nfev, njev = _minimise(prob, n_starts)
+    params, cov = _parameters_and_covariance(prob, sol, data, spectral)
+    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    metrics = fit_metrics(params, data)
+    metrics["plan"] = plan_obj.name if plan_obj is not None else None
+    metrics["prior_used"] = bool(prob.prior_sqrt > 0)
+    if len(data) < len(full):
+        metrics["all_samples"] = fit_metrics(params, full)
+    return FitResult(
+        parameters=params, cost=prob.data_cost(sol.x), initial_cost=float(initial_cost), metrics=metrics,
+        uncertainties=dict(zip(parameter_names(data.channels), (float(s) for s in std))), success=sol.converged,
+        message=sol.message, iterations=int(njev), function_evaluations=int(nfev), time_s=time.perf_counter() - t0,
+        plan=metrics["plan"], n_samples=len(data), n_starts=n_starts, measurement=measurement.name,
+        covariance=cov, provenance=measurement.provenance)
+
+
+def _check_enough_residuals(prob: _InplaneProblem, name: str) -> None:
     if prob.n_effective_residuals <= prob.p:
         n = prob.n_effective_residuals // prob.nc
-        raise InputError(f"measurement {measurement.name!r}: {n} sample{'s' if n != 1 else ''} with "
+        raise InputError(f"measurement {name!r}: {n} sample{'s' if n != 1 else ''} with "
                          f"non-zero Eq. 4 weight x {prob.nc} channels = {prob.n_effective_residuals} residuals "
                          f"are too few for the {prob.p} ABC parameters")
+
+
+def _minimise(prob: _InplaneProblem, n_starts: int) -> tuple[_Solution, float, int, int]:
+    """Eq. 4 from every grid start, the prior only where the data leave a direction undetermined; the best
+    solution, polished without the prior when the data alone determine it. Returns (solution, initial
+    cost, evaluations, iterations)."""
     nc = prob.nc
     lo = np.concatenate([np.zeros(2 * nc), [LOG_BOUNDS[k][0] for k in ("B", "C", "eta")]])
     hi = np.concatenate([np.full(2 * nc, np.inf), [LOG_BOUNDS[k][1] for k in ("B", "C", "eta")]])
@@ -436,7 +511,6 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
         x0 = np.clip(x0, lo, hi)
         prob.x_prior = x0[2 * nc:].copy()
         initial_cost = min(initial_cost, prob.data_cost(x0))
-        # the prior only where the data leave a direction undetermined (checked here and at the end)
         prob.prior_sqrt = 0.0
         data_only = _well_conditioned(prob.normal_equations(x0, prob.residuals(x0))[0])
         prob.prior_sqrt = 0.0 if data_only else prob.prior_sqrt_data
@@ -464,28 +538,20 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
             sol = polished
         else:
             prob.prior_sqrt = prob.prior_sqrt_data
-    x = sol.x
-    cost = prob.data_cost(x)
+    return sol, float(initial_cost), nfev, njev
+
+
+def _parameters_and_covariance(prob: _InplaneProblem, sol: _Solution, data: Measurement,
+                               spectral: bool) -> tuple[ABCParameters, np.ndarray]:
+    """The fitted parameters and their covariance (Gauss-Newton (J^T J)^-1 scaled by the residual variance,
+    mapped from the optimiser's log B, log C, log(eta - 1) to B, C, eta)."""
+    nc, x = prob.nc, sol.x
     J = prob.jacobian(x).copy()
-    m = prob.n_effective_residuals
-    sigma2 = sol.objective / max(m - prob.p, 1)
+    sigma2 = sol.objective / max(prob.n_effective_residuals - prob.p, 1)
     cov_x = sigma2 * np.linalg.pinv(np.einsum("ij,ik->jk", J, J))
     B, C, eta_m1 = np.exp(x[2 * nc:])
     scale = np.concatenate([np.ones(2 * nc), [B, C, eta_m1]])
-    cov = cov_x * np.outer(scale, scale)
     params = ABCParameters(kd=x[:nc], A=x[nc:2 * nc], B=float(B), C=float(C), eta=float(1.0 + eta_m1),
-                           convention=convention, channels=data.channels,
+                           convention=prob.convention, channels=data.channels,
                            wavelengths_nm=data.wavelengths_nm if spectral else None)
-    names = parameter_names(data.channels)
-    std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    metrics = fit_metrics(params, data)
-    metrics["plan"] = plan_obj.name if plan_obj is not None else None
-    metrics["prior_used"] = bool(prob.prior_sqrt > 0)
-    if len(data) < len(full):
-        metrics["all_samples"] = fit_metrics(params, full)
-    return FitResult(
-        parameters=params, cost=cost, initial_cost=float(initial_cost), metrics=metrics,
-        uncertainties=dict(zip(names, (float(s) for s in std))), success=sol.converged, message=sol.message,
-        iterations=int(njev), function_evaluations=int(nfev), time_s=time.perf_counter() - t0,
-        plan=metrics["plan"], n_samples=len(data), n_starts=n_starts, measurement=measurement.name,
-        covariance=cov)
+    return params, cov_x * np.outer(scale, scale)

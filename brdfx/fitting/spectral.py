@@ -116,7 +116,7 @@ def _every(step_deg: float) -> Callable[[Measurement], np.ndarray]:
 
 def _on_plan(plan_name: str) -> Callable[[Measurement], np.ndarray]:
     def mask(m: Measurement) -> np.ndarray:
-        from brdfx.model.plans import get_plan
+        from brdfx.measurement.plan_file import get_plan
 
         plan = get_plan(plan_name)
         wanted = set(zip(np.round(plan.theta_i, 6).tolist(), np.round(plan.theta_r, 6).tolist()))

@@ -42,7 +42,7 @@ def load(arg: str) -> Measurement:
     >>> import brdfx
     >>> m = brdfx.materials.load("gold")
     >>> len(m), m.channels[0], m.provenance["simulated"]
-    (909, '400', True)
+    (909, '400nm', True)
     """
     if arg in SIMULATED:
         return simulated.simulate(arg)

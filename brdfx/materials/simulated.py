@@ -340,7 +340,7 @@ def simulate(name: str, plan: str = "DS1", *, noise: bool = True) -> Measurement
 @lru_cache(maxsize=64)
 def _simulate(name: str, plan: str, noise: bool) -> Measurement:
     from brdfx import __version__
-    from brdfx.model.plans import get_plan
+    from brdfx.measurement.plan_file import get_plan
 
     p = get_plan(plan)
     w = DEFAULT_WAVELENGTHS_NM

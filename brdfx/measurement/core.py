@@ -102,6 +102,11 @@ class Measurement:
     def __len__(self) -> int:
         return len(self.theta_i)
 
+    def __repr__(self) -> str:
+        bands = (f"{len(self.channels)} bands {self.wavelengths_nm[0]:g}-{self.wavelengths_nm[-1]:g} nm"
+                 if self.is_spectral else "RGB")
+        return f"Measurement({self.name!r}, {len(self)} samples, {bands}, {self.units})"
+
     def subset(self, mask: np.ndarray) -> "Measurement":
         """The samples where ``mask`` is true (raw readings are not carried into a subset)."""
         mask = np.asarray(mask, dtype=bool)

@@ -95,7 +95,7 @@ class MerlTable:
         from brdfx import __version__
         from brdfx.model.geometry import inplane_directions
         from brdfx.measurement.core import Measurement
-        from brdfx.model.plans import get_plan
+        from brdfx.measurement.plan_file import get_plan
 
         p = get_plan(plan)
         values = self.evaluate(*inplane_directions(p.theta_i, p.theta_r))

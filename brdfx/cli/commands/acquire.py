@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from brdfx.cli.progress import progress_bar
     from brdfx.acquisition.devices import open_instrument
     from brdfx.errors import InputError
-    from brdfx.model.plans import get_plan
+    from brdfx.measurement.plan_file import get_plan
     from brdfx.acquisition.virtual.usb_backend import Faults
 
     if args.integration_ms is not None and not (math.isfinite(args.integration_ms) and args.integration_ms > 0):

@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from brdfx.materials import load as load_material
     from brdfx.errors import InputError, naming
     from brdfx.fitting.abc import fit_abc
-    from brdfx.model.plans import get_plan
+    from brdfx.measurement.plan_file import get_plan
 
     plan = get_plan(args.plan) if args.plan else None
     measurement = load_material(args.material)
@@ -83,16 +83,12 @@ def run(args: argparse.Namespace) -> int:
         result = fit_abc(measurement, plan, convention=args.convention, spectral=args.spectral)
     doc = result.to_dict()
     if args.output:
-        from brdfx.artifact.document import write_abc_artifact
-
         name = artifact_name(args.material)
         try:
             Path(args.output).mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"{args.output}: cannot create the output folder ({exc.strerror or exc})") from None
-        path = write_abc_artifact(result.parameters, Path(args.output) / f"{name}.brdfx", name=name,
-                                  metrics=doc["metrics"], provenance=measurement.provenance)
-        doc["artifact"] = str(path)
+        doc["artifact"] = str(result.to_artifact(Path(args.output) / f"{name}.brdfx", name=name).path)
     if args.json:
         print(json.dumps(doc, indent=1))
     else:

@@ -14,7 +14,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from brdfx.model.plans import get_plan, glossy_mask
+    from brdfx.model.plans import glossy_mask
+
+    from brdfx.measurement.plan_file import get_plan
 
     plan = get_plan(args.plan)
     if args.csv:

@@ -30,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
     import brdfx.studies.ablation as study
     from brdfx.cli.progress import progress_lines
     from brdfx.errors import InputError
-    from brdfx.model.plans import get_plan
+    from brdfx.measurement.plan_file import get_plan
 
     out = args.output or f"out/study-{args.study}"
     study.check_output(out)
