@@ -36,6 +36,9 @@ from brdfx.fileio import atomic_write_text
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
 from brdfx.model.plans import Plan
 from brdfx.measurement.plan_file import get_plan
+from brdfx import __version__
+from brdfx.artifact.runtime import load
+from brdfx.measurement.readers import GCMS_STEP_NM, GCMS_WAVELENGTH_RANGE_NM, REFERENCE_WHITE_ID, REFERENCE_WHITE_REFLECTANCE
 
 
 def _spectral_grid(artifact, wavelengths_nm: np.ndarray | None) -> np.ndarray | None:
@@ -72,8 +75,6 @@ def _check_trained_angles(artifact, plan: Plan) -> None:
 def software_measurement(artifact_path: str | os.PathLike, plan: str | Plan = "DS1", *,
                          wavelengths_nm: np.ndarray | None = None) -> Measurement:
     """The artifact's BRDF on ``plan``'s pairs (and wavelengths) as a Measurement (see the module doc)."""
-    from brdfx import __version__
-    from brdfx.artifact.runtime import load
 
     model = load(artifact_path)
     art = model.artifact
@@ -118,8 +119,6 @@ def _float(x: float) -> str:
 
 def gcms_csv_text(measurement: Measurement) -> str:
     """The goniospectrophotometer CSV of a spectral measurement (radiance factors and N9 rows)."""
-    from brdfx.measurement.readers import GCMS_STEP_NM, GCMS_WAVELENGTH_RANGE_NM, REFERENCE_WHITE_ID, REFERENCE_WHITE_REFLECTANCE
-
     waves = measurement.wavelengths_nm
     lo, hi = GCMS_WAVELENGTH_RANGE_NM
     if (waves is None or waves[0] > lo or waves[-1] < hi or len(waves) < 2

@@ -31,6 +31,8 @@ import numpy as np
 
 from brdfx.pipeline import srgb_matrix
 from brdfx.model.geometry import directions_from_half_diff
+from brdfx.errors import InputError
+from brdfx.artifact.runtime import Model
 
 log = logging.getLogger(__name__)
 
@@ -91,7 +93,6 @@ def write_table(path: Path, table: np.ndarray, wavelengths_nm: np.ndarray, attri
     """Write ``table`` [H, W, L] as T.* channels plus an R, G, B preview, float32, with header ``attributes``."""
     import OpenImageIO as oiio
 
-    from brdfx.errors import InputError
 
     h, w, L = table.shape
     rgb = (table.reshape(-1, L) @ srgb_matrix(wavelengths_nm)).reshape(h, w, 3)
@@ -116,8 +117,6 @@ def _common_attributes(artifact, table: str) -> dict:
 
 def write(job, staging: Path) -> list[str]:
     """Write the in-plane table and (direction-signature models) the isotropic table into ``staging``."""
-    from brdfx.artifact.runtime import Model
-
     job.require_spectral()
     artifact = job.spectral
     model = Model(artifact)

@@ -14,6 +14,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from brdfx.errors import BrdfxError, InputError
+from brdfx.model.abc import ABCParameters
+from brdfx.model.colour import spectral_to_linear_srgb
+import brdfx.pipeline as export_cache
+from brdfx.materials import SIMULATED
+from brdfx.materials import load as load_material
+from brdfx.pipeline import memo
 
 
 @dataclass
@@ -49,8 +55,6 @@ class ExportJob:
 
     def lobe_fit(self, model: str):
         """The preview lobe ``model`` fitted to this job's RGB ABC (cached by artifact id)."""
-        from brdfx.pipeline import memo
-
         from .lobe_fit import LobeFit, fit_preview_lobe
 
         if model not in self.fits:
@@ -70,8 +74,6 @@ class ExportJob:
 
 def spectral_to_rgb_parameters(params):
     """The RGB ABC (Eq. 2 applied to kd and A) of a spectral ABC; exact, see the module doc."""
-    from brdfx.model.abc import ABCParameters
-    from brdfx.model.colour import spectral_to_linear_srgb
 
     return ABCParameters(kd=spectral_to_linear_srgb(params.kd, params.wavelengths_nm),
                          A=spectral_to_linear_srgb(params.A, params.wavelengths_nm),
@@ -84,8 +86,6 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
     With ``require_spectral`` a source without spectral data is refused before anything is fitted.
     An artifact that fails validation (any check of ``brdfx validate``) is unusable input here (exit code 2).
     """
-    import brdfx.pipeline as export_cache
-
     options = dict(options or {})
     path = Path(source)
     if export_cache.names_an_artifact(source):
@@ -101,7 +101,6 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
         if require_spectral:
             job.require_spectral()
         return job
-    from brdfx.materials import SIMULATED
 
     spectral = source in SIMULATED or (path.is_file() and _file_is_spectral(path))
     job = ExportJob(source, export_cache.material_stem(source), None, None, options)
@@ -114,6 +113,4 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
 
 
 def _file_is_spectral(path: Path) -> bool:
-    from brdfx.materials import load as load_material
-
     return load_material(str(path)).is_spectral

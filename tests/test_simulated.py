@@ -9,7 +9,7 @@ from brdfx.errors import BrdfxError
 from brdfx.model.geometry import inplane_directions
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
 from brdfx.model.plans import glossy_mask
-from brdfx.artifact.schemas import schema_errors
+from brdfx.documents import schema_errors
 
 W = DEFAULT_WAVELENGTHS_NM
 

@@ -19,7 +19,7 @@ import brdfx.model.geometry as geometry
 
 import brdfx.materials.loew2012 as published
 
-import brdfx.artifact.schemas as schemas_registry
+import brdfx.documents as schemas_registry
 from brdfx.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]

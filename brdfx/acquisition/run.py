@@ -33,6 +33,7 @@ from brdfx.acquisition.instrument import EQ13, N9_REFLECTANCE, BandResampler, In
 from brdfx.acquisition.journal import Journal, JournalState, journal_path, read_journal
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
 from brdfx.model.plans import Plan
+from brdfx import __version__
 
 WHITE_GEOMETRY_DEG = (45.0, 0.0)
 
@@ -188,8 +189,6 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
 
 def measurement_from_journal(state: JournalState, *, name: str, finished: str) -> Measurement:
     """Eq. 13 over a complete journal's band counts, with the raw counts and the run's provenance."""
-    from brdfx import __version__
-
     h = state.header
     dark = np.array(state.dark["bands"])
     white = np.array(state.white["bands"])

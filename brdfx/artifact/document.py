@@ -40,6 +40,12 @@ from brdfx.artifact.format import (DOCUMENT_FILE, FLOAT64_RTOL, IR_VERSION, KIND
                                    default_reference_inputs, schema_name, signature_spec)
 from brdfx.fileio import check_folder_replaceable, write_folder
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM
+from brdfx import __version__
+from brdfx.documents import check_schema
+from brdfx.model.abc import ABCParameters
+from brdfx.model.abc import evaluate
+from brdfx.artifact.onnx_abc import build_abc_graph
+from brdfx.documents import schema_errors
 
 # -- reading JSON safely ---------------------------------------------------------------------------
 
@@ -312,8 +318,6 @@ def run_session(session, inputs: dict[str, np.ndarray], source: str = "") -> np.
 # -- writing ---------------------------------------------------------------------------------------
 
 def _brdfx_version() -> str:
-    from brdfx import __version__
-
     return __version__
 
 
@@ -394,9 +398,8 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
         document["files"] = [{"name": n, "sha256": sha256(b), "size_bytes": len(b)} for n, b in sorted(extra_files.items())]
     if kind in ("abc", "spectral-abc"):
         check_against_float64(document, outputs, source)
-    from brdfx.artifact.schemas import check_document
 
-    check_document(document, schema_name(kind), source)
+    check_schema(document, schema_name(kind), source)
 
     def build(tmp: Path) -> None:
         (tmp / MODEL_FILE).write_bytes(final_bytes)
@@ -437,8 +440,6 @@ def _session(onnx_bytes: bytes, threads: int | None = None):
 
 def check_against_float64(document: dict, outputs: np.ndarray, source: str) -> None:
     """ABC kinds: the recorded onnxruntime outputs match the float64 model within FLOAT64_RTOL."""
-    from brdfx.model.abc import ABCParameters
-
     params = ABCParameters.from_dict(document["model"]["parameters"])
     inputs = {k: np.asarray(v, dtype=np.float64) for k, v in document["reference"]["inputs"].items()}
     expected = abc_float64(params, inputs["wi"], inputs["wo"], inputs.get("wavelength_nm"))
@@ -451,8 +452,6 @@ def check_against_float64(document: dict, outputs: np.ndarray, source: str) -> N
 
 def abc_float64(params, wi: np.ndarray, wo: np.ndarray, wavelength_nm: np.ndarray | None = None) -> np.ndarray:
     """The float64 ABC model (:func:`brdfx.model.abc.evaluate`) with the spectral graph's interpolation."""
-    from brdfx.model.abc import evaluate
-
     f = evaluate(params, wi, wo)
     if params.wavelengths_nm is None:
         return f
@@ -470,8 +469,6 @@ def abc_float64(params, wi: np.ndarray, wo: np.ndarray, wavelength_nm: np.ndarra
 def write_abc_artifact(params, out_dir: str | os.PathLike, *, name: str, metrics: dict | None = None,
                        provenance: dict | None = None) -> Path:
     """Write an ABC artifact: kind ``abc`` for RGB parameters, ``spectral-abc`` when wavelengths are set."""
-    from brdfx.artifact.onnx_abc import build_abc_graph
-
     spectral = params.wavelengths_nm is not None
     model = {"equation": "Eq. 3 (ABC: Eqs. 8-10), f in 1/sr", "parameters": params.to_dict()}
     return write_artifact(out_dir, name=name, kind="spectral-abc" if spectral else "abc",
@@ -541,7 +538,6 @@ class Artifact:
         """The :class:`~brdfx.model.abc.ABCParameters` of an ABC artifact."""
         if self.kind not in ("abc", "spectral-abc"):
             raise InputError(f"{self.path}: a {self.kind} artifact has no ABC parameters")
-        from brdfx.model.abc import ABCParameters
 
         return ABCParameters.from_dict(self.document["model"]["parameters"])
 
@@ -572,7 +568,6 @@ def check_document(doc: dict, source: str) -> None:
     kind = doc.get("kind")
     if kind not in KINDS:
         raise InputError(f"{source}: unknown artifact kind {str(kind)[:40]!r}")
-    from brdfx.artifact.schemas import schema_errors
 
     errors = schema_errors(doc, schema_name(kind))
     if errors:

@@ -31,6 +31,7 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from brdfx.model.abc import CONVENTIONS, ABCParameters
+from brdfx.artifact.format import IR_VERSION, OPSET
 
 FLOAT = TensorProto.FLOAT
 
@@ -114,8 +115,6 @@ def _lobe_scale(params: ABCParameters) -> float:
 
 
 def _model(g: _Graph, inputs: list, output: onnx.ValueInfoProto, doc: str) -> onnx.ModelProto:
-    from brdfx.artifact.format import IR_VERSION, OPSET
-
     graph = helper.make_graph(g.nodes, "abc_brdf", inputs, [output], initializer=g.initializers, doc_string=doc)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="brdfx",
                               ir_version=IR_VERSION)

@@ -22,6 +22,13 @@ from pathlib import Path
 import numpy as np
 
 from brdfx.errors import BrdfxError, InputError, InvalidArtifactError, GraphRunError, as_invalid_artifact
+from brdfx.artifact.format import OPSET
+from brdfx.artifact.document import metadata_of
+from brdfx.artifact.document import parse_onnx
+from brdfx.artifact.document import load_artifact
+from brdfx.artifact.runtime import Model
+from brdfx.measurement.core import Measurement
+from brdfx.artifact.format import DOCUMENT_FILE, MODEL_FILE
 
 
 @dataclass
@@ -48,10 +55,7 @@ def check_graph(artifact) -> list[str]:
     """ONNX-level checks of a loaded artifact; returns the names of the checks passed."""
     import onnx
 
-    from brdfx.artifact.format import OPSET
 
-    from brdfx.artifact.document import metadata_of
-    from brdfx.artifact.document import parse_onnx
 
     source = str(artifact.path)
     model = parse_onnx(artifact.onnx_bytes, source)  # the onnx parser's view, external data refused again
@@ -125,8 +129,6 @@ def validated_artifact(path: str | Path, checks: list[str] | None = None):
     Converters and the renderer take a user's artifact through this, so files are never made from an
     artifact whose graph, parameters and reference pairs disagree.
     """
-    from brdfx.artifact.document import load_artifact
-    from brdfx.artifact.runtime import Model
 
     checks = [] if checks is None else checks
     artifact = load_artifact(path)
@@ -144,8 +146,6 @@ def validate_artifact(path: Path) -> Report:
 
 
 def validate_measurement(path: Path) -> Report:
-    from brdfx.measurement.core import Measurement
-
     report = Report(str(path), kind="measurement")
     try:
         Measurement.load(path)
@@ -157,8 +157,6 @@ def validate_measurement(path: Path) -> Report:
 
 def artifact_root(path: str | Path) -> Path:
     """``path``, or its folder when it names ``artifact.json``/``model.onnx`` inside an artifact."""
-    from brdfx.artifact.format import DOCUMENT_FILE, MODEL_FILE
-
     path = Path(path)
     if path.name in (DOCUMENT_FILE, MODEL_FILE) and (path.parent / DOCUMENT_FILE).exists():
         return path.parent

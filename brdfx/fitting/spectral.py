@@ -23,6 +23,9 @@ from brdfx.errors import BrdfxError, InputError
 from brdfx.measurement.core import Measurement
 from brdfx.model.metrics import glossy_rrmse_by_incidence, relative_rmse
 from brdfx.fitting.mlp import Split, TrainedMLP, TrainingConfig, require_spectral, table2_split, train_mlp
+from brdfx.fitting.abc import fit_abc
+from brdfx.model.abc import evaluate_inplane
+from brdfx.measurement.plan_file import get_plan
 
 MODEL_NAMES = ("mlp", "spectral-abc")
 
@@ -88,8 +91,6 @@ class Comparison:
 
 def fit_spectral_abc(train: Measurement):
     """The spectral ABC fitted by Eq. 4 to ``train`` (kd, A per band; B, C, eta shared)."""
-    from brdfx.fitting.abc import fit_abc
-
     return fit_abc(train, spectral=True)
 
 
@@ -98,8 +99,6 @@ def compare_spectral_models(measurement: Measurement, config: TrainingConfig = T
                             on_epoch: Callable[[dict], None] | None = None) -> Comparison:
     """Train the MLP and fit the spectral ABC on ``split.train`` (Table 2 by default), score both on
     ``split.test`` with :func:`spectral_scores`."""
-    from brdfx.model.abc import evaluate_inplane
-
     require_spectral(measurement)
     split = split or table2_split(measurement)
     trained = train_mlp(measurement, config, split=split, on_epoch=on_epoch)
@@ -116,8 +115,6 @@ def _every(step_deg: float) -> Callable[[Measurement], np.ndarray]:
 
 def _on_plan(plan_name: str) -> Callable[[Measurement], np.ndarray]:
     def mask(m: Measurement) -> np.ndarray:
-        from brdfx.measurement.plan_file import get_plan
-
         plan = get_plan(plan_name)
         wanted = set(zip(np.round(plan.theta_i, 6).tolist(), np.round(plan.theta_r, 6).tolist()))
         return np.array([(a, b) in wanted for a, b in
@@ -147,8 +144,6 @@ def reduced_data_study(measurement: Measurement, config: TrainingConfig = Traini
     per model, ``glossy_median`` / ``glossy_overall`` / ``all_overall`` (see :func:`spectral_scores`) or
     ``error`` when the model cannot be trained on that subset (too few samples).
     """
-    from brdfx.model.abc import evaluate_inplane
-
     require_spectral(measurement)
     split = table2_split(measurement)
     test = split.test

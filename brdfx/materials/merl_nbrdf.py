@@ -21,6 +21,10 @@ import numpy as np
 from brdfx.errors import InputError
 from brdfx.model.geometry import half_diff_vectors
 from brdfx.materials.info import MaterialInfo
+from brdfx import __version__
+from brdfx.model.geometry import inplane_directions
+from brdfx.measurement.core import Measurement
+from brdfx.measurement.plan_file import get_plan
 
 CITATION = ("Sztrajman, Rainer, Ritschel, Weyrich, 'Neural BRDF Representation and Importance Sampling', "
             "CGF 40(6) 2021 (github.com/asztr/Neural-BRDF, MIT), fitted to the MERL BRDF database "
@@ -54,10 +58,6 @@ def nbrdf_evaluate(name: str, l: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def inplane_measurement(name: str, plan: str = "DS1"):
     """The in-plane RGB 'measurement' of MERL material ``name`` on a plan's pairs (Section 3.2)."""
-    from brdfx import __version__
-    from brdfx.model.geometry import inplane_directions
-    from brdfx.measurement.core import Measurement
-    from brdfx.measurement.plan_file import get_plan
 
     p = get_plan(plan)
     l, v = inplane_directions(p.theta_i, p.theta_r)

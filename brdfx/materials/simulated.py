@@ -60,6 +60,8 @@ from brdfx.errors import InputError
 from brdfx.materials.info import MaterialInfo
 from brdfx.model.geometry import half_vector_terms, inplane_directions
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
+from brdfx import __version__
+from brdfx.measurement.plan_file import get_plan
 
 MATERIALS = ("gold", "gonio", "cn", "mag")
 WAVELENGTH_RANGE_NM = (380.0, 780.0)
@@ -339,8 +341,6 @@ def simulate(name: str, plan: str = "DS1", *, noise: bool = True) -> Measurement
 
 @lru_cache(maxsize=64)
 def _simulate(name: str, plan: str, noise: bool) -> Measurement:
-    from brdfx import __version__
-    from brdfx.measurement.plan_file import get_plan
 
     p = get_plan(plan)
     w = DEFAULT_WAVELENGTHS_NM

@@ -20,6 +20,8 @@ import numpy as np
 
 from brdfx.errors import BrdfxError, InputError
 from brdfx.fileio import atomic_write_text
+from brdfx.model.colour import spectral_to_linear_srgb
+from brdfx.documents import check_schema
 
 SCHEMA_VERSION = "1.0.0"
 DEFAULT_WAVELENGTHS_NM = np.arange(400.0, 701.0, 10.0)
@@ -119,7 +121,6 @@ class Measurement:
         """Linear sRGB BRDF via Eq. 2 (see :mod:`brdfx.model.colour`); an RGB measurement is returned as is."""
         if not self.is_spectral:
             return self
-        from brdfx.model.colour import spectral_to_linear_srgb
 
         rgb = spectral_to_linear_srgb(self.values, self.wavelengths_nm, illuminant)
         prov = dict(self.provenance)
@@ -155,12 +156,11 @@ class Measurement:
     def from_document(cls, doc: dict, source: str = "document") -> "Measurement":
         if not isinstance(doc, dict) or doc.get("kind") != "measurement":
             raise InputError(f"{source}: not a brdfx measurement document")
-        from brdfx.artifact.schemas import check_document
 
         if _is_newer(doc.get("schema_version"), SCHEMA_VERSION):
             raise InputError(f"{source}: measurement schema version {doc['schema_version']} is newer than this "
                              f"brdfx reads ({SCHEMA_VERSION}); upgrade brdfx")
-        check_document(_structure_view(doc), "measurement", source)
+        check_schema(_structure_view(doc), "measurement", source)
         arrays = {}
         for key in ("theta_i_deg", "theta_r_deg", "values"):
             try:

@@ -33,6 +33,10 @@ import numpy as np
 from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_bytes
 from brdfx.model.geometry import directions_from_half_diff, half_diff_angles
+from brdfx import __version__
+from brdfx.model.geometry import inplane_directions
+from brdfx.measurement.core import Measurement
+from brdfx.measurement.plan_file import get_plan
 
 RES_THETA_H = 90
 RES_THETA_D = 90
@@ -92,10 +96,6 @@ class MerlTable:
         the incident one) at the signed angles of :func:`brdfx.model.geometry.inplane_directions`. Pairs
         whose bin has no data are left out and the count is recorded in the provenance.
         """
-        from brdfx import __version__
-        from brdfx.model.geometry import inplane_directions
-        from brdfx.measurement.core import Measurement
-        from brdfx.measurement.plan_file import get_plan
 
         p = get_plan(plan)
         values = self.evaluate(*inplane_directions(p.theta_i, p.theta_r))

@@ -33,6 +33,7 @@ import numpy as np
 import brdfx.measurement.merl_binary as merl_binary
 from brdfx.errors import InputError
 from brdfx.measurement.core import Measurement
+from brdfx import __version__
 
 GCMS_FORMAT = "gcms-csv"
 PLAIN_FORMAT = "plain-csv"
@@ -248,8 +249,6 @@ def _wavelength_grid(table: _CsvTable, names: list[str], *, bare_numbers: bool) 
 
 
 def _provenance(table: _CsvTable, fmt: str, sample_id: str, processing: list[str] | None = None) -> dict:
-    from brdfx import __version__
-
     meta = dict(table.metadata)
     prov: dict = {"source": "imported", "file": table.path.name, "format": fmt,
                   "sample": {"id": sample_id}}

@@ -34,6 +34,9 @@ from brdfx.fileio import check_folder_writable, write_folder
 from brdfx.fitting.abc import FitResult, fit_abc, fit_metrics
 from brdfx.measurement.core import Measurement
 from brdfx.model.plans import BUILTIN_PLANS
+from brdfx.materials.loew2012 import loew2012_parameters
+from brdfx.materials import load as load_material
+from brdfx.materials.merl_nbrdf import inplane_measurement, material_names
 
 FIGURE_INCIDENT_ANGLES = (0.0, 30.0, 45.0, 60.0)
 PUBLISHED = "loew2012"
@@ -62,7 +65,6 @@ class MaterialStudy:
 def _published_for(material: str) -> ABCParameters | None:
     if not material.startswith("merl/"):
         return None
-    from brdfx.materials.loew2012 import loew2012_parameters
 
     return loew2012_parameters(material.split("/", 1)[1])
 
@@ -70,8 +72,6 @@ def _published_for(material: str) -> ABCParameters | None:
 def ablation(materials: list[str], plans: tuple[str, ...] = BUILTIN_PLANS, *,
              convention: str = "chitnis2024", progress: Callable[[str], None] | None = None) -> list[MaterialStudy]:
     """Fit each plan to each material and evaluate every fit on all the material's samples."""
-    from brdfx.materials import load as load_material
-
     if not materials:
         raise InputError("study ablation: name at least one material")
     emit = progress or (lambda line: None)
@@ -308,8 +308,6 @@ def compare_with_published(names: list[str] | None = None, plan: str = "DS1", *,
     published full-data ``loew2012`` fit? Both are evaluated on the material's DS1 samples (Eq. 5 in
     the glossy region, channel-averaged; and Eq. 4). Returns counts, medians and one row per material.
     """
-    from brdfx.materials.merl_nbrdf import inplane_measurement, material_names
-    from brdfx.materials.loew2012 import loew2012_parameters
 
     names = list(names) if names else material_names()
     emit = progress or (lambda line: None)

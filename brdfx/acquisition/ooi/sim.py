@@ -26,6 +26,7 @@ from brdfx.acquisition.ooi.driver import CMD_INIT, CMD_INTEGRATION, CMD_QUERY_EE
     USB4000, OOIModel
 from brdfx.acquisition.virtual.usb_backend import EndpointSpec, Faults, VirtualDevice
 from brdfx.acquisition.virtual.optics import Detector, VirtualBench
+import time
 
 ARM_SPEED_DEG_S = 40.0
 DEFAULT_INTEGRATION_US = 100_000
@@ -114,8 +115,6 @@ class SimulatedStage:
         self.delay_scale = delay_scale
 
     def move_to(self, theta_i_deg: float, theta_r_deg: float) -> None:
-        import time
-
         travel = self.bench.move(round(theta_i_deg * 1000), round(theta_r_deg * 1000))
         if self.delay_scale > 0:
             time.sleep(travel / ARM_SPEED_DEG_S * self.delay_scale)

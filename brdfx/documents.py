@@ -1,4 +1,5 @@
-"""Offline JSON Schema validation against the schemas shipped in ``schemas/`` (draft 2020-12).
+"""JSON documents brdfx reads and writes (measurements, artifacts): offline JSON Schema validation against
+the schemas shipped in ``schemas/`` (draft 2020-12).
 
 Every schema is registered under its ``$id`` in a local :mod:`referencing` registry, so a ``$ref`` is
 resolved from the installed files and never fetched.
@@ -49,7 +50,7 @@ def schema_errors(doc: object, name: str) -> list[str]:
     return [f"{'/'.join(str(p) for p in e.absolute_path) or '(document)'}: {e.message[:200]}" for e in errors]
 
 
-def check_document(doc: object, name: str, source: str) -> None:
+def check_schema(doc: object, name: str, source: str) -> None:
     """Raise a one-line BrdfxError naming ``source`` if ``doc`` does not validate against ``name``."""
     errors = schema_errors(doc, name)
     if errors:
