@@ -56,3 +56,25 @@ def check_schema(doc: object, name: str, source: str) -> None:
     if errors:
         more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
         raise InputError(f"{source}: does not match the {name} schema: {errors[0]}{more}")
+
+
+def check_schema_version(version: object, current: str, source: str, *, what: str = "",
+                         older_major: str = "") -> None:
+    """The one schema-version policy of every document: this reader's major with an equal or older
+    minor and patch is read; a newer version (a newer patch too) asks for an upgrade of brdfx; an older
+    major is refused with ``older_major`` (e.g. how to migrate). ``what`` prefixes the message."""
+    found, mine = semantic_version(version, source), semantic_version(current, "brdfx")
+    if found[0] > mine[0] or (found[0] == mine[0] and found[1:] > mine[1:]):
+        raise InputError(f"{source}: {what}schema version {version} is newer than this brdfx reads ({current}); "
+                         f"upgrade brdfx")
+    if found[0] < mine[0]:
+        raise InputError(f"{source}: {what}schema version {version} is an older major{older_major}")
+
+
+def semantic_version(version: object, source: str) -> tuple[int, int, int]:
+    """(major, minor, patch) of a ``schema_version`` string; a one-line error for anything else."""
+    try:
+        major, minor, patch = (int(x) for x in str(version).split("."))
+        return major, minor, patch
+    except ValueError:
+        raise InputError(f"{source}: schema_version {str(version)[:40]!r} is not a semantic version") from None

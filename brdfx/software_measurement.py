@@ -26,11 +26,11 @@ Files (:func:`write_software_measurement`, chosen by the extension):
 from __future__ import annotations
 
 import os
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
+from brdfx.timestamps import utc_now
 from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_text
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral_channel_names
@@ -101,7 +101,7 @@ def software_measurement(artifact_path: str | os.PathLike, plan: str | Plan = "D
         "simulated": True,
         "sample": {"id": art.name, "description": f"software measurement by the {art.kind} artifact {art.id}"},
         "plan": plan.name,
-        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "created": utc_now(),
         "processing": [f"artifact {art.id} ({art.kind}, {art.name!r}) evaluated with onnxruntime on plan "
                        f"{plan.name} ({len(plan)} pairs){band}"],
         "notes": f"artifact id {art.id}; the artifact's data source: {source.get('source', 'unknown')}"

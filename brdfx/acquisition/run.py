@@ -18,7 +18,6 @@ first reading.
 
 from __future__ import annotations
 
-import datetime as _dt
 import json
 
 import time
@@ -28,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from brdfx.timestamps import utc_now
 from brdfx.errors import BrdfxError, InputError, RunInterrupted
 from brdfx.acquisition.instrument import EQ13, N9_REFLECTANCE, BandResampler, Instrument, brdf_from_counts
 from brdfx.acquisition.journal import Journal, JournalState, journal_path, read_journal
@@ -45,9 +45,6 @@ class RunResult:
     seconds: float
 
 
-def _now() -> str:
-    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
-
 
 def _header(instrument: Instrument, plan: Plan, device: str, grid: np.ndarray, sample_id: str | None,
             operator: str | None) -> dict:
@@ -64,7 +61,7 @@ def _header(instrument: Instrument, plan: Plan, device: str, grid: np.ndarray, s
         "simulated": instrument.simulated,
         "noise_seed": instrument.noise_seed,
         "instrument": instrument.provenance(),
-        "started": _now(),
+        "started": utc_now(),
     }
 
 
@@ -107,7 +104,7 @@ def _check_resumable(state: JournalState, fresh: dict, path: Path) -> None:
 
 def _read(instrument: Instrument, journal: Journal, resampler: BandResampler, record: dict) -> dict:
     counts = instrument.spectrometer.read_counts()
-    record = {**record, "time": _now(), "pixels": counts.tolist(), "bands": resampler(counts).tolist()}
+    record = {**record, "time": utc_now(), "pixels": counts.tolist(), "bands": resampler(counts).tolist()}
     if counts.max() >= getattr(instrument.spectrometer, "full_scale", np.inf):
         record["saturated"] = True
     journal.append(record)
@@ -169,7 +166,7 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
             taken += 1
             report(done + taken, total)
         if not state.complete:
-            state.finished = _now()
+            state.finished = utc_now()
             journal.append({"type": "end", "time": state.finished})
     except KeyboardInterrupt:
         done = (state.dark is not None) + (state.white is not None) + len(state.samples)
@@ -182,7 +179,7 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
     finally:
         journal.close()
     measurement = measurement_from_journal(state, name=state.header["sample_id"] or output.stem,
-                                           finished=state.finished or _now())
+                                           finished=state.finished or utc_now())
     measurement.save(output)
     return RunResult(measurement, taken, time.perf_counter() - start)
 

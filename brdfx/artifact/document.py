@@ -29,11 +29,11 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
 
+from brdfx.timestamps import utc_now
 from brdfx.errors import InputError, GraphRunError, as_invalid_artifact
 from brdfx.artifact.format import (DOCUMENT_FILE, FLOAT64_RTOL, IR_VERSION, KINDS, MAX_DOCUMENT_BYTES, MAX_MODEL_BYTES,
                                    METADATA_PREFIX, MODEL_FILE, OPSET, REPLAY_ATOL, REPLAY_RTOL, SCHEMA_VERSION,
@@ -41,7 +41,7 @@ from brdfx.artifact.format import (DOCUMENT_FILE, FLOAT64_RTOL, IR_VERSION, KIND
 from brdfx.fileio import check_folder_replaceable, write_folder
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM
 from brdfx import __version__
-from brdfx.documents import check_schema
+from brdfx.documents import check_schema, check_schema_version, semantic_version
 from brdfx.model.abc import ABCParameters
 from brdfx.model.abc import evaluate
 from brdfx.artifact.onnx_abc import build_abc_graph
@@ -78,28 +78,14 @@ def dump_json(doc: dict) -> str:
     return json.dumps(doc, indent=1, sort_keys=True, allow_nan=False, ensure_ascii=False) + "\n"
 
 
-def _version_tuple(version: object, source: str) -> tuple[int, int, int]:
-    try:
-        major, minor, patch = (int(x) for x in str(version).split("."))
-        return major, minor, patch
-    except ValueError:
-        raise InputError(f"{source}: schema_version {str(version)[:40]!r} is not a semantic version") from None
-
-
 def check_version(doc: dict, source: str) -> None:
-    """Accept this reader's major with an equal or older minor (and patch); refuse newer versions (a newer
-    patch too: the schema's ``schema_version`` const would refuse it less clearly) and older majors."""
+    """The schema-version policy of :func:`brdfx.documents.check_schema_version` (a newer patch is refused
+    here, more clearly than the schema's ``schema_version`` const would)."""
     if "schema_version" not in doc:
         hint = " (a pre-1.0 artifact? run 'brdfx migrate')" if "format_version" in doc else ""
         raise InputError(f"{source}: no schema_version{hint}")
-    found = _version_tuple(doc["schema_version"], source)
-    mine = _version_tuple(SCHEMA_VERSION, "brdfx")
-    if found[0] > mine[0] or (found[0] == mine[0] and found[1:] > mine[1:]):  # a newer minor or patch
-        raise InputError(f"{source}: schema version {doc['schema_version']} is newer than this brdfx reads "
-                         f"({SCHEMA_VERSION}); upgrade brdfx")
-    if found[0] < mine[0]:
-        raise InputError(f"{source}: schema version {doc['schema_version']} is an older major; "
-                         f"run 'brdfx migrate {source} -o NEW' first")
+    check_schema_version(doc["schema_version"], SCHEMA_VERSION, source,
+                         older_major=f"; run 'brdfx migrate {source} -o NEW' first")
 
 
 # -- paths -----------------------------------------------------------------------------------------
@@ -321,9 +307,6 @@ def _brdfx_version() -> str:
     return __version__
 
 
-def _now() -> str:
-    return datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
-
 
 def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_bytes: bytes, signature: str,
                    model: dict, metrics: dict, provenance: dict,
@@ -368,7 +351,7 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
         "kind": kind,
         "id": "",
         "name": name,
-        "created": _now(),
+        "created": utc_now(),
         "brdfx_version": _brdfx_version(),
         "units": {"f": "1/sr", "wavelength": "nm", "angle": "deg"},
         "signature": spec,
@@ -634,8 +617,8 @@ def migrate_artifact(old: str | os.PathLike, new: str | os.PathLike) -> Path:
     source = str(old)
     doc = read_document(old)
     version = str(doc.get("schema_version", doc.get("format_version", "")))
-    major, minor, _ = _version_tuple(version, source)
-    if (major, minor) == _version_tuple(SCHEMA_VERSION, "brdfx")[:2]:
+    major, minor, _ = semantic_version(version, source)
+    if (major, minor) == semantic_version(SCHEMA_VERSION, "brdfx")[:2]:
         raise InputError(f"{source}: already at schema version {version}; nothing to migrate")
     step = MIGRATIONS.get(f"{major}.{minor}")
     if step is None:

@@ -21,7 +21,7 @@ import numpy as np
 from brdfx.errors import BrdfxError, InputError
 from brdfx.fileio import atomic_write_text
 from brdfx.model.colour import spectral_to_linear_srgb
-from brdfx.documents import check_schema
+from brdfx.documents import check_schema, check_schema_version
 
 SCHEMA_VERSION = "1.0.0"
 DEFAULT_WAVELENGTHS_NM = np.arange(400.0, 701.0, 10.0)
@@ -157,9 +157,8 @@ class Measurement:
         if not isinstance(doc, dict) or doc.get("kind") != "measurement":
             raise InputError(f"{source}: not a brdfx measurement document")
 
-        if _is_newer(doc.get("schema_version"), SCHEMA_VERSION):
-            raise InputError(f"{source}: measurement schema version {doc['schema_version']} is newer than this "
-                             f"brdfx reads ({SCHEMA_VERSION}); upgrade brdfx")
+        if "schema_version" in doc:
+            check_schema_version(doc["schema_version"], SCHEMA_VERSION, source, what="measurement ")
         check_schema(_structure_view(doc), "measurement", source)
         arrays = {}
         for key in ("theta_i_deg", "theta_r_deg", "values"):
@@ -220,10 +219,3 @@ def _structure_view(doc: dict) -> dict:
         view["raw"] = {}
     return view
 
-
-def _is_newer(version: object, current: str) -> bool:
-    """True for a semantic version string newer than ``current``; anything else is left to the schema."""
-    try:
-        return tuple(int(x) for x in str(version).split(".")) > tuple(int(x) for x in current.split("."))
-    except ValueError:
-        return False
