@@ -35,6 +35,7 @@ from brdfx.fileio import atomic_write_text
 from brdfx.fitting.abc import fit_abc
 from brdfx.materials import SIMULATED, load as load_material, load_parameters
 from brdfx.materials.loew2012 import CITATION as LOEW2012_CITATION
+from brdfx.measurement.core import Measurement
 from brdfx.model.colour import spectral_to_linear_srgb
 
 log = logging.getLogger(__name__)
@@ -72,12 +73,36 @@ def material_stem(material: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "material"
 
 
-def cache_key(material: str, kind: str, plan: str | None) -> str:
-    """The cache entry name of ``material`` fitted as ``kind`` on ``plan``: readable stem + content hash."""
-    path = Path(material)
-    source = {"file_sha256": hashlib.sha256(path.read_bytes()).hexdigest()} if path.is_file() else {"name": material}
-    key = json.dumps({**source, "kind": kind, "plan": plan, "fit_version": FIT_VERSION}, sort_keys=True)
-    return f"{material_stem(material)}-{kind}-{hashlib.sha256(key.encode()).hexdigest()[:20]}"
+class MaterialSource:
+    """A material argument (built-in name or measurement file) as the cache sees it: its identity (the
+    name, or the SHA-256 of the file's content, computed once) and its measurement (read once, on first
+    use)."""
+
+    def __init__(self, material: str):
+        self.material = material
+        path = Path(material)
+        self.identity = ({"file_sha256": hashlib.sha256(path.read_bytes()).hexdigest()} if path.is_file()
+                         else {"name": material})
+        self._measurement: Measurement | None = None
+
+    @property
+    def measurement(self) -> Measurement:
+        if self._measurement is None:
+            self._measurement = load_material(self.material)
+        return self._measurement
+
+    @property
+    def is_spectral(self) -> bool:
+        """Whether the source has spectral data (remembered per file content, so a warm export reads nothing)."""
+        if self.material in SIMULATED or not Path(self.material).is_file():
+            return self.material in SIMULATED
+        key = json.dumps(self.identity, sort_keys=True)
+        return memo("spectral-source", key, lambda: {"spectral": self.measurement.is_spectral})["spectral"]
+
+    def cache_key(self, kind: str, plan: str | None) -> str:
+        """The cache entry name for ``kind`` fitted on ``plan``: readable stem + hash of everything it depends on."""
+        key = json.dumps({**self.identity, "kind": kind, "plan": plan, "fit_version": FIT_VERSION}, sort_keys=True)
+        return f"{material_stem(self.material)}-{kind}-{hashlib.sha256(key.encode()).hexdigest()[:20]}"
 
 
 def is_published(material: str) -> bool:
@@ -97,16 +122,18 @@ def names_an_artifact(arg: str) -> bool:
     return (path / DOCUMENT_FILE).exists() or not builtin
 
 
-def material_artifact(material: str, *, spectral: bool = False, plan: str | None = DEFAULT_PLAN) -> Artifact:
+def material_artifact(material: str | MaterialSource, *, spectral: bool = False,
+                      plan: str | None = DEFAULT_PLAN) -> Artifact:
     """The (cached) ABC artifact of ``material``: RGB (kind ``abc``) or per band (``spectral-abc``)."""
+    source = material if isinstance(material, MaterialSource) else MaterialSource(material)
     kind = "spectral-abc" if spectral else "abc"
-    path = cache_root() / "artifacts" / f"{cache_key(material, kind, plan)}.brdfx"
+    path = cache_root() / "artifacts" / f"{source.cache_key(kind, plan)}.brdfx"
     if path.is_dir():
         cached = _load_cached(path)
         if cached is not None:
             return cached
         log.warning("cached %s does not load; rebuilding it", path)
-    _build(material, path, spectral=spectral, plan=plan)
+    _build(source, path, spectral=spectral, plan=plan)
     return load_artifact(path)
 
 
@@ -119,7 +146,8 @@ def _load_cached(path: Path) -> Artifact | None:
         return None
 
 
-def _build(material: str, path: Path, *, spectral: bool, plan: str | None) -> None:
+def _build(source: MaterialSource, path: Path, *, spectral: bool, plan: str | None) -> None:
+    material = source.material
     stem = material_stem(material)
     if is_published(material):
         if spectral:
@@ -127,7 +155,7 @@ def _build(material: str, path: Path, *, spectral: bool, plan: str | None) -> No
         write_abc_artifact(load_parameters(material), path, name=stem, metrics={},
                            provenance={"source": "published", "citation": LOEW2012_CITATION})
         return
-    measurement = load_material(material)
+    measurement = source.measurement
     if spectral and not measurement.is_spectral:
         raise InputError(f"{material}: has no spectral data (RGB measurement); a spectral export needs a spectral "
                          f"measurement (gold, gonio, cn, mag, or a spectral file)")

@@ -16,9 +16,7 @@ from pathlib import Path
 from brdfx.errors import BrdfxError, InputError
 from brdfx.model.abc import ABCParameters
 from brdfx.model.colour import spectral_to_linear_srgb
-import brdfx.pipeline as export_cache
-from brdfx.materials import SIMULATED
-from brdfx.materials import load as load_material
+import brdfx.pipeline as pipeline
 from brdfx.pipeline import memo
 
 
@@ -88,29 +86,26 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
     """
     options = dict(options or {})
     path = Path(source)
-    if export_cache.names_an_artifact(source):
+    if pipeline.names_an_artifact(source):
         from brdfx.artifact.validate import validated_artifact
 
         try:
             art = validated_artifact(path)
         except BrdfxError as exc:
             raise InputError(str(exc)) from None
-        stem = export_cache.material_stem(art.name)
+        stem = pipeline.material_stem(art.name)
         job = ExportJob(source, stem, art, None, options) if art.kind == "abc" else \
             ExportJob(source, stem, None, art, options)
         if require_spectral:
             job.require_spectral()
         return job
 
-    spectral = source in SIMULATED or (path.is_file() and _file_is_spectral(path))
-    job = ExportJob(source, export_cache.material_stem(source), None, None, options)
-    if require_spectral and not spectral:
+    material = pipeline.MaterialSource(source)  # hashed once, read at most once
+    job = ExportJob(source, pipeline.material_stem(source), None, None, options)
+    if require_spectral and not material.is_spectral:
         job.require_spectral()
-    job.rgb = export_cache.material_artifact(source)
-    if spectral:
-        job.spectral = export_cache.material_artifact(source, spectral=True)
+    job.rgb = pipeline.material_artifact(material)
+    if material.is_spectral:
+        job.spectral = pipeline.material_artifact(material, spectral=True)
     return job
 
-
-def _file_is_spectral(path: Path) -> bool:
-    return load_material(str(path)).is_spectral

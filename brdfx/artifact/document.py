@@ -303,10 +303,6 @@ def run_session(session, inputs: dict[str, np.ndarray], source: str = "") -> np.
 
 # -- writing ---------------------------------------------------------------------------------------
 
-def _brdfx_version() -> str:
-    return __version__
-
-
 
 def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_bytes: bytes, signature: str,
                    model: dict, metrics: dict, provenance: dict,
@@ -317,9 +313,10 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
     Embeds the id, schema version, kind, name, signature and the provenance (unchanged) into the graph's
     ``metadata_props``, hashes the graph, runs onnxruntime on ``reference_inputs`` (a default set for
     the signature when None) to record reference pairs, validates the document against its schema and
-    the graph with the ONNX checker, and writes both files into a temp dir beside ``out_dir`` that is
-    renamed into place. An existing artifact at ``out_dir`` is replaced; any other existing path refuses.
-    ``migrated_from`` records the schema version of the artifact this one was migrated from.
+    the graph with the ONNX checker (the one check of a new graph), and writes both files into a temp dir
+    beside ``out_dir`` that is renamed into place. An existing artifact at ``out_dir`` is replaced; any
+    other existing path refuses. ``migrated_from`` records the schema version of the artifact this one
+    was migrated from.
     """
     import onnx
 
@@ -328,73 +325,98 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
     if kind not in KINDS:
         raise InputError(f"{source}: unknown artifact kind {kind!r} (known: {', '.join(KINDS)})")
     check_folder_replaceable(out_dir, marker=DOCUMENT_FILE, what="a brdfx artifact")
-    parsed = parse_onnx(onnx_bytes, f"{source}: ONNX graph")
-    if parsed.ir_version > IR_VERSION + 2 or not any(o.domain in ("", "ai.onnx") and o.version == OPSET
-                                                      for o in parsed.opset_import):
-        opsets = ", ".join(f"{o.domain or 'ai.onnx'}:{o.version}" for o in parsed.opset_import)
-        raise InputError(f"{source}: the graph must use opset {OPSET} (found {opsets})")
-    wavelengths = model.get("parameters", {}).get("wavelengths_nm") if kind != "mlp" else None
-    n_channels = _output_channels(parsed)
-    spec = signature_spec(signature, n_channels, spectral=kind == "spectral-abc")
-    if reference_inputs is None:
-        wl_range = np.asarray(wavelengths) if wavelengths else (
-            np.asarray(model["wavelength_range_nm"]) if "wavelength_range_nm" in model else None)
-        reference_inputs = default_reference_inputs(signature, wl_range)
-    extra_files = dict(extra_files or {})
-    for extra in extra_files:
-        if extra in (DOCUMENT_FILE, MODEL_FILE):
-            raise InputError(f"{source}: extra file {extra!r} clashes with the artifact's own files")
-        contained_file(out_dir, extra, source)
-
-    document = {
-        "schema_version": SCHEMA_VERSION,
-        "kind": kind,
-        "id": "",
-        "name": name,
-        "created": utc_now(),
-        "brdfx_version": _brdfx_version(),
-        "units": {"f": "1/sr", "wavelength": "nm", "angle": "deg"},
-        "signature": spec,
-        "model": model,
-        "metrics": metrics,
-        "provenance": provenance,
-    }
-    document["id"] = "sha256:" + sha256(onnx_bytes + dump_json({k: document[k] for k in
-                                                                  ("kind", "name", "model", "signature")}).encode())[:32]
+    parsed = _parse_new_graph(onnx_bytes, source)
+    extra_files = _checked_extra_files(extra_files, out_dir, source)
+    document = _new_document(parsed, onnx_bytes, name=name, kind=kind, signature=signature, model=model,
+                             metrics=metrics, provenance=provenance)
     final_bytes = with_metadata(parsed, metadata_of(document))
     onnx.checker.check_model(onnx.load_model_from_string(final_bytes), full_check=True)
-    session = _session(final_bytes)
-    reference_inputs = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in reference_inputs.items()}
-    outputs = run_session(session, reference_inputs, source)
-    if not np.all(np.isfinite(outputs)):
-        raise InputError(f"{source}: the graph gives non-finite values on the reference inputs")
+    if reference_inputs is None:
+        reference_inputs = _default_references(signature, kind, model)
+    outputs = _record_references(document, final_bytes, reference_inputs, source)
     document["onnx"] = {"file": MODEL_FILE, "sha256": sha256(final_bytes), "opset": OPSET,
                         "ir_version": int(parsed.ir_version), "size_bytes": len(final_bytes)}
-    document["reference"] = {
-        "inputs": {k: v.tolist() for k, v in reference_inputs.items()},
-        "outputs": {"f": outputs.astype(np.float64).tolist()},
-        "rtol": REPLAY_RTOL, "atol": REPLAY_ATOL,
-    }
     if migrated_from:
         document["migrated_from"] = migrated_from
     if extra_files:
         document["files"] = [{"name": n, "sha256": sha256(b), "size_bytes": len(b)} for n, b in sorted(extra_files.items())]
     if kind in ("abc", "spectral-abc"):
         check_against_float64(document, outputs, source)
-
     check_schema(document, schema_name(kind), source)
-
-    def build(tmp: Path) -> None:
-        (tmp / MODEL_FILE).write_bytes(final_bytes)
-        for extra, data in extra_files.items():
-            (tmp / extra).write_bytes(data)
-        (tmp / DOCUMENT_FILE).write_text(dump_json(document), encoding="utf-8")
-        for entry in tmp.iterdir():
-            with open(entry, "rb") as fh:
-                os.fsync(fh.fileno())
-
-    write_folder(out_dir, build, marker=DOCUMENT_FILE, what="a brdfx artifact")
+    write_folder(out_dir, lambda tmp: _write_files(tmp, document, final_bytes, extra_files),
+                 marker=DOCUMENT_FILE, what="a brdfx artifact")
     return out_dir
+
+
+def _parse_new_graph(onnx_bytes: bytes, source: str):
+    parsed = parse_onnx(onnx_bytes, f"{source}: ONNX graph")
+    if parsed.ir_version > IR_VERSION + 2 or not any(o.domain in ("", "ai.onnx") and o.version == OPSET
+                                                      for o in parsed.opset_import):
+        opsets = ", ".join(f"{o.domain or 'ai.onnx'}:{o.version}" for o in parsed.opset_import)
+        raise InputError(f"{source}: the graph must use opset {OPSET} (found {opsets})")
+    return parsed
+
+
+def _checked_extra_files(extra_files: dict[str, bytes] | None, out_dir: Path, source: str) -> dict[str, bytes]:
+    extra_files = dict(extra_files or {})
+    for extra in extra_files:
+        if extra in (DOCUMENT_FILE, MODEL_FILE):
+            raise InputError(f"{source}: extra file {extra!r} clashes with the artifact's own files")
+        contained_file(out_dir, extra, source)
+    return extra_files
+
+
+def _new_document(parsed, onnx_bytes: bytes, *, name: str, kind: str, signature: str, model: dict,
+                  metrics: dict, provenance: dict) -> dict:
+    """The document's identity and content; the id hashes the graph with kind, name, model and signature."""
+    document = {
+        "schema_version": SCHEMA_VERSION,
+        "kind": kind,
+        "id": "",
+        "name": name,
+        "created": utc_now(),
+        "brdfx_version": __version__,
+        "units": {"f": "1/sr", "wavelength": "nm", "angle": "deg"},
+        "signature": signature_spec(signature, _output_channels(parsed), spectral=kind == "spectral-abc"),
+        "model": model,
+        "metrics": metrics,
+        "provenance": provenance,
+    }
+    document["id"] = "sha256:" + sha256(onnx_bytes + dump_json({k: document[k] for k in
+                                                                  ("kind", "name", "model", "signature")}).encode())[:32]
+    return document
+
+
+def _default_references(signature: str, kind: str, model: dict) -> dict[str, np.ndarray]:
+    wavelengths = model.get("parameters", {}).get("wavelengths_nm") if kind != "mlp" else None
+    wl_range = np.asarray(wavelengths) if wavelengths else (
+        np.asarray(model["wavelength_range_nm"]) if "wavelength_range_nm" in model else None)
+    return default_reference_inputs(signature, wl_range)
+
+
+def _record_references(document: dict, graph: bytes, reference_inputs: dict[str, np.ndarray],
+                       source: str) -> np.ndarray:
+    """Run onnxruntime on the reference inputs and record the pairs any runtime must replay."""
+    inputs = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in reference_inputs.items()}
+    outputs = run_session(_session(graph), inputs, source)
+    if not np.all(np.isfinite(outputs)):
+        raise InputError(f"{source}: the graph gives non-finite values on the reference inputs")
+    document["reference"] = {
+        "inputs": {k: v.tolist() for k, v in inputs.items()},
+        "outputs": {"f": outputs.astype(np.float64).tolist()},
+        "rtol": REPLAY_RTOL, "atol": REPLAY_ATOL,
+    }
+    return outputs
+
+
+def _write_files(tmp: Path, document: dict, graph: bytes, extra_files: dict[str, bytes]) -> None:
+    (tmp / MODEL_FILE).write_bytes(graph)
+    for extra, data in extra_files.items():
+        (tmp / extra).write_bytes(data)
+    (tmp / DOCUMENT_FILE).write_text(dump_json(document), encoding="utf-8")
+    for entry in tmp.iterdir():
+        with open(entry, "rb") as fh:
+            os.fsync(fh.fileno())
 
 
 def _output_channels(model) -> int:

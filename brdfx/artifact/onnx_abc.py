@@ -118,8 +118,7 @@ def _model(g: _Graph, inputs: list, output: onnx.ValueInfoProto, doc: str) -> on
     graph = helper.make_graph(g.nodes, "abc_brdf", inputs, [output], initializer=g.initializers, doc_string=doc)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="brdfx",
                               ir_version=IR_VERSION)
-    onnx.checker.check_model(model, full_check=True)
-    return model
+    return model  # checked once, by write_artifact (onnx.checker, full_check)
 
 
 def _direction_inputs() -> list:

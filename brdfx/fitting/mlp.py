@@ -402,8 +402,7 @@ def export_onnx(network) -> bytes:
     if opsets.get("", opsets.get("ai.onnx")) != OPSET:
         model = onnx.version_converter.convert_version(model, OPSET)
     model.ir_version = IR_VERSION
-    model.producer_name = "brdfx (torch.onnx.export)"
-    onnx.checker.check_model(model, full_check=True)
+    model.producer_name = "brdfx (torch.onnx.export)"  # checked once, by write_artifact
     buf = io.BytesIO()
     onnx.save_model(model, buf)
     return buf.getvalue()
