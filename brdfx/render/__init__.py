@@ -1,0 +1,1 @@
+"""Quick previews: a sphere shaded through onnxruntime."""

@@ -1,0 +1,2 @@
+"""GSP/1 goniospectrophotometers: the protocol, the pyusb host driver and the virtual instrument's firmware.
+"""
