@@ -14,7 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.pipeline import material_stem
 from brdfx.render.quick import BACKGROUND, render, tone_map
 
 MATERIALS = ["gold", "gonio", "cn", "mag", "merl/blue-acrylic", "merl/gold-metallic-paint", "merl/red-fabric",
@@ -49,8 +48,7 @@ def main(out_dir: str = "docs/gallery") -> int:
     out.mkdir(parents=True, exist_ok=True)
     tiles = []
     for name in MATERIALS:
-        stem = material_stem(name) if "/" not in name else name.replace("/", "_")
-        tiles.append(render(name, out / f"{stem}.png", size=SIZE))
+        tiles.append(render(name, out / f"{name.replace('/', '_')}.png", size=SIZE))
         print(tiles[-1], flush=True)
     print(combine(tiles, MATERIALS, out / "gallery.png"))
     return 0
