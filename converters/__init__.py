@@ -147,7 +147,7 @@ def export(source: Artifact | str | os.PathLike, formats: Iterable[str], out_dir
     out_dir : path, optional
         The output folder (default ``out/<name>``); an existing file is replaced only with ``force``.
     report : callable, optional
-        Receives one line per fallback lobe (fitted or closed-form) with its Eq. 5 error.
+        Receives one line per fallback (the fitted surface, the closed-form nodegraph lobe) with its errors.
     **options
         ``usdz`` (also package the stage as ``.usdz``), ``preview_scene`` (a sphere, lights and a camera).
 
@@ -179,6 +179,5 @@ def export(source: Artifact | str | os.PathLike, formats: Iterable[str], out_dir
         shutil.rmtree(staging, ignore_errors=True)
     if report is not None:
         for fit in job.fits.values():
-            report(f"{fit.model} lobe vs the ABC lobe: roughness {fit.roughness:.3f}, relative RMSE (Eq. 5) "
-                   f"{fit.rrmse_glossy:.3f} glossy, {fit.rrmse_all:.3f} over -60..60 deg in-plane")
+            report(fit.summary())
     return [out_dir / f for f in written]

@@ -1,29 +1,42 @@
-"""Fit the lobes renderers understand (UsdPreviewSurface, OpenPBR) to an ABC lobe, in-plane.
+"""Fit the surfaces renderers understand (UsdPreviewSurface, OpenPBR) to an ABC model (Eq. 3).
 
-Renderers without a custom ABC node get a GGX microfacet lobe over a Lambertian base. Its parameters
-are chosen by minimising the paper's own fitting cost, Eq. 4 (log-compressed, cosine- and
-|sin theta_r|-weighted, as Objective A fits the ABC model), against the ABC model (Eq. 3) over the
-in-plane range the measurements cover (theta_i, theta_r in -60..60 deg, 2 deg steps, convention of
-:mod:`brdfx.model.geometry`). Eq. 4 follows the lobe where the light is (the peak and its flanks) rather than
-the relative error of the dim tails. The fit error is reported as the paper's relative RMSE (Eq. 5),
-in the glossy region (|theta_r - theta_i| <= 7 deg) and over the whole range (where the dim tails,
-which GGX cannot follow, dominate it).
+The written surface is the **metallic workflow** both standards share: a base colour C, a metalness m,
+a GGX roughness r (alpha = r^2) and a dielectric IOR n, read as Blender's Principled BSDF (what its USD
+importer makes of a UsdPreviewSurface) and OpenPBR's ``open_pbr_surface`` define it (energy-preserving
+multiple-scattering GGX, a Lambertian base under the specular layer)::
 
-The preview BRDF both models share (alpha = roughness^2, as UsdPreviewSurface and OpenPBR define it):
+    E(mu) = m E_metal(mu; C) + (1 - m) [E_diel(mu; n) + (1 - E_diel(mu; n)) C]
 
-    f = d / pi + F(v.h) D(n.h) G1(n.l) G1(n.v) / (4 (n.l)(n.v))
-    D = alpha^2 / (pi ((n.h)^2 (alpha^2 - 1) + 1)^2),  G1(x) = 2x / (x + sqrt(alpha^2 + (1 - alpha^2) x^2))
+with the directional albedos (mu = n.v; a uniform environment of radiance 1 shows exactly E(mu))
 
-* ``usd_preview``: UsdPreviewSurface's specular workflow, Schlick F = F0 + (1 - F0)(1 - v.h)^5 with
-  F0 = specularColor, d = diffuseColor.
-* ``open_pbr``: OpenPBR's dielectric specular, F = specular_weight * specular_color * F_eta(v.h) with the
-  Fresnel of the ABC model's own eta (specular_ior = eta), d = base_color. OpenPBR's energy-conserving
-  layering (the base scaled by 1 - E_spec) is not modelled, so the reported error is that of the fitted
-  lobe, not of a particular renderer's full OpenPBR implementation.
+* E_metal = E_ss,F (1 + F_ms (1 - E1)/E1): single-scattering GGX with Schlick's Fresnel of F0 = C
+  (Blender's F82-tint Fresnel with a white tint), scaled by the multiple-scattering compensation of
+  Kulla and Conty (2017), F_ms = F_avg E_avg / (1 - F_avg (1 - E_avg)), E1 the white lobe's albedo;
+* E_diel the same for the dielectric Fresnel of index n (Eq. 8 is the exact unpolarised dielectric
+  Fresnel), the base weighted by 1 - E_diel at the view direction (Cycles' and OpenPBR's layering).
 
-For each roughness the colours (diffuse in [0, 1], specular in [0, 1] for UsdPreviewSurface and
-unbounded above for OpenPBR's weight x colour) are a small bounded least-squares problem with an
-analytic Jacobian; the roughness is a log-grid search refined by a bounded 1-D minimisation.
+**The match** (the only thing a renderer shows of the ABC model under uniform light is its
+directional albedo, under other light its lobe shape):
+
+1. *Lobe shape* -> roughness: GGX (D G1 G1 with the ABC model's own Fresnel, so that only the lobe
+   shapes are compared) + Lambert fitted to the ABC model in-plane by the paper's Eq. 4 (log-compressed,
+   cosine- and |sin theta_r|-weighted, theta_i, theta_r in -60..60 deg at 2 deg), as Objective A fits
+   the ABC model itself; the colours are solved per roughness (bounded least squares, analytic
+   Jacobian), the roughness by a log-grid search refined by a bounded 1-D minimisation.
+2. *Albedo* -> m, n, C: the ABC model's diffuse albedo kd and lobe albedo L(mu) (Eq. 3 integrated over
+   the hemisphere by a deterministic quadrature in half-vector space, see :func:`abc_albedo`) against
+   the candidate's base part (1 - m) C (1 - E_diel) and specular part m E_metal + (1 - m) E_diel, at 24
+   view cosines weighted as a sphere's disk shows them (2 mu d mu), relative per channel; n in
+   [:data:`IOR_MIN`, :data:`IOR_MAX`] (a dielectric's IOR, never the fitted eta of a conductor-like ABC lobe, which
+   the metalness carries), m in [0, 1] (grid + refinement), C in [0, 1] per channel.
+
+The result records the disk-mean albedo of the ABC model and of the fitted surface (what a sphere
+under a white environment shows) and the in-plane relative RMSE (Eq. 5) of the fitted surface's BRDF
+(single scattering, base weighted by 1 - E_diel) against the ABC model, in the glossy region
+(|theta_r - theta_i| <= 7 deg) and over the whole range.
+
+:class:`LobeFit` and :func:`evaluate_preview` are the in-plane GGX + Lambert lobe of step 1 (also the
+form of the MaterialX nodegraph fallback's lobe).
 """
 
 from __future__ import annotations
@@ -32,21 +45,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from brdfx.model.abc import ABCParameters, evaluate, fresnel
+from brdfx.model.abc import CONVENTIONS, ABCParameters, evaluate, fresnel
 from brdfx.model.geometry import half_vector_terms, inplane_directions
-from brdfx.model.metrics import glossy_rrmse_by_incidence, relative_rmse
+from brdfx.model.metrics import eq4_weights, glossy_rrmse_by_incidence, relative_rmse
 
-MODELS = ("usd_preview", "open_pbr")
 FIT_RANGE_DEG = 60.0
 FIT_STEP_DEG = 2.0
-SPECULAR_BOUND = {"usd_preview": 1.0, "open_pbr": np.inf}
-"""Upper bound of the fitted specular colour: F0 = specularColor is a reflectance; OpenPBR's
-specular_weight * specular_color may exceed 1."""
+IOR_MIN, IOR_MAX = 1.001, 3.0
+"""Bounds of the fitted dielectric IOR (F0 = 0 .. 25 %; real dielectrics stay below the upper one)."""
+VIEW_NODES = 24
+HALF_NODES = 96
+"""Gauss-Legendre nodes per view cosine, and per axis of the half-vector quadratures."""
 
 
 @dataclass(frozen=True)
 class LobeFit:
-    """Fitted preview-lobe parameters (linear RGB) and their relative RMSE (Eq. 5) against the ABC lobe."""
+    """An in-plane GGX + Lambert lobe (linear RGB), F = specular * F_eta(v.h), and its relative RMSE (Eq. 5)."""
 
     model: str
     diffuse: np.ndarray
@@ -56,25 +70,164 @@ class LobeFit:
     rrmse_glossy: float
     rrmse_all: float
 
-    @property
-    def specular_weight(self) -> float:
-        """OpenPBR: the specular colour split as weight * colour with max(colour) = 1."""
-        return float(max(np.max(self.specular), 1e-12))
+    def summary(self) -> str:
+        return (f"{self.model} lobe vs the ABC lobe: roughness {self.roughness:.3f}, relative RMSE (Eq. 5) "
+                f"{self.rrmse_glossy:.3f} glossy, {self.rrmse_all:.3f} over -60..60 deg in-plane")
+
+
+@dataclass(frozen=True)
+class SurfaceFit:
+    """A metallic-workflow surface fitted to an ABC model (module doc), with its albedo and in-plane errors."""
+
+    base_color: np.ndarray
+    metallic: float
+    roughness: float
+    ior: float
+    albedo_abc: np.ndarray
+    albedo_fit: np.ndarray
+    rrmse_glossy: float
+    rrmse_all: float
+    model: str = "metallic-workflow surface"
 
     @property
-    def specular_color(self) -> np.ndarray:
-        return self.specular / self.specular_weight
+    def albedo_error(self) -> np.ndarray:
+        """Relative error of the fitted surface's disk-mean albedo, per channel."""
+        return self.albedo_fit / np.maximum(self.albedo_abc, 1e-12) - 1.0
+
+    def summary(self) -> str:
+        c = ", ".join(f"{x:.3f}" for x in self.base_color)
+        e = ", ".join(f"{100.0 * x:+.1f} %" for x in self.albedo_error)
+        return (f"UsdPreviewSurface/OpenPBR vs the ABC model: base colour ({c}), metallic {self.metallic:.3f}, "
+                f"roughness {self.roughness:.3f}, ior {self.ior:.3f}; disk-mean albedo {e}; relative RMSE "
+                f"(Eq. 5) {self.rrmse_glossy:.3f} glossy, {self.rrmse_all:.3f} over -60..60 deg in-plane")
 
     @classmethod
-    def from_dict(cls, d: dict) -> "LobeFit":
-        return cls(d["model"], np.asarray(d["diffuse"]), np.asarray(d["specular"]), float(d["roughness"]),
-                   float(d["ior"]), float(d["rrmse_glossy"]), float(d["rrmse_all"]))
+    def from_dict(cls, d: dict) -> "SurfaceFit":
+        return cls(np.asarray(d["base_color"]), float(d["metallic"]), float(d["roughness"]), float(d["ior"]),
+                   np.asarray(d["albedo_abc"]), np.asarray(d["albedo_fit"]), float(d["rrmse_glossy"]),
+                   float(d["rrmse_all"]))
 
     def to_dict(self) -> dict:
-        return {"model": self.model, "diffuse": [float(x) for x in self.diffuse],
-                "specular": [float(x) for x in self.specular], "roughness": self.roughness, "ior": self.ior,
-                "rrmse_glossy": self.rrmse_glossy, "rrmse_all": self.rrmse_all}
+        return {"model": self.model, "base_color": [float(x) for x in self.base_color], "metallic": self.metallic,
+                "roughness": self.roughness, "ior": self.ior, "albedo_abc": [float(x) for x in self.albedo_abc],
+                "albedo_fit": [float(x) for x in self.albedo_fit], "rrmse_glossy": self.rrmse_glossy,
+                "rrmse_all": self.rrmse_all}
 
+
+# --- directional albedo -------------------------------------------------------------------------------
+
+def view_cosines(n: int = VIEW_NODES) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre view cosines mu in (0, 1) and their disk weights (2 mu d mu, summing to 1)."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    mu = 0.5 * (x + 1.0)
+    return mu, w * mu
+
+
+def _unit_square(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(t, phi, weight) of a tensor Gauss-Legendre rule on t in (0, 1) x phi in (0, pi), weights summing to 1."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    t, phi = np.meshgrid(0.5 * (x + 1.0), 0.5 * np.pi * (x + 1.0), indexing="ij")
+    return t.reshape(-1), phi.reshape(-1), (np.outer(w, w) / 4.0).reshape(-1)
+
+
+def _reflect(mu: np.ndarray, cos_h: np.ndarray, phi: np.ndarray):
+    """For views v = (sqrt(1 - mu^2), 0, mu) [K] and half vectors (cos_h, phi) [M]: (n.l, v.h) [K, M]."""
+    sin_h = np.sqrt(np.maximum(1.0 - cos_h * cos_h, 0.0))
+    vh = np.sqrt(1.0 - mu * mu)[:, None] * (sin_h * np.cos(phi))[None] + mu[:, None] * cos_h[None]
+    return 2.0 * vh * cos_h[None] - mu[:, None], vh
+
+
+def abc_albedo(params: ABCParameters, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(kd [C], L [K, C]): the ABC model's diffuse albedo and lobe albedo L(mu) = int f_lobe (n.l) dl.
+
+    With u = 1 - n.h, dl = 4 (v.h) du dphi and the lobe's own profile as the measure, t = Q(u) / Q(1),
+    Q(u) = int_0^u (1 + B x)^-C dx (closed form), the integrand k F G 4 (v.h) / (n.v) is smooth in
+    (t, phi) however sharp the lobe (B up to 10^7): a Gauss-Legendre rule in (t, phi) integrates it.
+    """
+    B, C = float(params.B), float(params.C)
+    t, phi, w = _unit_square(HALF_NODES)
+    if abs(1.0 - C) < 1e-6:
+        q1 = np.log1p(B) / B
+        u = np.expm1(t * np.log1p(B)) / B
+    else:
+        a = (1.0 + B) ** (1.0 - C) - 1.0
+        q1 = a / (B * (1.0 - C))
+        u = ((1.0 + t * a) ** (1.0 / (1.0 - C)) - 1.0) / B
+    cos_h = 1.0 - u
+    nl, vh = _reflect(mu, cos_h, phi)
+    G = np.minimum(1.0, 2.0 * cos_h[None] * np.minimum(mu[:, None], nl) / np.maximum(vh, 1e-300))
+    integrand = np.where((nl > 0) & (vh > 0), fresnel(vh, params.eta) * G * 4.0 * vh, 0.0)
+    # phi over (0, pi) by symmetry: the (0, 2 pi) integral is 2 pi times the mean over (0, pi)
+    lobe = CONVENTIONS[params.convention] * q1 * 2.0 * np.pi * (integrand @ w) / mu
+    return params.kd.copy(), lobe[:, None] * params.A[None]
+
+
+def _ggx_kernel(alpha2: float, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(v.h, G2 (v.h) / (mu n.h) x weight) [K, M]: half vectors drawn from D(h) (n.h), tan^2 theta_h =
+    alpha^2 t / (1 - t) on a Gauss-Legendre rule in (t, phi); G2 the height-correlated Smith term;
+    0 where l is below the horizon. Summed over M with a Fresnel factor: the single-scattering albedo."""
+    t, phi, w = _unit_square(HALF_NODES)
+    cos_h = 1.0 / np.sqrt(1.0 + alpha2 * t / (1.0 - t))
+    nl, vh = _reflect(mu, cos_h, phi)
+
+    def lam(x):
+        x = np.clip(x, 1e-12, 1.0)
+        return 0.5 * (np.sqrt(1.0 + alpha2 * (1.0 / (x * x) - 1.0)) - 1.0)
+
+    g2 = 1.0 / (1.0 + lam(nl) + lam(mu)[:, None])
+    return vh, np.where((nl > 0) & (vh > 0), g2 * vh / (mu[:, None] * cos_h[None]), 0.0) * w
+
+
+@dataclass(frozen=True)
+class _GGXAlbedo:
+    """Single-scattering GGX albedos [K] at view cosines mu: white (E1), Schlick weight (E5), and the
+    half-vector samples for any other Fresnel; E_avg the white lobe's hemispherical average."""
+
+    mu: np.ndarray
+    E1: np.ndarray
+    E5: np.ndarray
+    E_avg: float
+    vh: np.ndarray
+    kernel: np.ndarray  # of :func:`_ggx_kernel`
+
+    @classmethod
+    def of(cls, roughness: float, mu: np.ndarray) -> "_GGXAlbedo":
+        alpha2 = max(roughness, 1e-3) ** 4
+        vh, kernel = _ggx_kernel(alpha2, mu)
+        mu_avg, w_avg = view_cosines()
+        E1 = kernel.sum(axis=1)
+        E_avg = float((E1 if np.array_equal(mu, mu_avg) else _ggx_kernel(alpha2, mu_avg)[1].sum(axis=1)) @ w_avg)
+        return cls(mu, E1, (kernel * (1.0 - np.clip(vh, 0.0, 1.0)) ** 5).sum(axis=1), E_avg, vh, kernel)
+
+    def compensation(self, F_avg: np.ndarray) -> np.ndarray:
+        """Kulla-Conty multiple-scattering factor 1 + F_ms (1 - E1)/E1 [K, ...] for average Fresnel F_avg."""
+        F_avg = np.asarray(F_avg)
+        F_ms = F_avg * self.E_avg / (1.0 - F_avg * (1.0 - self.E_avg))
+        missing = (1.0 - self.E1) / np.maximum(self.E1, 1e-12)
+        return 1.0 + F_ms[None] * missing.reshape(missing.shape + (1,) * F_ms.ndim)
+
+    def metal(self, C: np.ndarray) -> np.ndarray:
+        """E_metal [K, ...] for Schlick F0 = C (any shape); F_avg = C + (1 - C)/21."""
+        C = np.asarray(C, dtype=np.float64)
+        ss = C[None] * self.E1.reshape((-1,) + (1,) * C.ndim) + (1.0 - C[None]) * self.E5.reshape(
+            (-1,) + (1,) * C.ndim)
+        return ss * self.compensation(C + (1.0 - C) / 21.0)
+
+    def dielectric(self, ior: float) -> np.ndarray:
+        """E_diel [K] for the dielectric Fresnel of index ior (average over the hemisphere: 2 int F mu dmu)."""
+        mu_avg, w_avg = view_cosines()
+        F_avg = float(fresnel(mu_avg, ior) @ w_avg)
+        return (self.kernel * fresnel(self.vh, ior)).sum(axis=1) * self.compensation(np.asarray(F_avg))
+
+
+def surface_albedo(fit: SurfaceFit, mu: np.ndarray) -> np.ndarray:
+    """E(mu) [K, 3] of the metallic-workflow surface (module doc)."""
+    ggx = _GGXAlbedo.of(fit.roughness, mu)
+    e_d = ggx.dielectric(fit.ior)[:, None]
+    return fit.metallic * ggx.metal(fit.base_color) + (1.0 - fit.metallic) * (e_d + (1.0 - e_d) * fit.base_color)
+
+
+# --- step 1: the lobe shape, in-plane ------------------------------------------------------------------
 
 @dataclass(frozen=True)
 class _Geometry:
@@ -108,90 +261,153 @@ def preview_specular(roughness: float, g: _Geometry) -> np.ndarray:
     return np.where(g.above, m, 0.0)
 
 
-def _basis(model: str, eta: float, roughness: float, g: _Geometry):
-    """(diffuse column, specular column, constant column) of the linear-in-colour preview model."""
-    m = preview_specular(roughness, g)
-    diffuse = np.where(g.above, 1.0 / np.pi, 0.0)
-    if model == "usd_preview":
-        w = (1.0 - np.clip(g.vh, 0.0, 1.0)) ** 5
-        return diffuse, m * (1.0 - w), m * w
-    return diffuse, m * fresnel(g.vh, eta), np.zeros_like(m)
+def _basis(eta: float, roughness: float, g: _Geometry):
+    """(diffuse column, specular column) of the linear-in-colour in-plane lobe."""
+    return np.where(g.above, 1.0 / np.pi, 0.0), preview_specular(roughness, g) * fresnel(g.vh, eta)
 
 
 def evaluate_preview(fit: LobeFit, l: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The fitted preview BRDF [N, 3] (1/sr) at unit directions l, v [N, 3]."""
-    d, s, c = _basis(fit.model, fit.ior, fit.roughness, _Geometry.of(l, v))
-    return d[:, None] * fit.diffuse + s[:, None] * fit.specular + c[:, None]
+    """The in-plane lobe's BRDF [N, 3] (1/sr) at unit directions l, v [N, 3]."""
+    d, s = _basis(fit.ior, fit.roughness, _Geometry.of(l, v))
+    return d[:, None] * fit.diffuse + s[:, None] * fit.specular
 
 
-@dataclass(frozen=True)
-class _Target:
-    """The ABC values on the fit grid in the Eq. 4 domain: g = ln(1 + cos(theta_i) f), weight |sin theta_r|."""
-
-    cos_i: np.ndarray
-    sqrt_w: np.ndarray
-    g: np.ndarray  # [N, C]
+def _fit_grid() -> tuple[np.ndarray, np.ndarray]:
+    a = np.arange(-FIT_RANGE_DEG, FIT_RANGE_DEG + FIT_STEP_DEG / 2, FIT_STEP_DEG)
+    ti, tr = (x.reshape(-1) for x in np.meshgrid(a, a, indexing="ij"))
+    return ti, tr
 
 
-def _solve(model: str, eta: float, roughness: float, geo: _Geometry, target: _Target, start: np.ndarray):
-    """The colours minimising Eq. 4 at this roughness, per channel; (coef [2, C], cost).
-
-    The diffuse albedo lies in [0, 1] (what the renderers accept), the specular colour in
-    [0, :data:`SPECULAR_BOUND`], so the reported error is that of the values written.
-    """
+def _solve(eta: float, roughness: float, geo: _Geometry, cos_i, sqrt_w, target, start):
+    """The colours minimising Eq. 4 at this roughness, per channel (diffuse in [0, 1], specular >= 0);
+    (coef [2, C], cost)."""
     from scipy.optimize import least_squares
 
-    d, s, c = _basis(model, eta, roughness, geo)
-    n_ch = target.g.shape[1]
-    coef = np.zeros((2, n_ch))
+    d, s = _basis(eta, roughness, geo)
+    coef = np.zeros((2, target.shape[1]))
     cost = 0.0
-    hi = [1.0, SPECULAR_BOUND[model]]
-    for ch in range(n_ch):
-        def pred(x):
-            return d * x[0] + s * x[1] + c
-
+    for ch in range(target.shape[1]):
         def residuals(x):
-            return target.sqrt_w * (np.log1p(target.cos_i * pred(x)) - target.g[:, ch])
+            return sqrt_w * (np.log1p(cos_i * (d * x[0] + s * x[1])) - target[:, ch])
 
         def jacobian(x):
-            q = target.sqrt_w * target.cos_i / (1.0 + target.cos_i * pred(x))
+            q = sqrt_w * cos_i / (1.0 + cos_i * (d * x[0] + s * x[1]))
             return np.stack([q * d, q * s], axis=1)
 
-        x0 = np.clip(start[:, ch], 1e-9, np.minimum(hi, 10.0) - 1e-9)
-        res = least_squares(residuals, x0, jac=jacobian, bounds=([0.0, 0.0], hi), method="trf")
+        x0 = np.clip(start[:, ch], 1e-9, [1.0 - 1e-9, 10.0])
+        res = least_squares(residuals, x0, jac=jacobian, bounds=([0.0, 0.0], [1.0, np.inf]), method="trf")
         coef[:, ch] = res.x
         cost += 2.0 * res.cost
     return coef, cost
 
 
-def fit_preview_lobe(params: ABCParameters, model: str = "usd_preview") -> LobeFit:
-    """Fit ``model`` (``usd_preview`` or ``open_pbr``) to the RGB ABC ``params`` in-plane (see module doc)."""
+def fit_lobe_shape(params: ABCParameters) -> LobeFit:
+    """Step 1 of the module doc: the GGX + Lambert lobe fitted to the RGB ABC ``params`` in-plane by Eq. 4."""
     from scipy.optimize import minimize_scalar
 
-    from brdfx.model.metrics import eq4_weights
-
-    if model not in MODELS:
-        raise ValueError(f"unknown preview model {model!r}")
-    a = np.arange(-FIT_RANGE_DEG, FIT_RANGE_DEG + FIT_STEP_DEG / 2, FIT_STEP_DEG)
-    ti, tr = (x.reshape(-1) for x in np.meshgrid(a, a, indexing="ij"))
+    ti, tr = _fit_grid()
     l, v = inplane_directions(ti, tr)
     geo = _Geometry.of(l, v)
     ref = evaluate(params, l, v)
     cos_i = np.cos(np.radians(ti))
-    target = _Target(cos_i, np.sqrt(eq4_weights(tr)), np.log1p(cos_i[:, None] * ref))
+    sqrt_w, target = np.sqrt(eq4_weights(tr)), np.log1p(cos_i[:, None] * ref)
     eta = float(params.eta)
     start = np.stack([np.clip(np.pi * params.kd, 0.0, 1.0), np.full(len(params.kd), 0.5)])
 
     def cost(r: float) -> float:
-        return _solve(model, eta, r, geo, target, start)[1]
+        return _solve(eta, r, geo, cos_i, sqrt_w, target, start)[1]
 
     grid = np.geomspace(0.01, 1.0, 21)
     i = int(np.argmin([cost(r) for r in grid]))
     res = minimize_scalar(cost, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]), method="bounded",
                           options={"xatol": 1e-4})
     r = float(res.x)
-    coef, _ = _solve(model, eta, r, geo, target, start)
-    fit = LobeFit(model, coef[0], coef[1], r, eta, 0.0, 0.0)
+    coef, _ = _solve(eta, r, geo, cos_i, sqrt_w, target, start)
+    fit = LobeFit("lobe", coef[0], coef[1], r, eta, 0.0, 0.0)
     pred = evaluate_preview(fit, l, v)
     glossy = glossy_rrmse_by_incidence(ti, tr, pred, ref)["overall"]
-    return LobeFit(model, coef[0], coef[1], r, eta, float(glossy), relative_rmse(pred, ref))
+    return LobeFit("lobe", coef[0], coef[1], r, eta, float(glossy), relative_rmse(pred, ref))
+
+
+# --- step 2: the albedo --------------------------------------------------------------------------------
+
+METALLIC_GRID = np.linspace(0.0, 1.0, 21)
+IOR_GRID = np.linspace(IOR_MIN, IOR_MAX, 12)
+COLOR_GRID = np.linspace(0.0, 1.0, 1001)
+
+
+SPLIT_WEIGHT, MEAN_WEIGHT = 0.3, 4.0
+"""Weights of the base/specular split and of the disk mean against the total albedo curve in the albedo cost."""
+
+
+def _albedo_cost(metal: np.ndarray, w: np.ndarray, kd: np.ndarray, lobe: np.ndarray, m: float, e_d: np.ndarray):
+    """(cost, C [3]): the best base colour per channel on :data:`COLOR_GRID` for metalness m and E_diel e_d [K].
+
+    ``metal`` is E_metal [K, G] on the colour grid. Per channel, relative to the ABC model's albedo: the
+    squared error of the total albedo curve plus :data:`SPLIT_WEIGHT` times those of its base and
+    specular parts (kd and L(mu)), disk-weighted over the view cosines, plus :data:`MEAN_WEIGHT` times
+    the squared error of the disk mean (what a sphere under uniform light shows).
+    """
+    base = (1.0 - m) * COLOR_GRID[None] * (1.0 - e_d)[:, None]  # [K, G]
+    spec = m * metal + (1.0 - m) * e_d[:, None]
+    total, colours = 0.0, np.zeros(len(kd))
+    for ch in range(len(kd)):
+        target = lobe[:, ch:ch + 1]
+        scale = max(float(w @ (kd[ch] + target[:, 0]) ** 2), 1e-12)
+        error = base + spec - kd[ch] - target
+        cost = (w @ (error ** 2 + SPLIT_WEIGHT * ((base - kd[ch]) ** 2 + (spec - target) ** 2))
+                + MEAN_WEIGHT * (w @ error) ** 2) / scale
+        j = int(np.argmin(cost))
+        total += float(cost[j])
+        colours[ch] = COLOR_GRID[j]
+    return total, colours
+
+
+def fit_surface(params: ABCParameters) -> SurfaceFit:
+    """The metallic-workflow surface matching the RGB ABC ``params``' lobe shape and albedo (module doc)."""
+    from scipy.optimize import minimize
+
+    shape = fit_lobe_shape(params)
+    r = shape.roughness
+    mu, w = view_cosines()
+    kd, lobe = abc_albedo(params, mu)
+    ggx = _GGXAlbedo.of(r, mu)
+    metal = ggx.metal(COLOR_GRID)
+    e_diel = {n: ggx.dielectric(n) for n in IOR_GRID}
+    best = min(((_albedo_cost(metal, w, kd, lobe, m, e_diel[n])[0], m, n) for m in METALLIC_GRID for n in IOR_GRID))
+
+    def cost(x):
+        m, n = float(np.clip(x[0], 0.0, 1.0)), float(np.clip(x[1], IOR_MIN, IOR_MAX))
+        return _albedo_cost(metal, w, kd, lobe, m, ggx.dielectric(n))[0]
+
+    res = minimize(cost, [best[1], best[2]], method="Nelder-Mead", bounds=[(0.0, 1.0), (IOR_MIN, IOR_MAX)],
+                   options={"xatol": 1e-4, "fatol": 1e-9})
+    m, n = (best[1], best[2]) if res.fun > best[0] else (float(res.x[0]), float(res.x[1]))
+    _, colours = _albedo_cost(metal, w, kd, lobe, m, ggx.dielectric(n))
+    fit = SurfaceFit(colours, m, r, n, kd + lobe.T @ w, np.zeros(3), 0.0, 0.0)
+    albedo_fit = surface_albedo(fit, mu).T @ w
+    ti, tr = _fit_grid()
+    l, v = inplane_directions(ti, tr)
+    ref, pred = evaluate(params, l, v), evaluate_surface(fit, l, v)
+    return SurfaceFit(colours, m, r, n, fit.albedo_abc, albedo_fit,
+                      float(glossy_rrmse_by_incidence(ti, tr, pred, ref)["overall"]), relative_rmse(pred, ref))
+
+
+def evaluate_surface(fit: SurfaceFit, l: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The fitted surface's single-scattering BRDF [N, 3] (1/sr), base weighted by 1 - E_diel(n.v)."""
+    g = _Geometry.of(l, v)
+    m = preview_specular(fit.roughness, g)[:, None]
+    schlick = fit.base_color + (1.0 - fit.base_color) * ((1.0 - np.clip(g.vh, 0.0, 1.0)) ** 5)[:, None]
+    mu, _ = view_cosines()
+    e_d = np.interp(np.clip(g.nv, 0.0, 1.0), mu, _GGXAlbedo.of(fit.roughness, mu).dielectric(fit.ior))[:, None]
+    dielectric = m * fresnel(g.vh, fit.ior)[:, None] + np.where(g.above, 1.0 / np.pi, 0.0)[:, None] * (
+        1.0 - e_d) * fit.base_color
+    return fit.metallic * m * schlick + (1.0 - fit.metallic) * dielectric
+
+
+def openpbr_inputs(fit: SurfaceFit) -> dict:
+    """The ``open_pbr_surface`` inputs of the fitted surface (OpenPBR's metallic workflow: a white specular
+    layer of weight 1, so base_color is the metal's F0 and the dielectric base's albedo)."""
+    return {"base_weight": 1.0, "base_color": fit.base_color, "base_metalness": fit.metallic,
+            "specular_weight": 1.0, "specular_color": np.ones(3), "specular_roughness": fit.roughness,
+            "specular_ior": fit.ior}

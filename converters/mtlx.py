@@ -7,8 +7,8 @@ The written document holds, self-contained:
   MSL, ...) falls back to (all from ``converters/mtlx/abc_bsdf_defs.mtlx``);
 * ``M_<name>_abc``: a ``surfacematerial`` whose ``surface`` shader scatters with an ``abc_bsdf`` node
   carrying the artifact's ABC parameters (Eq. 3; the convention constant k as an input);
-* ``M_<name>_openpbr``: an ``open_pbr_surface`` fallback fitted to the ABC lobe in-plane
-  (:mod:`brdfx.converters.lobe_fit`, error reported as Eq. 5 relative RMSE).
+* ``M_<name>_openpbr``: an ``open_pbr_surface`` fallback matched to the ABC model's directional albedo
+  and lobe shape (:mod:`brdfx.converters.lobe_fit`; its albedo and Eq. 5 errors in the doc string).
 
 The materials carry ``brdfx_artifact`` / ``brdfx_artifact_id`` attributes naming the ONNX artifact by a
 relative path, and ``brdfx_provenance``: the measurement's provenance (JSON), unchanged.
@@ -23,7 +23,7 @@ import numpy as np
 
 from brdfx.model.abc import CONVENTIONS, ABCParameters
 
-from .lobe_fit import LobeFit, fit_preview_lobe
+from .lobe_fit import LobeFit, SurfaceFit, fit_surface, openpbr_inputs
 
 DEFS_FILE = "abc_bsdf_defs.mtlx"
 GLSL_FILE = "mx_abc_bsdf.glsl"
@@ -76,7 +76,7 @@ def _set_input(node, name: str, value) -> None:
 
 def material_document(params: ABCParameters, name: str, *, artifact_ref: str | None = None,
                       artifact_id: str | None = None, provenance: dict | None = None,
-                      openpbr_fit: LobeFit | None = None):
+                      surface_fit: SurfaceFit | None = None):
     """A MaterialX document with the ABC material and its fitted OpenPBR fallback; (doc, fit)."""
     import json
 
@@ -85,7 +85,7 @@ def material_document(params: ABCParameters, name: str, *, artifact_ref: str | N
     stem = mx.createValidName(name)
     doc = mx.createDocument()
     mx.readFromXmlFile(doc, str(defs_path()))
-    fit = openpbr_fit or fit_preview_lobe(params, "open_pbr")
+    fit = surface_fit or fit_surface(params)
 
     abc = doc.addNode("abc_bsdf", f"abc_{stem}", "BSDF")
     for key, value in (("kd", params.kd), ("A", params.A), ("B", params.B), ("C", params.C),
@@ -96,13 +96,10 @@ def material_document(params: ABCParameters, name: str, *, artifact_ref: str | N
     m_abc = doc.addMaterialNode(f"M_{stem}_abc", surface)
 
     pbr = doc.addNode("open_pbr_surface", f"SR_{stem}_openpbr", "surfaceshader")
-    for key, value in (("base_weight", 1.0), ("base_color", fit.diffuse), ("base_metalness", 0.0),
-                       ("specular_weight", fit.specular_weight), ("specular_color", fit.specular_color),
-                       ("specular_roughness", fit.roughness), ("specular_ior", fit.ior)):
+    for key, value in openpbr_inputs(fit).items():
         _set_input(pbr, key, value)
     m_pbr = doc.addMaterialNode(f"M_{stem}_openpbr", pbr)
-    m_pbr.setDocString(f"OpenPBR fallback fitted to the ABC lobe in-plane: relative RMSE (Eq. 5) "
-                       f"{fit.rrmse_glossy:.3f} glossy, {fit.rrmse_all:.3f} over -60..60 deg")
+    m_pbr.setDocString(fit.summary())
     ng = nodegraph_lobe(params)
     m_abc.setDocString(f"ABC BRDF (Eq. 3, {params.convention} convention) of {name}; exact in genglsl, other "
                        f"targets use NG_abc_bsdf: relative RMSE (Eq. 5) {ng.rrmse_glossy:.3f} glossy, "
@@ -124,7 +121,7 @@ def write(job, staging: Path) -> list[str]:
     params = job.rgb_parameters("MaterialX")
     artifact_ref = job.files.get("onnx") or job.files.get("spectral_onnx")
     doc, _ = material_document(params, job.stem, artifact_ref=artifact_ref, artifact_id=job.artifact_id,
-                               provenance=job.provenance, openpbr_fit=job.lobe_fit("open_pbr"))
+                               provenance=job.provenance, surface_fit=job.surface_fit())
     job.fits["nodegraph"] = nodegraph_lobe(params)
     mtlx_name = f"{job.stem}.mtlx"
     (staging / mtlx_name).write_text(mx.writeToXmlString(doc), encoding="utf-8")

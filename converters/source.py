@@ -2,7 +2,7 @@
 
 An :class:`ExportJob` holds the RGB ABC artifact (for USD, MaterialX, the preview lobes) and the
 spectral one (for EXR), the relative names of the files written so far (so the USD stage can point
-at its sidecars), and the preview-lobe fits (reported by ``brdfx export``).
+at its sidecars), and the fitted fallback surfaces (reported by ``brdfx export``).
 
 A spectral ABC converts to RGB exactly: with the lobe shape (B, C, eta) shared by all bands, f is
 linear in kd_lambda and A_lambda, so Eq. 2 applied to kd and A gives the RGB ABC of the Eq. 2 RGB of f.
@@ -51,15 +51,16 @@ class ExportJob:
             raise InputError(f"{self.name}: has no spectral data, and EXR export needs a spectral model (use gold, "
                              f"gonio, cn, mag, a spectral measurement file or a spectral artifact)")
 
-    def lobe_fit(self, model: str):
-        """The preview lobe ``model`` fitted to this job's RGB ABC (cached by artifact id)."""
-        from .lobe_fit import LobeFit, fit_preview_lobe
+    def surface_fit(self):
+        """The metallic-workflow surface (UsdPreviewSurface, OpenPBR) fitted to this job's RGB ABC (cached by
+        artifact id)."""
+        from .lobe_fit import SurfaceFit, fit_surface
 
-        if model not in self.fits:
-            params = self.rgb_parameters(model)
-            self.fits[model] = LobeFit.from_dict(memo("lobe-eq4", f"{self.artifact_id}/{model}",
-                                                      lambda: fit_preview_lobe(params, model).to_dict()))
-        return self.fits[model]
+        if "surface" not in self.fits:
+            params = self.rgb_parameters("USD/MaterialX")
+            self.fits["surface"] = SurfaceFit.from_dict(memo("surface-fit", self.artifact_id,
+                                                             lambda: fit_surface(params).to_dict()))
+        return self.fits["surface"]
 
     def rgb_parameters(self, what: str):
         """RGB ABC parameters for ``what`` (a format name), from the RGB or spectral ABC artifact."""

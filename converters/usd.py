@@ -2,9 +2,10 @@
 
 ``/<stem>`` (the default prim, kind component) holds ``Looks/<stem>``, a ``UsdShade.Material`` with
 
-* a ``UsdPreviewSurface`` on the default surface output, specular workflow, its diffuseColor,
-  specularColor and roughness fitted to the ABC lobe in-plane (:mod:`brdfx.converters.lobe_fit`; the fit
-  error is recorded in ``customData`` and reported by ``brdfx export``);
+* a ``UsdPreviewSurface`` on the default surface output, metallic workflow, its diffuseColor, metallic,
+  roughness and ior matched to the ABC model's directional albedo and lobe shape
+  (:mod:`brdfx.converters.lobe_fit`; the fit and its errors are recorded in ``customData`` and reported
+  by ``brdfx export``);
 * on the ``mtlx`` render context the MaterialX network as UsdShade prims: ``ND_surface`` fed by the
   custom ``ND_abc_bsdf`` node with the artifact's ABC parameters (the nodedef is in the sidecar
   ``.mtlx``; usd-core from PyPI has no usdMtlx, so the ids stay unresolved there);
@@ -13,9 +14,9 @@
 * the provenance, unchanged, in ``customData["brdfx"]["provenance"]`` (and on the default prim's
   ``assetInfo``), with the artifact id.
 
-``Looks/<stem>_openpbr`` carries the fitted ``ND_open_pbr_surface_surfaceshader`` for renderers
-without the custom node. ``--preview-scene`` adds a sphere bound to the material, a distant and a dome
-light and a camera.
+``Looks/<stem>_openpbr`` carries the same fit as an ``ND_open_pbr_surface_surfaceshader`` for renderers
+without the custom node. ``--preview-scene`` adds a sphere mesh (smooth normals; DCCs such as Blender
+bind materials on Mesh prims only) bound to the material, a distant and a dome light and a camera.
 """
 
 from __future__ import annotations
@@ -27,9 +28,13 @@ import numpy as np
 
 from brdfx.model.abc import CONVENTIONS
 
-from .lobe_fit import LobeFit
+from .lobe_fit import SurfaceFit, openpbr_inputs
 
 REQUIRES = ("artifact", "mtlx", "exr")
+SUN_INTENSITY, DOME_RADIANCE = 0.8, 0.2
+"""Preview lights, exposure 0. The sun is normalised (its intensity does not depend on its angle); a white
+Lambertian facing it shows about 0.8 + 0.2 in Karma's reading of UsdLux (irradiance pi x intensity) and
+4 x 0.8 / pi + 0.2 = 1.2 in Blender's (its importer makes a sun of strength 4 x intensity, in W/m^2)."""
 ASSET_ATTRIBUTES = {"onnx": "brdfx:artifact", "spectral_onnx": "brdfx:spectralArtifact", "mtlx": "brdfx:mtlx",
                     "exr_inplane": "brdfx:exrInplane", "exr_isotropic": "brdfx:exrIsotropic"}
 
@@ -55,16 +60,18 @@ def _color(v):
     return Gf.Vec3f(*(float(x) for x in np.clip(v, 0.0, None)))
 
 
-def _preview_surface(stage, path, fit: LobeFit):
+def _preview_surface(stage, path, fit: SurfaceFit):
+    """UsdPreviewSurface, metallic workflow: diffuseColor = base colour (F0 of the metallic part), metallic,
+    roughness, ior (what Blender's importer maps onto the Principled BSDF's inputs of the same meaning)."""
     from pxr import Sdf, UsdShade
 
     shader = UsdShade.Shader.Define(stage, path)
     shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(_color(np.clip(fit.diffuse, 0.0, 1.0)))
-    shader.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
-    shader.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set(_color(np.clip(fit.specular, 0.0, 1.0)))
+    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(_color(fit.base_color))
+    shader.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(0)
+    shader.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(float(fit.metallic))
     shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(float(fit.roughness))
-    shader.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(0.0)
+    shader.CreateInput("ior", Sdf.ValueTypeNames.Float).Set(float(fit.ior))
     shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(1.0)
     return shader.CreateOutput("surface", Sdf.ValueTypeNames.Token)
 
@@ -88,37 +95,68 @@ def _abc_network(stage, material, params):
     material.CreateSurfaceOutput("mtlx").ConnectToSource(surface.CreateOutput("out", Sdf.ValueTypeNames.Token))
 
 
-def _openpbr_network(stage, material, fit: LobeFit):
+def _openpbr_network(stage, material, fit: SurfaceFit):
     from pxr import Sdf, UsdShade
 
     pbr = UsdShade.Shader.Define(stage, material.GetPath().AppendChild("open_pbr_surface"))
     pbr.CreateIdAttr("ND_open_pbr_surface_surfaceshader")
-    pbr.CreateInput("base_weight", Sdf.ValueTypeNames.Float).Set(1.0)
-    pbr.CreateInput("base_color", Sdf.ValueTypeNames.Color3f).Set(_color(np.clip(fit.diffuse, 0.0, 1.0)))
-    pbr.CreateInput("base_metalness", Sdf.ValueTypeNames.Float).Set(0.0)
-    pbr.CreateInput("specular_weight", Sdf.ValueTypeNames.Float).Set(fit.specular_weight)
-    pbr.CreateInput("specular_color", Sdf.ValueTypeNames.Color3f).Set(_color(fit.specular_color))
-    pbr.CreateInput("specular_roughness", Sdf.ValueTypeNames.Float).Set(float(fit.roughness))
-    pbr.CreateInput("specular_ior", Sdf.ValueTypeNames.Float).Set(float(fit.ior))
+    for name, value in openpbr_inputs(fit).items():
+        if np.ndim(value):
+            pbr.CreateInput(name, Sdf.ValueTypeNames.Color3f).Set(_color(value))
+        else:
+            pbr.CreateInput(name, Sdf.ValueTypeNames.Float).Set(float(value))
     material.CreateSurfaceOutput("mtlx").ConnectToSource(pbr.CreateOutput("out", Sdf.ValueTypeNames.Token))
 
 
+def _sphere_mesh(segments: int = 64, rings: int = 32) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A unit UV sphere (y up): (points [V, 3], faceVertexCounts [F], faceVertexIndices), counter-clockwise
+    seen from outside; its normals are its points."""
+    theta = np.pi * np.arange(1, rings) / rings
+    phi = 2.0 * np.pi * np.arange(segments) / segments
+    ring = np.stack([np.sin(theta)[:, None] * np.cos(phi)[None], np.repeat(np.cos(theta)[:, None], segments, 1),
+                     -np.sin(theta)[:, None] * np.sin(phi)[None]], axis=-1).reshape(-1, 3)
+    points = np.concatenate([[[0.0, 1.0, 0.0]], ring, [[0.0, -1.0, 0.0]]])
+    south = len(points) - 1
+
+    def at(i, j):  # ring i (0 = nearest the north pole), segment j
+        return 1 + i * segments + j % segments
+
+    faces = [[0, at(0, j), at(0, j + 1)] for j in range(segments)]
+    faces += [[at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)] for i in range(rings - 2) for j in range(segments)]
+    faces += [[at(rings - 2, j), south, at(rings - 2, j + 1)] for j in range(segments)]
+    return points, np.array([len(f) for f in faces]), np.concatenate(faces)
+
+
 def _preview_scene(stage, root, material) -> None:
-    from pxr import Gf, UsdGeom, UsdLux, UsdShade
+    """A smooth unit sphere mesh bound to ``material``, a sun (:data:`SUN_INTENSITY`, normalised, angular
+    diameter 0.53 deg) from the upper right front, a white dome of radiance :data:`DOME_RADIANCE` and a
+    camera on +z framing the sphere."""
+    from pxr import Gf, UsdGeom, UsdLux, UsdShade, Vt
 
     UsdGeom.Xform.Define(stage, root.AppendChild("Preview"))
-    sphere = UsdGeom.Sphere.Define(stage, root.AppendPath("Preview/Sphere"))
-    sphere.CreateRadiusAttr(1.0)
+    sphere = UsdGeom.Mesh.Define(stage, root.AppendPath("Preview/Sphere"))
+    points, counts, indices = _sphere_mesh()
+    sphere.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
+    sphere.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(counts.astype(np.int32)))
+    sphere.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(indices.astype(np.int32)))
+    sphere.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
+    sphere.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    sphere.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
     sphere.CreateExtentAttr([(-1.0, -1.0, -1.0), (1.0, 1.0, 1.0)])
     UsdShade.MaterialBindingAPI.Apply(sphere.GetPrim()).Bind(material)
     sun = UsdLux.DistantLight.Define(stage, root.AppendPath("Preview/Sun"))
-    sun.CreateIntensityAttr(3.0)
-    sun.CreateAngleAttr(1.0)
+    sun.CreateIntensityAttr(SUN_INTENSITY)
+    sun.CreateNormalizeAttr(True)  # unnormalised, Blender 5.0 reads the intensity as the sun disk's radiance
+    sun.CreateAngleAttr(0.53)
     UsdGeom.XformCommonAPI(sun.GetPrim()).SetRotate(Gf.Vec3f(-45.0, 30.0, 0.0))
-    UsdLux.DomeLight.Define(stage, root.AppendPath("Preview/Environment")).CreateIntensityAttr(0.3)
+    dome = UsdLux.DomeLight.Define(stage, root.AppendPath("Preview/Environment"))
+    dome.CreateIntensityAttr(DOME_RADIANCE)
+    dome.CreateColorAttr(Gf.Vec3f(1.0, 1.0, 1.0))  # authored: Blender's importer keeps its world colour otherwise
     camera = UsdGeom.Camera.Define(stage, root.AppendPath("Preview/Camera"))
     camera.CreateFocalLengthAttr(50.0)
-    UsdGeom.XformCommonAPI(camera.GetPrim()).SetTranslate(Gf.Vec3d(0.0, 0.0, 5.0))
+    camera.CreateHorizontalApertureAttr(36.0)  # a 36 x 24 mm frame: the sphere fills half its width
+    camera.CreateVerticalApertureAttr(24.0)
+    UsdGeom.XformCommonAPI(camera.GetPrim()).SetTranslate(Gf.Vec3d(0.0, 0.0, 6.0))
 
 
 def build_stage(job, path: Path):
@@ -128,8 +166,7 @@ def build_stage(job, path: Path):
     from brdfx import __version__
 
     params = job.rgb_parameters("USD")
-    preview_fit = job.lobe_fit("usd_preview")
-    openpbr_fit = job.lobe_fit("open_pbr")
+    fit = job.surface_fit()
 
     stage = Usd.Stage.CreateNew(str(path))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
@@ -143,12 +180,12 @@ def build_stage(job, path: Path):
 
     material = UsdShade.Material.Define(stage, root_path.AppendPath(f"Looks/{ident}"))
     material.CreateSurfaceOutput().ConnectToSource(_preview_surface(stage, material.GetPath().AppendChild(
-        "PreviewSurface"), preview_fit))
+        "PreviewSurface"), fit))
     _abc_network(stage, material, params)
     fallback = UsdShade.Material.Define(stage, root_path.AppendPath(f"Looks/{ident}_openpbr"))
     fallback.CreateSurfaceOutput().ConnectToSource(_preview_surface(stage, fallback.GetPath().AppendChild(
-        "PreviewSurface"), preview_fit))
-    _openpbr_network(stage, fallback, openpbr_fit)
+        "PreviewSurface"), fit))
+    _openpbr_network(stage, fallback, fit)
 
     prim = material.GetPrim()
     for role, attr in ASSET_ATTRIBUTES.items():
@@ -156,7 +193,7 @@ def build_stage(job, path: Path):
             prim.CreateAttribute(attr, Sdf.ValueTypeNames.Asset, custom=True).Set(Sdf.AssetPath("./" + job.files[role]))
     record = {"artifact_id": job.artifact_id, "artifact_kind": job.primary.kind, "abc_convention": params.convention,
               "provenance": _vt(job.provenance), "provenance_json": json.dumps(job.provenance, sort_keys=True),
-              "preview_fit": _vt(preview_fit.to_dict()), "openpbr_fit": _vt(openpbr_fit.to_dict()),
+              "surface_fit": _vt(fit.to_dict()),
               "brdfx_version": __version__}
     prim.SetCustomDataByKey("brdfx", record)
     root.GetPrim().SetAssetInfo({"name": job.stem, "version": __version__,

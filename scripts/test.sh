@@ -11,6 +11,12 @@ cd "$(dirname "$0")/.."
 if ! command -v glslangValidator >/dev/null 2>&1; then
   apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq glslang-tools >/dev/null
 fi
+# Blender as a Python module (bpy 5.0.1, ~500 MB, pins numpy 1.26) in its own venv: tests/test_blender.py
+# renders USD exports with Blender's own USD importer and Cycles in a subprocess.
+if [ ! -x .venv-blender/bin/python ] || ! .venv-blender/bin/python -c "import bpy" >/dev/null 2>&1; then
+  python3 -m venv .venv-blender
+  .venv-blender/bin/pip install -q --disable-pip-version-check bpy==5.0.1
+fi
 # onnxruntime-node for the Node.js example that replays artifacts in another runtime.
 if [ -f examples/node/package.json ] && [ ! -d examples/node/node_modules ]; then
   (cd examples/node && npm install --no-audit --no-fund --silent)

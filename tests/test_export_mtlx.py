@@ -160,12 +160,17 @@ def test_harness_detects_a_wrong_convention(harness):
     assert not np.allclose(f_glsl, wrong, rtol=1e-2)
 
 
-def test_openpbr_fallback_fit_error_is_reported(loaded):
-    fit = lobe_fit.fit_preview_lobe(GOLD_LIKE, "open_pbr")
-    assert 0.0 < fit.roughness < 1.0
-    assert fit.rrmse_glossy < 0.3, fit
+def test_openpbr_fallback_is_the_fitted_surface_and_its_error_is_reported(loaded):
+    fit = lobe_fit.fit_surface(GOLD_LIKE)
+    assert 0.0 < fit.roughness < 1.0 and fit.metallic > 0.5  # a conductor-like lobe (eta ~ 130) is a metal
+    np.testing.assert_allclose(fit.albedo_fit, fit.albedo_abc, rtol=0.03)
+    pbr = loaded.getNode("SR_gold_metallic_paint_openpbr")
+    written = lobe_fit.fit_surface(loew2012_parameters("gold-metallic-paint"))
+    for name, value in lobe_fit.openpbr_inputs(written).items():
+        got = pbr.getInputValue(name)
+        np.testing.assert_allclose(tuple(got) if isinstance(got, mx.Color3) else got, value, rtol=1e-6)
     mat = loaded.getNode("M_gold_metallic_paint_openpbr")
-    assert "relative RMSE (Eq. 5)" in mat.getDocString()
+    assert "disk-mean albedo" in mat.getDocString() and "relative RMSE (Eq. 5)" in mat.getDocString()
 
 
 def _evaluate_nodegraph(doc, interface: dict) -> dict:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from pxr import Sdf, Usd, UsdGeom, UsdShade, UsdValidation
+from pxr import Sdf, Usd, UsdGeom, UsdLux, UsdShade, UsdValidation
 
 from brdfx.model.abc import ABCParameters, evaluate
 from brdfx.artifact.document import write_abc_artifact
@@ -82,7 +82,8 @@ def test_material_carries_preview_and_materialx_networks(published):
     mat = UsdShade.Material(stage.GetPrimAtPath("/gold_metallic_paint/Looks/gold_metallic_paint"))
     preview = mat.ComputeSurfaceSource()[0]
     assert preview.GetIdAttr().Get() == "UsdPreviewSurface"
-    assert preview.GetInput("useSpecularWorkflow").Get() == 1
+    assert preview.GetInput("useSpecularWorkflow").Get() == 0  # metallic workflow: what DCCs read as meant
+    assert 0.0 <= preview.GetInput("metallic").Get() <= 1.0 and 1.0 <= preview.GetInput("ior").Get() <= 3.0
     surface = mat.ComputeSurfaceSource("mtlx")[0]
     assert surface.GetIdAttr().Get() == "ND_surface"
     bsdf = UsdShade.Shader(surface.GetInput("bsdf").GetConnectedSources()[0][0].source.GetPrim())
@@ -112,7 +113,9 @@ def test_preview_fit_error_and_provenance_are_recorded(published):
     out, _ = published
     stage = Usd.Stage.Open(str(out / "gold-metallic-paint.usda"))
     data = stage.GetPrimAtPath("/gold_metallic_paint/Looks/gold_metallic_paint").GetCustomData()["brdfx"]
-    assert 0 < data["preview_fit"]["rrmse_glossy"] < 0.2
+    fit = data["surface_fit"]
+    assert 0 < fit["rrmse_glossy"] < 0.5
+    np.testing.assert_allclose(fit["albedo_fit"], fit["albedo_abc"], rtol=0.03)
     art = json.loads((out / "gold-metallic-paint.brdfx/artifact.json").read_text())
     assert data["artifact_id"] == art["id"]
     assert json.loads(data["provenance_json"]) == art["provenance"]
@@ -120,12 +123,23 @@ def test_preview_fit_error_and_provenance_are_recorded(published):
 
 
 def test_preview_scene_binds_the_material(published):
+    """The preview object is a closed, outward-facing Mesh with vertex normals (DCCs bind on Mesh prims only)."""
     out, _ = published
     stage = Usd.Stage.Open(str(out / "gold-metallic-paint.usda"))
     sphere = stage.GetPrimAtPath("/gold_metallic_paint/Preview/Sphere")
+    mesh = UsdGeom.Mesh(sphere)
+    assert sphere.GetTypeName() == "Mesh" and mesh.GetNormalsInterpolation() == UsdGeom.Tokens.vertex
+    points = np.asarray(mesh.GetPointsAttr().Get())
+    np.testing.assert_allclose(np.linalg.norm(points, axis=1), 1.0, rtol=1e-6)
+    np.testing.assert_allclose(np.asarray(mesh.GetNormalsAttr().Get()), points, atol=1e-6)
+    counts, indices = np.asarray(mesh.GetFaceVertexCountsAttr().Get()), np.asarray(mesh.GetFaceVertexIndicesAttr().Get())
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    a, b, c = (points[indices[starts + k]] for k in range(3))
+    assert np.all(np.sum(np.cross(b - a, c - a) * (a + b + c), axis=1) > 0)  # counter-clockwise from outside
     bound = UsdShade.MaterialBindingAPI(sphere).ComputeBoundMaterial()[0]
     assert bound.GetPath() == Sdf.Path("/gold_metallic_paint/Looks/gold_metallic_paint")
-    assert stage.GetPrimAtPath("/gold_metallic_paint/Preview/Sun").GetTypeName() == "DistantLight"
+    sun = UsdLux.DistantLight(stage.GetPrimAtPath("/gold_metallic_paint/Preview/Sun"))
+    assert sun and sun.GetNormalizeAttr().Get() and 0 < sun.GetIntensityAttr().Get() < 10  # not a disk radiance
     assert stage.GetPrimAtPath("/gold_metallic_paint/Preview/Camera").GetTypeName() == "Camera"
 
 
@@ -186,29 +200,49 @@ def test_spectral_abc_converts_to_rgb_exactly():
                                rtol=1e-10, atol=1e-14)
 
 
-def test_preview_lobe_fit_is_bounded_and_beats_its_neighbours():
-    """The written colours respect the renderers' ranges, and nudging any fitted value raises the Eq. 4 cost."""
+def test_surface_fit_is_bounded_and_matches_the_albedo():
+    """The written values respect the renderers' ranges; the fitted surface's disk-mean albedo matches the
+    ABC model's; nudging the roughness raises the lobe-shape (Eq. 4) cost."""
     from brdfx.converters import lobe_fit
     from brdfx.model.geometry import inplane_directions
     from brdfx.model.metrics import eq4_cost
 
     p = spectral_to_rgb_parameters(SPECTRAL)
+    fit = lobe_fit.fit_surface(p)
+    assert np.all((0 <= fit.base_color) & (fit.base_color <= 1)) and 0 <= fit.metallic <= 1
+    assert lobe_fit.IOR_MIN <= fit.ior <= lobe_fit.IOR_MAX and 0.01 <= fit.roughness <= 1
+    np.testing.assert_allclose(fit.albedo_fit, fit.albedo_abc, rtol=0.03)
+    mu, w = lobe_fit.view_cosines()
+    np.testing.assert_allclose(lobe_fit.surface_albedo(fit, mu).T @ w, fit.albedo_fit, rtol=1e-9)
+    shape = lobe_fit.fit_lobe_shape(p)
+    assert shape.roughness == pytest.approx(fit.roughness)
     a = np.arange(-60.0, 61.0, 2.0)
     ti, tr = (x.reshape(-1) for x in np.meshgrid(a, a, indexing="ij"))
     l, v = inplane_directions(ti, tr)
     ref = evaluate(p, l, v)
-    for model in lobe_fit.MODELS:
-        fit = lobe_fit.fit_preview_lobe(p, model)
-        assert np.all((0 <= fit.diffuse) & (fit.diffuse <= 1))
-        assert np.all(fit.specular >= 0) and (model != "usd_preview" or np.all(fit.specular <= 1))
-        best = eq4_cost(ti, tr, lobe_fit.evaluate_preview(fit, l, v), ref)
-        for scale in (1.03, 0.97):
-            other = lobe_fit.LobeFit(model, fit.diffuse, fit.specular, fit.roughness * scale, fit.ior, 0, 0)
-            assert eq4_cost(ti, tr, lobe_fit.evaluate_preview(other, l, v), ref) > best
-        for k in range(3):
-            for arr in ("diffuse", "specular"):
-                bumped = {"diffuse": fit.diffuse.copy(), "specular": fit.specular.copy()}
-                bumped[arr][k] *= 1.05
-                other = lobe_fit.LobeFit(model, bumped["diffuse"], bumped["specular"], fit.roughness, fit.ior, 0, 0)
-                assert eq4_cost(ti, tr, lobe_fit.evaluate_preview(other, l, v), ref) > best
-        assert fit.rrmse_glossy < 0.25, fit
+    best = eq4_cost(ti, tr, lobe_fit.evaluate_preview(shape, l, v), ref)
+    for scale in (1.03, 0.97):
+        other = lobe_fit.LobeFit("lobe", shape.diffuse, shape.specular, shape.roughness * scale, shape.ior, 0, 0)
+        assert eq4_cost(ti, tr, lobe_fit.evaluate_preview(other, l, v), ref) > best
+
+
+def test_abc_albedo_quadrature_is_exact():
+    """The converter's half-vector quadrature of the ABC albedo: kd for a Lambertian, and a published sharp
+    lobe (B ~ 6e4) as a dense brute-force grid integrates it."""
+    from brdfx.converters.lobe_fit import abc_albedo
+    from brdfx.materials.loew2012 import loew2012_parameters
+
+    mu = np.array([0.1, 0.5, 0.9])
+    kd, lobe = abc_albedo(ABCParameters(kd=[0.5, 0.3, 0.1], A=[0.0] * 3, B=1.0, C=1.0, eta=1.5), mu)
+    np.testing.assert_allclose(kd + lobe, [[0.5, 0.3, 0.1]] * 3, rtol=1e-12)
+    p = loew2012_parameters("chrome")
+    kd, lobe = abc_albedo(p, mu[1:2])
+    wo = np.array([np.sqrt(1 - mu[1] ** 2), 0.0, mu[1]])
+    th = (np.pi / 2) * (np.linspace(0, 1, 4001)[1:] ** 3)
+    ph = np.linspace(0, 2 * np.pi, 721)[:-1]
+    TH, PH = np.meshgrid(th, ph, indexing="ij")
+    h = np.stack([np.sin(TH) * np.cos(PH), np.sin(TH) * np.sin(PH), np.cos(TH)], axis=-1).reshape(-1, 3)
+    wi = 2 * (h @ wo)[:, None] * h - wo
+    dA = (np.sin(TH) * np.gradient(th)[:, None] * (2 * np.pi / len(ph))).reshape(-1)
+    f = evaluate(p, wi, np.broadcast_to(wo, wi.shape)) * np.maximum(wi[:, 2:3], 0) * (4 * (h @ wo))[:, None]
+    np.testing.assert_allclose(kd + lobe[0], (f * dA[:, None]).sum(axis=0), rtol=1e-3)
