@@ -87,7 +87,6 @@ class SurfaceFit:
     albedo_fit: np.ndarray
     rrmse_glossy: float
     rrmse_all: float
-    model: str = "metallic-workflow surface"
 
     @property
     def albedo_error(self) -> np.ndarray:
@@ -108,7 +107,7 @@ class SurfaceFit:
                    float(d["rrmse_all"]))
 
     def to_dict(self) -> dict:
-        return {"model": self.model, "base_color": [float(x) for x in self.base_color], "metallic": self.metallic,
+        return {"base_color": [float(x) for x in self.base_color], "metallic": self.metallic,
                 "roughness": self.roughness, "ior": self.ior, "albedo_abc": [float(x) for x in self.albedo_abc],
                 "albedo_fit": [float(x) for x in self.albedo_fit], "rrmse_glossy": self.rrmse_glossy,
                 "rrmse_all": self.rrmse_all}

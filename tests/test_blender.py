@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from brdfx.model.abc import evaluate
+from brdfx.model.abc import ABCParameters, evaluate
 from brdfx.converters import export
 from brdfx.pipeline import material_artifact
 
@@ -110,8 +110,19 @@ def test_importer_maps_the_metallic_workflow_and_binds_the_preview_mesh(rendered
 
 
 def test_the_reference_integral_is_exact_for_lambert():
-    from brdfx.model.abc import ABCParameters
-
     p = ABCParameters(kd=[0.5, 0.3, 0.1], A=[0.0, 0.0, 0.0], B=1.0, C=1.0, eta=1.5)
     np.testing.assert_allclose(abc_directional_albedo(p, np.array([0.2, 0.7, 1.0])), [[0.5, 0.3, 0.1]] * 3,
                                rtol=2e-3)
+
+
+@pytest.mark.parametrize("B, C", [(6.5e4, 1.9), (1e6, 0.76), (1e7, 3.0)])
+def test_the_converters_albedo_quadrature_agrees_with_the_reference(B, C):
+    """brdfx.converters.lobe_fit.abc_albedo (Gauss-Legendre in the lobe's own measure), which the fit
+    matches, against the brute-force reference, for sharp lobes up to B = 1e7 and both conventions."""
+    from brdfx.converters.lobe_fit import abc_albedo
+
+    mu = np.array([0.15, 0.5, 0.95])
+    for convention in ("chitnis2024", "loew2012"):
+        p = ABCParameters(kd=[0.02, 0.03, 0.04], A=[400.0, 300.0, 200.0], B=B, C=C, eta=1.5, convention=convention)
+        kd, lobe = abc_albedo(p, mu)
+        np.testing.assert_allclose(kd + lobe, abc_directional_albedo(p, mu), rtol=2e-3)

@@ -224,25 +224,3 @@ def test_surface_fit_is_bounded_and_matches_the_albedo():
     for scale in (1.03, 0.97):
         other = lobe_fit.LobeFit("lobe", shape.diffuse, shape.specular, shape.roughness * scale, shape.ior, 0, 0)
         assert eq4_cost(ti, tr, lobe_fit.evaluate_preview(other, l, v), ref) > best
-
-
-def test_abc_albedo_quadrature_is_exact():
-    """The converter's half-vector quadrature of the ABC albedo: kd for a Lambertian, and a published sharp
-    lobe (B ~ 6e4) as a dense brute-force grid integrates it."""
-    from brdfx.converters.lobe_fit import abc_albedo
-    from brdfx.materials.loew2012 import loew2012_parameters
-
-    mu = np.array([0.1, 0.5, 0.9])
-    kd, lobe = abc_albedo(ABCParameters(kd=[0.5, 0.3, 0.1], A=[0.0] * 3, B=1.0, C=1.0, eta=1.5), mu)
-    np.testing.assert_allclose(kd + lobe, [[0.5, 0.3, 0.1]] * 3, rtol=1e-12)
-    p = loew2012_parameters("chrome")
-    kd, lobe = abc_albedo(p, mu[1:2])
-    wo = np.array([np.sqrt(1 - mu[1] ** 2), 0.0, mu[1]])
-    th = (np.pi / 2) * (np.linspace(0, 1, 4001)[1:] ** 3)
-    ph = np.linspace(0, 2 * np.pi, 721)[:-1]
-    TH, PH = np.meshgrid(th, ph, indexing="ij")
-    h = np.stack([np.sin(TH) * np.cos(PH), np.sin(TH) * np.sin(PH), np.cos(TH)], axis=-1).reshape(-1, 3)
-    wi = 2 * (h @ wo)[:, None] * h - wo
-    dA = (np.sin(TH) * np.gradient(th)[:, None] * (2 * np.pi / len(ph))).reshape(-1)
-    f = evaluate(p, wi, np.broadcast_to(wo, wi.shape)) * np.maximum(wi[:, 2:3], 0) * (4 * (h @ wo))[:, None]
-    np.testing.assert_allclose(kd + lobe[0], (f * dA[:, None]).sum(axis=0), rtol=1e-3)
