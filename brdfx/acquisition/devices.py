@@ -1,15 +1,17 @@
 """Device specs: which instrument ``--device`` names, how to open it, and what ``brdfx devices`` lists.
 
 * ``sim:<material>`` -- the virtual GSP-1 goniospectrophotometer (:mod:`brdfx.acquisition.gsp.sim`) measuring a
-  simulated material (gold, gonio, cn, mag), on a virtual USB bus, driven by :mod:`brdfx.acquisition.gsp.driver`.
+  simulated material (gold, gonio, cn, mag) or any dense measurement (``merl/<name>``, ``loew2012/<name>``,
+  a measurement file; :mod:`brdfx.acquisition.virtual.sample`), on a virtual USB bus, driven by
+  :mod:`brdfx.acquisition.gsp.driver`.
 * ``sim-ooi:<material>[:usb2000|:usb4000]`` -- an emulated Ocean Optics spectrometer
   (:mod:`brdfx.acquisition.ooi.sim`, USB4000 by default) driven by :mod:`brdfx.acquisition.ooi.driver`, on a simulated motorised stage.
 * ``ooi`` or ``ooi:<serial>`` -- a real Ocean Optics USB2000/USB4000 through pyusb's default (libusb)
   backend; the operator sets the goniometer and the targets at prompts (:class:`brdfx.acquisition.ooi.driver.OperatorStage`).
 * ``gsp`` or ``gsp:<serial>`` -- a GSP/1 instrument on real USB.
 
-Simulated devices take ``seed``, ``delay_scale`` (instrument timing; 0 = no waiting) and ``faults``
-(:class:`brdfx.acquisition.virtual.usb_backend.Faults`).
+Simulated devices take ``seed``, ``noise`` (the detector noise's scale, 0 = none), ``delay_scale``
+(instrument timing; 0 = no waiting) and ``faults`` (:class:`brdfx.acquisition.virtual.usb_backend.Faults`).
 """
 
 from __future__ import annotations
@@ -31,8 +33,9 @@ class DeviceEntry:
 
 
 def _material(spec: str, rest: str) -> str:
-    if rest not in SIM_MATERIALS:
-        raise DeviceError(f"--device {spec}: unknown simulated material {rest!r} (choose from {', '.join(SIM_MATERIALS)})")
+    if not rest:
+        raise DeviceError(f"--device {spec}: name the sample ({', '.join(SIM_MATERIALS)}, merl/<name>, "
+                         f"loew2012/<name> or a measurement file)")
     return rest
 
 
@@ -42,7 +45,7 @@ def _no_backend(spec: str) -> BrdfxError:
 
 
 def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, faults: list[str] | None = None,
-                    integration_time_us: int | None = None,
+                    integration_time_us: int | None = None, noise: float = 1.0,
                     operator_streams: tuple[TextIO, TextIO] | None = None) -> Instrument:
     """Open the instrument ``spec`` names (see the module docstring).
 
@@ -63,9 +66,10 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
             from brdfx.acquisition.gsp.driver import GspInstrument
 
             device = VirtualGoniospectrophotometer(_material(spec, rest), seed=seed, faults=fault_plan,
-                                                   delay_scale=delay_scale)
+                                                   delay_scale=delay_scale, noise=noise)
             gsp = GspInstrument.open(VirtualUSBBackend([device]), label=spec)
-            instrument = Instrument(goniometer=gsp, spectrometer=gsp, simulated=True, noise_seed=seed)
+            instrument = Instrument(goniometer=gsp, spectrometer=gsp, simulated=True,
+                                    noise_seed=seed if noise else None, noise_scale=noise)
         elif kind == "sim-ooi":
             from brdfx.acquisition.ooi.driver import OOISpectrometer
             from brdfx.acquisition.ooi.sim import SimulatedStage, VirtualOOISpectrometer
@@ -74,12 +78,13 @@ def open_instrument(spec: str, *, seed: int = 0, delay_scale: float = 1.0, fault
             material, _, model = rest.partition(":")
             bench = VirtualBench(_material(spec, material), seed=seed)
             try:
-                device = VirtualOOISpectrometer(model or "usb4000", bench, faults=fault_plan, delay_scale=delay_scale)
+                device = VirtualOOISpectrometer(model or "usb4000", bench, faults=fault_plan, delay_scale=delay_scale,
+                                                noise=noise)
             except ValueError as exc:  # an unknown model
                 raise DeviceError(f"--device {spec}: {exc}") from None
             spectrometer = OOISpectrometer.open(VirtualUSBBackend([device]), label=spec)
             instrument = Instrument(goniometer=SimulatedStage(bench, delay_scale), spectrometer=spectrometer,
-                                    simulated=True, noise_seed=seed)
+                                    simulated=True, noise_seed=seed if noise else None, noise_scale=noise)
         elif kind == "ooi":
             from brdfx.acquisition.ooi.driver import OOISpectrometer, OperatorStage
 

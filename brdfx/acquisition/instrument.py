@@ -73,13 +73,15 @@ class Instrument:
     """A goniometer and a spectrometer used together (one object may be both).
 
     ``noise_seed`` is a simulated instrument's noise seed: recorded in the provenance's ``noise_model``,
-    so a simulated measurement can be reproduced and a resumed run is checked to continue the same noise.
+    so a simulated measurement can be reproduced and a resumed run is checked to continue the same noise
+    (None: a simulated instrument without noise); ``noise_scale`` its scale.
     """
 
     goniometer: Goniometer
     spectrometer: Spectrometer
     simulated: bool = False
     noise_seed: int | None = None
+    noise_scale: float = 1.0
 
     @property
     def serial_number(self) -> str:
@@ -92,7 +94,8 @@ class Instrument:
                 info.setdefault(key, value)
         if self.noise_seed is not None:
             info["noise_model"] = (f"brdfx.virtual_optics.Detector shot, read and dark-current noise, "
-                                   f"seed {self.noise_seed}")
+                                   f"seed {self.noise_seed}"
+                                   + (f", scale {self.noise_scale:g}" if self.noise_scale != 1.0 else ""))
         return info
 
     def close(self) -> None:

@@ -35,6 +35,7 @@ class JournalState:
     samples: list[dict] = field(default_factory=list)
     complete: bool = False
     finished: str | None = None  # the end record's time
+    end: dict | None = None      # the end record
 
 
 def journal_path(output: str | os.PathLike) -> Path:
@@ -73,7 +74,7 @@ def read_journal(path: str | os.PathLike) -> JournalState:
         elif kind == "sample" and rec.get("index") == len(state.samples):
             state.samples.append(rec)
         elif kind == "end":
-            state.complete, state.finished = True, rec.get("time")
+            state.complete, state.finished, state.end = True, rec.get("time"), rec
         else:
             raise InputError(f"{path}: record {lineno} ({kind!r}) is out of order (the journal is damaged)")
     return state

@@ -8,6 +8,11 @@ next one starts. At the end Eq. 13 (:func:`brdfx.acquisition.instrument.brdf_fro
 the BRDF, the raw band counts are kept in ``Measurement.raw``, and the provenance records the
 instrument as the device reported it, the plan, the sample, the operator and the start and end times.
 
+An adaptive plan (:class:`brdfx.acquisition.design.AdaptiveRule`) chooses each pair from the readings before it:
+the run converts them to RGB (Eq. 13, then Eq. 2) and asks the rule; every decision is journaled with
+its reading and recorded in the provenance (``design``), and a resumed run replays the rule over the
+journaled readings and refuses to continue if it would have chosen differently.
+
 A run stopped by a disconnect, timeout or Ctrl-C leaves its journal; ``resume=True`` checks that the
 same device (serial number, description, noise model of a simulated one), plan, settings, sample and
 operator are in use and continues with the first reading not on disk, so the result equals an
@@ -24,6 +29,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
@@ -32,8 +38,24 @@ from brdfx.errors import BrdfxError, InputError, RunInterrupted
 from brdfx.acquisition.instrument import EQ13, N9_REFLECTANCE, BandResampler, Instrument, brdf_from_counts
 from brdfx.acquisition.journal import Journal, JournalState, journal_path, read_journal
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
+from brdfx.model.colour import spectral_to_linear_srgb
 from brdfx.model.plans import Plan
 from brdfx import __version__
+
+
+class AdaptivePlan(Protocol):
+    """What the run needs of an adaptive plan (:class:`brdfx.acquisition.design.AdaptiveRule`)."""
+
+    budget: int
+    predicted_rrmse: float | None
+
+    def next(self, pairs: np.ndarray, values: np.ndarray):
+        """The next reading's decision (``theta_i``, ``theta_r``, ``to_dict()``) after ``pairs`` gave RGB
+        ``values``, or None to stop."""
+
+    def describe(self) -> dict:
+        """The plan's identity for the journal header and the provenance."""
+
 
 WHITE_GEOMETRY_DEG = (45.0, 0.0)
 
@@ -45,14 +67,24 @@ class RunResult:
     seconds: float
 
 
+def _is_adaptive(plan) -> bool:
+    return not isinstance(plan, Plan)
 
-def _header(instrument: Instrument, plan: Plan, device: str, grid: np.ndarray, sample_id: str | None,
-            operator: str | None) -> dict:
+
+def plan_label(plan: Plan | AdaptivePlan) -> str:
+    """The plan's name in the journal and the provenance (``adaptive:N`` for an adaptive rule)."""
+    return f"adaptive:{plan.budget}" if _is_adaptive(plan) else plan.name
+
+
+def _header(instrument: Instrument, plan: Plan | AdaptivePlan, device: str, grid: np.ndarray,
+            sample_id: str | None, operator: str | None) -> dict:
+    design = {"design": plan.describe()} if _is_adaptive(plan) else {}
     return {
         "device": device,
         "serial_number": instrument.serial_number,
-        "plan": plan.name,
-        "pairs": plan.pairs().tolist(),
+        "plan": plan_label(plan),
+        "pairs": [] if _is_adaptive(plan) else plan.pairs().tolist(),
+        **design,
         "wavelengths_nm": grid.tolist(),
         "pixel_wavelengths_nm": np.asarray(instrument.spectrometer.wavelengths_nm).tolist(),
         "integration_time_us": int(instrument.spectrometer.integration_time_us),
@@ -81,6 +113,8 @@ def check_output(output: Path, *, resume: bool, overwrite: bool) -> None:
 
 def _check_resumable(state: JournalState, fresh: dict, path: Path) -> None:
     old = state.header
+    if json.loads(json.dumps(fresh.get("design"))) != old.get("design"):
+        raise InputError(f"{path}: cannot resume with a different adaptive design (rule, prior, budget or target)")
     for key, what in (("serial_number", "device serial"), ("plan", "plan"), ("pairs", "plan pairs"),
                       ("wavelengths_nm", "wavelength grid"), ("integration_time_us", "integration time"),
                       ("pixel_wavelengths_nm", "spectrometer calibration")):
@@ -111,15 +145,46 @@ def _read(instrument: Instrument, journal: Journal, resampler: BandResampler, re
     return record
 
 
-def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, device: str,
+def _rgb(state: JournalState) -> tuple[np.ndarray, np.ndarray]:
+    """The sample readings so far as pairs [n, 2] and Eq. 13 + Eq. 2 RGB BRDF [n, 3]."""
+    pairs = np.array([[r["theta_i"], r["theta_r"]] for r in state.samples], dtype=np.float64).reshape(-1, 2)
+    if not state.samples:
+        return pairs, np.zeros((0, 3))
+    f = brdf_from_counts(np.array([r["bands"] for r in state.samples]), np.array(state.dark["bands"]),
+                         np.array(state.white["bands"]), N9_REFLECTANCE)
+    return pairs, np.maximum(spectral_to_linear_srgb(f, np.array(state.header["wavelengths_nm"])), 0.0)
+
+
+def _replay(rule: AdaptivePlan, state: JournalState, path: Path) -> None:
+    """Run the rule over the journaled readings; refuse a journal whose pairs it would not choose."""
+    pairs, rgb = _rgb(state)
+    for k, rec in enumerate(state.samples):
+        d = rule.next(pairs[:k], rgb[:k])
+        if d is None or (d.theta_i, d.theta_r) != (rec["theta_i"], rec["theta_r"]):
+            chose = "to stop" if d is None else f"theta_i={d.theta_i:g}, theta_r={d.theta_r:g}"
+            raise InputError(f"{path}: cannot resume: reading {k} of the journal is at theta_i={rec['theta_i']:g}, "
+                             f"theta_r={rec['theta_r']:g}, but the adaptive rule now chooses {chose}")
+
+
+def _next_pair(plan: Plan | AdaptivePlan, state: JournalState) -> tuple[float, float, dict] | None:
+    index = len(state.samples)
+    if not _is_adaptive(plan):
+        return None if index >= len(plan) else (*(float(x) for x in plan.pairs()[index]), {})
+    d = plan.next(*_rgb(state))
+    return None if d is None else (d.theta_i, d.theta_r, {"decision": d.to_dict()})
+
+
+def run_acquisition(instrument: Instrument, plan: Plan | AdaptivePlan, output: str | Path, *, device: str,
                     sample_id: str | None = None, operator: str | None = None, resume: bool = False,
                     overwrite: bool = False, wavelengths_nm: np.ndarray = DEFAULT_WAVELENGTHS_NM,
-                    progress: Callable[[int, int], None] | None = None) -> RunResult:
-    """Execute ``plan`` on ``instrument`` and save the Measurement atomically to ``output``.
+                    progress: Callable[..., None] | None = None) -> RunResult:
+    """Execute ``plan`` (fixed, or an adaptive rule) on ``instrument`` and save the Measurement atomically
+    to ``output``.
 
     ``sample_id`` and ``operator`` of a resumed run come from the journal (given, they must match);
     an existing ``output`` is replaced only with ``overwrite`` or ``resume``. ``progress(done, total)`` is
-    called once before the first reading of this session and after each reading.
+    called once before the first reading of this session and after each reading; in an adaptive run
+    with ``note=`` the current predicted glossy relative RMSE once the rule has refitted.
     """
     output = Path(output)
     check_output(output, resume=resume, overwrite=overwrite)
@@ -137,8 +202,10 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
                              f"or delete it to start again")
         journal = Journal(path, fresh)
         state = JournalState(header={"type": "header", **fresh})
-    total = len(plan) + 2
+    total = (plan.budget if _is_adaptive(plan) else len(plan)) + 2
     done = (state.dark is not None) + (state.white is not None) + len(state.samples)
+    if _is_adaptive(plan):
+        _replay(plan, state, path)
     start = time.perf_counter()
     taken = 0
     report = progress or (lambda done, total: None)
@@ -156,18 +223,27 @@ def run_acquisition(instrument: Instrument, plan: Plan, output: str | Path, *, d
                                                                   "theta_r": WHITE_GEOMETRY_DEG[1]})
             taken += 1
             report(done + taken, total)
-        if len(state.samples) < len(plan):
-            instrument.goniometer.select("sample")
-        for index in range(len(state.samples), len(plan)):
-            ti, tr = (float(x) for x in plan.pairs()[index])
+        selected = False
+        while not state.complete and (step := _next_pair(plan, state)) is not None:
+            ti, tr, extra = step
+            if not selected:
+                instrument.goniometer.select("sample")
+                selected = True
             instrument.goniometer.move_to(ti, tr)
-            state.samples.append(_read(instrument, journal, resampler,
-                                       {"type": "sample", "index": index, "theta_i": ti, "theta_r": tr}))
+            state.samples.append(_read(instrument, journal, resampler, {"type": "sample", "index": len(state.samples),
+                                                                        "theta_i": ti, "theta_r": tr, **extra}))
             taken += 1
-            report(done + taken, total)
+            if _is_adaptive(plan) and plan.predicted_rrmse is not None:
+                report(done + taken, total, note=f"predicted glossy rel-RMSE {plan.predicted_rrmse:.3f}")
+            else:
+                report(done + taken, total)
         if not state.complete:
             state.finished = utc_now()
-            journal.append({"type": "end", "time": state.finished})
+            state.end = {"type": "end", "time": state.finished}
+            if _is_adaptive(plan):
+                state.end["predicted_rrmse"] = plan.predicted_rrmse
+                state.end["stopped"] = "budget" if len(state.samples) >= plan.budget else "target"
+            journal.append(state.end)
     except KeyboardInterrupt:
         done = (state.dark is not None) + (state.white is not None) + len(state.samples)
         raise RunInterrupted(f"interrupted after {done} of {total} readings; journal {path} kept "
@@ -215,6 +291,10 @@ def measurement_from_journal(state: JournalState, *, name: str, finished: str) -
     }
     if h["operator"]:
         provenance["operator"] = h["operator"]
+    if "design" in h:
+        end = state.end or {}
+        provenance["design"] = {**h["design"], "decisions": [r["decision"] for r in state.samples],
+                                "predicted_rrmse": end.get("predicted_rrmse"), "stopped": end.get("stopped")}
     saturated = [r for r in [state.dark, state.white, *state.samples] if r.get("saturated")]
     if saturated:
         provenance["notes"] = (f"{len(saturated)} readings reached the detector's full scale (saturated); "
@@ -236,6 +316,6 @@ def measurement_from_journal(state: JournalState, *, name: str, finished: str) -
         "white": white.tolist(),
         "sample": sample.tolist(),
     }
-    pairs = np.array(h["pairs"], dtype=np.float64).reshape(-1, 2)
+    pairs = np.array([[r["theta_i"], r["theta_r"]] for r in state.samples], dtype=np.float64).reshape(-1, 2)
     return Measurement(theta_i=pairs[:, 0], theta_r=pairs[:, 1], values=f, wavelengths_nm=grid, name=name,
                        provenance=provenance, reference_white=reference_white, raw=raw)

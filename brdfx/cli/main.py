@@ -15,9 +15,9 @@ import sys
 
 COMMANDS: dict[str, str] = {
     "materials": "list the built-in materials (simulated prints, merl/*, loew2012/*)",
-    "plan": "show a sampling plan's angle pairs (DS1-DS4 or a plan file)",
+    "plan": "show a sampling plan's angle pairs (DS1-DS4 or a plan file), or design one",
     "fit": "fit the ABC model (Eq. 3, cost Eq. 4) to in-plane data",
-    "study": "reproduce the Objective A studies (ablation over DS1-DS4; DS1 fits vs published fits)",
+    "study": "reproduce the Objective A studies (ablation over DS1-DS4; DS1 fits vs published fits; acquisition)",
     "train": "train the spectral MLP (Objective B, loss Eq. 6)",
     "measure": "write a software measurement from an artifact on a plan",
     "export": "export a material or artifact (artifact, usd, mtlx, exr, all)",

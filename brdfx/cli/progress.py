@@ -13,17 +13,20 @@ from contextlib import contextmanager
 
 @contextmanager
 def progress_bar(desc: str, unit: str) -> Iterator[Callable[[int, int], None]]:
-    """A ``callback(done, total)`` that moves a tqdm bar on stderr; the bar is removed at the end."""
+    """A ``callback(done, total, note=None)`` that moves a tqdm bar on stderr (``note`` beside it); the
+    bar is removed at the end."""
     if not sys.stderr.isatty():
-        yield lambda done, total: None
+        yield lambda done, total, note=None: None
         return
     from tqdm import tqdm
 
     bar = tqdm(unit=unit, desc=desc, file=sys.stderr, dynamic_ncols=True, leave=False)
 
-    def update(done: int, total: int) -> None:
+    def update(done: int, total: int, note: str | None = None) -> None:
         bar.total = total
         bar.n = done
+        if note is not None:
+            bar.set_postfix_str(note, refresh=False)
         bar.refresh()
     try:
         yield update

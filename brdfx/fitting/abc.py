@@ -148,8 +148,8 @@ class _InplaneProblem:
         self.F, self.dF = fresnel_and_eta_derivative(self.vh, self.eta)
         self.QD = self.Q * D
         self.spec = self.QD * self.F
-        f = x[:nc] / np.pi + self.spec[:, None] * self.A
-        self.one_plus = 1.0 + self.nl[:, None] * f
+        self.f = x[:nc] / np.pi + self.spec[:, None] * self.A
+        self.one_plus = 1.0 + self.nl[:, None] * self.f
         self.r = (self.s[:, None] * (np.log(self.one_plus) - self.g_mea)).reshape(-1)
         self._x = x.copy()
 
@@ -161,15 +161,20 @@ class _InplaneProblem:
         self._evaluate(x)
         return float(self.r @ self.r)
 
-    def _columns(self, x: np.ndarray) -> np.ndarray:
-        """[5, N, C]: s dg/dp for kd_c and A_c (of the own channel) and log B, log C, log(eta - 1).
+    def prediction(self, x: np.ndarray) -> np.ndarray:
+        """f [N, C] of Eq. 3 at the problem's pairs (0 below the horizon)."""
+        self._evaluate(x)
+        return self.f
 
-        Eq. 3 with Eqs. 8-10 differentiated: d g / d f = cos theta_i / (1 + cos theta_i f),
-        df/dkd_c = 1/pi, df/dA_c = k F G D / ((n.l)(n.v)) (the "spec" factor), dD/dlog B = -C B u/(1 + B u) D,
-        dD/dlog C = -C ln(1 + B u) D, dF/dlog(eta - 1) = (eta - 1) dF/deta.
+    def model_derivatives(self, x: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
+        """[5, N, C]: scale df/dp for kd_c and A_c (of the own channel) and log B, log C, log(eta - 1).
+
+        Eq. 3 with Eqs. 8-10 differentiated: df/dkd_c = 1/pi, df/dA_c = k F G D / ((n.l)(n.v)) (the
+        "spec" factor), dD/dlog B = -C B u/(1 + B u) D, dD/dlog C = -C ln(1 + B u) D,
+        dF/dlog(eta - 1) = (eta - 1) dF/deta. ``scale`` [N, C] multiplies every row (default 1).
         """
         self._evaluate(x)
-        ds = self.s[:, None] * self.nl[:, None] / self.one_plus
+        ds = np.ones((self.n, self.nc)) if scale is None else scale
         V = self._V
         V[0] = ds / np.pi
         np.multiply(ds, self.spec[:, None], out=V[1])
@@ -178,6 +183,11 @@ class _InplaneProblem:
         np.multiply(dsA, (self.spec * (-self.C * self.log1p_bu))[:, None], out=V[3])
         np.multiply(dsA, (self.QD * self.dF * (self.eta - 1.0))[:, None], out=V[4])
         return V
+
+    def _columns(self, x: np.ndarray) -> np.ndarray:
+        """[5, N, C]: s dg/dp, with d g / d f = cos theta_i / (1 + cos theta_i f) (see :meth:`model_derivatives`)."""
+        self._evaluate(x)
+        return self.model_derivatives(x, self.s[:, None] * self.nl[:, None] / self.one_plus)
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """d residuals / d x [N C + 3, P], analytic (see :meth:`_columns`)."""
@@ -422,6 +432,14 @@ def fit_metrics(params: ABCParameters, measurement: Measurement) -> dict:
     return out
 
 
+def fit_coordinates(params: ABCParameters, convention: str = "chitnis2024") -> np.ndarray:
+    """The fitter's x = [kd_c, A_c, log B, log C, log(eta - 1)] of ``params`` in ``convention`` (A rescaled
+    by the ratio of the conventions' specular constants)."""
+    a = params.A * CONVENTIONS[params.convention] / CONVENTIONS[convention]
+    eta_m1 = max(params.eta - 1.0, float(np.exp(LOG_BOUNDS["eta"][0])))
+    return np.concatenate([params.kd, a, np.log([params.B, params.C, eta_m1])])
+
+
 def _well_conditioned(H: np.ndarray, limit: float = CONDITION_LIMIT) -> bool:
     """True if the correlation form of J^T J (unit diagonal) has a condition number below ``limit``."""
     d = np.sqrt(np.diag(H))
@@ -435,7 +453,8 @@ def _resolve_plan(plan: str | Plan | None) -> Plan | None:
 
 
 def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convention: str = "chitnis2024",
-            spectral: bool = False, n_starts: int = DEFAULT_STARTS) -> FitResult:
+            spectral: bool = False, n_starts: int = DEFAULT_STARTS,
+            warm_start: ABCParameters | None = None) -> FitResult:
     """Fit the ABC model (Eq. 3) to ``measurement`` (restricted to ``plan``'s pairs) by minimising Eq. 4.
 
     Parameters
@@ -450,6 +469,9 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
         Fit the bands of a spectral measurement (kd, A per band; B, C, eta shared) instead of its Eq. 2 RGB.
     n_starts : int
         Multi-start grid size of the variable-projection initialisation.
+    warm_start : ABCParameters or None
+        An earlier fit of the same data's channels (e.g. before the last reading), tried as one more
+        start beside the grid's.
 
     Returns
     -------
@@ -475,7 +497,10 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     t0 = time.perf_counter()                 # fit time: geometry, starts, optimisation, metrics
     prob = _InplaneProblem(data.theta_i, data.theta_r, data.values, convention)
     _check_enough_residuals(prob, measurement.name)
-    sol, initial_cost, nfev, njev = _minimise(prob, n_starts)
+    starts = prob.grid_starts(n_starts)
+    if warm_start is not None:
+        starts.append(fit_coordinates(warm_start, convention))
+    sol, initial_cost, nfev, njev = _minimise(prob, starts)
     params, cov = _parameters_and_covariance(prob, sol, data, spectral)
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     metrics = fit_metrics(params, data)
@@ -499,15 +524,15 @@ def _check_enough_residuals(prob: _InplaneProblem, name: str) -> None:
                          f"are too few for the {prob.p} ABC parameters")
 
 
-def _minimise(prob: _InplaneProblem, n_starts: int) -> tuple[_Solution, float, int, int]:
-    """Eq. 4 from every grid start, the prior only where the data leave a direction undetermined; the best
+def _minimise(prob: _InplaneProblem, starts: list[np.ndarray]) -> tuple[_Solution, float, int, int]:
+    """Eq. 4 from every start (the grid's, and a warm start), the prior only where the data leave a direction undetermined; the best
     solution, polished without the prior when the data alone determine it. Returns (solution, initial
     cost, evaluations, iterations)."""
     nc = prob.nc
     lo = np.concatenate([np.zeros(2 * nc), [LOG_BOUNDS[k][0] for k in ("B", "C", "eta")]])
     hi = np.concatenate([np.full(2 * nc, np.inf), [LOG_BOUNDS[k][1] for k in ("B", "C", "eta")]])
     best, initial_cost, nfev, njev = None, np.inf, 0, 0
-    for x0 in prob.grid_starts(n_starts):
+    for x0 in starts:
         x0 = np.clip(x0, lo, hi)
         prob.x_prior = x0[2 * nc:].copy()
         initial_cost = min(initial_cost, prob.data_cost(x0))

@@ -13,6 +13,8 @@ benchmarks). Faults are those of :class:`brdfx.acquisition.virtual.usb_backend.F
 
 from __future__ import annotations
 
+import zlib
+
 import brdfx.acquisition.gsp.protocol as gsp
 from brdfx.acquisition.instrument import polynomial_wavelengths
 from brdfx.materials.simulated import MATERIALS
@@ -32,13 +34,21 @@ READOUT_S = 0.002
 DEFAULT_INTEGRATION_US = 100_000
 
 
+def _material_code(material: str) -> int:
+    return MATERIALS.index(material) + 1 if material in MATERIALS else zlib.crc32(material.encode()) % 9000 + 1000
+
+
 def serial_number(material: str) -> str:
-    """The serial number string of the virtual instrument measuring ``material``."""
-    return f"GSP1-{material.upper()}-{MATERIALS.index(material) + 1:04d}"
+    """The serial number string of the virtual instrument measuring ``material`` (a simulated print, or
+    for a dense measurement a code derived from its name)."""
+    if material in MATERIALS:
+        return f"GSP1-{material.upper()}-{_material_code(material):04d}"
+    return f"GSP1-DENSE-{_material_code(material):04d}"
 
 
 class VirtualGoniospectrophotometer(VirtualDevice):
-    """GSP/1 firmware measuring ``material`` (one of :data:`brdfx.materials.simulated.MATERIALS`)."""
+    """GSP/1 firmware measuring ``material`` (a simulated print or a dense measurement,
+    :func:`brdfx.acquisition.virtual.sample.open_sample`); ``noise`` scales the detector noise (0: none)."""
 
     vendor_id = gsp.VENDOR_ID
     product_id = gsp.PRODUCT_ID
@@ -47,12 +57,12 @@ class VirtualGoniospectrophotometer(VirtualDevice):
                  EndpointSpec(gsp.EP_IN, max_packet=gsp.MAX_PACKET))
 
     def __init__(self, material: str, *, seed: int = 0, faults: Faults | None = None, delay_scale: float = 1.0,
-                 noise: bool = True, address: int = 2):
+                 noise: float = 1.0, address: int = 2):
         super().__init__(MANUFACTURER, PRODUCT, serial_number(material), faults=faults,
                          delay_scale=delay_scale, address=address)
         self.bench = VirtualBench(material, seed)
         self.detector = Detector(polynomial_wavelengths(CALIBRATION_NM, PIXELS), white_counts_per_s=1.0e6, full_scale=2**32 - 1,
-                                 pattern_seed=MATERIALS.index(material))
+                                 pattern_seed=_material_code(material) - 1)
         self.noise = noise
         self.target = gsp.TARGET_SAMPLE
         self.shutter_open = 0

@@ -48,7 +48,7 @@ class VirtualOOISpectrometer(VirtualDevice):
     vendor_id = 0x2457
 
     def __init__(self, model: str, bench: VirtualBench, *, faults: Faults | None = None, delay_scale: float = 1.0,
-                 noise: bool = True, address: int = 3):
+                 noise: float = 1.0, address: int = 3):
         if model.lower() not in _MODELS:
             raise ValueError(f"unknown Ocean Optics model {model!r} (usb2000, usb4000)")
         self.model: OOIModel = _MODELS[model.lower()]

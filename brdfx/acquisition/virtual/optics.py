@@ -3,15 +3,15 @@
 :class:`VirtualBench` is the physical state of a goniometer bench -- arm angles, the target in the
 beam (the sample, a Munsell N9 reference tile, or nothing with the shutter closed) -- and gives the
 radiance factor the detector sees, geometry-corrected as the GCMS reports it (Section 2.2):
-beta = pi f for the sample (:func:`brdfx.materials.simulated.simulate_brdf`, the noiseless physics, defined on
-380-780 nm; pixels beyond see its end values), 0.79 for the N9 tile (a Lambertian of that
+beta = pi f for the sample (:func:`brdfx.acquisition.virtual.sample.open_sample`: a simulated print's noiseless
+physics, or any dense measurement), 0.79 for the N9 tile (a Lambertian of that
 reflectance, Eq. 13's white), 0 in the dark.
 
 :class:`Detector` turns beta into counts per pixel:
 
     counts(p) = dark(p) + S t E(lambda_p) Q(lambda_p) beta(lambda_p) / 0.79 + noise,
     dark(p) = offset + fixed pattern(p) + dark current * t,
-    noise ~ Normal(0, sqrt(read^2 + gain * signal)),
+    noise ~ s Normal(0, sqrt(read^2 + gain * signal)), s the noise scale (1; 0 turns it off),
 
 E the tungsten-halogen lamp (2856 K Planck, CIE A), Q a silicon quantum efficiency (peak ~700 nm),
 S the white's counts at 560 nm per second; rounded and clipped to the ADC's full scale. Noise comes
@@ -26,11 +26,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from brdfx.model.geometry import inplane_directions
 from brdfx.acquisition.instrument import TARGETS
-from brdfx.materials.simulated import MATERIALS, N9_REFLECTANCE, WAVELENGTH_RANGE_NM, simulate_brdf
+from brdfx.acquisition.virtual.sample import open_sample
+from brdfx.materials.simulated import N9_REFLECTANCE
 
 _TARGET_CODES = {name: k for k, name in enumerate(TARGETS)}
+
+MIN_ARM_SEPARATION_DEG = 5.0
+"""The light and detector heads come no closer than this: the in-plane angle between l and v,
+|theta_i + theta_r| (:mod:`brdfx.geometry`); nearer, the heads' housings touch and the detector head
+shadows the beam. Designed plans (:mod:`brdfx.acquisition.design`) keep it."""
 
 
 def lamp_times_detector(wavelengths_nm: np.ndarray) -> np.ndarray:
@@ -46,12 +51,12 @@ def lamp_times_detector(wavelengths_nm: np.ndarray) -> np.ndarray:
 
 
 class VirtualBench:
-    """Arm angles and the target in the beam of a virtual goniometer measuring ``material``."""
+    """Arm angles and the target in the beam of a virtual goniometer measuring ``material`` (a name
+    :func:`brdfx.acquisition.virtual.sample.open_sample` resolves)."""
 
     def __init__(self, material: str, seed: int = 0):
-        if material not in MATERIALS:
-            raise ValueError(f"unknown simulated material {material!r}")
         self.material = material
+        self.sample = open_sample(material)
         self.seed = int(seed)
         self.theta_i_mdeg = 0
         self.theta_r_mdeg = 45_000
@@ -70,8 +75,7 @@ class VirtualBench:
             return np.zeros(len(w))
         if self.target == "white":
             return np.full(len(w), N9_REFLECTANCE)
-        l, v = inplane_directions(np.array([self.theta_i_mdeg / 1000.0]), np.array([self.theta_r_mdeg / 1000.0]))
-        return np.pi * simulate_brdf(self.material, l, v, np.clip(w, *WAVELENGTH_RANGE_NM))[0]
+        return np.pi * self.sample.brdf(self.theta_i_mdeg / 1000.0, self.theta_r_mdeg / 1000.0, w)
 
     def state_key(self) -> list[int]:
         """Integers identifying the state, for seeding the noise."""
@@ -98,13 +102,15 @@ class Detector:
         rng = np.random.default_rng([0x6753, self.pattern_seed])
         self._pattern = self.dark_pattern * (2 * rng.random(len(self.wavelengths_nm)) - 1)
 
-    def read(self, bench: VirtualBench, integration_us: int, noise: bool = True) -> np.ndarray:
-        """One spectrum of counts (int64, clipped to ``full_scale``) for the bench's current state."""
+    def read(self, bench: VirtualBench, integration_us: int, noise: float = 1.0) -> np.ndarray:
+        """One spectrum of counts (int64, clipped to ``full_scale``) for the bench's current state, with
+        ``noise`` times the noise model (True is 1, False or 0 none)."""
         t = integration_us * 1e-6
         beta = bench.radiance_factor(self.wavelengths_nm)
         signal = self.white_counts_per_s * t * self._response * beta / N9_REFLECTANCE
         counts = self.dark_offset + self._pattern + self.dark_current_per_s * t + signal
         if noise:
             rng = np.random.default_rng(bench.state_key() + [int(integration_us)])
-            counts = counts + rng.standard_normal(len(counts)) * np.sqrt(self.read_noise ** 2 + self.gain * signal)
+            counts = counts + float(noise) * rng.standard_normal(len(counts)) * np.sqrt(
+                self.read_noise ** 2 + self.gain * signal)
         return np.clip(np.rint(counts), 0, self.full_scale).astype(np.int64)

@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         h = state.header
         output = path.parent / path.name[: -len(".journal")]
         done = (state.dark is not None) + (state.white is not None) + len(state.samples)
-        plan = h["plan"] if h["plan"] in BUILTIN_PLANS else f"<the plan file of '{h['plan']}'>"
+        plan = h["plan"] if h["plan"] in BUILTIN_PLANS or "design" in h else f"<the plan file of '{h['plan']}'>"
         settings = f" --integration-ms {h['integration_time_us'] / 1000:g}"
         if h.get("noise_seed") is not None:
             settings += f" --seed {h['noise_seed']}"
@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
             f"interrupted; continue it with: brdfx acquire --device {h['device']} --plan {plan} -o {output}" \
             f"{settings} --resume"
         provenance = {key: h[key] for key in ("plan", "started", "sample_id", "operator", "instrument")}
-        summary = [f"{path}: acquisition journal of {output}, {done} of {len(h['pairs']) + 2} readings "
+        summary = [f"{path}: acquisition journal of {output}, {done} of {h.get('design', {}).get('budget', len(h['pairs'])) + 2} readings "
                    f"(plan {h['plan']}, device {h['device']}, serial {h['serial_number']}), {status}"]
     else:
         from brdfx.materials import load as load_material

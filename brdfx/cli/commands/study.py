@@ -4,6 +4,8 @@
   samples, write Figs. 6/7, 8/9, 14/15 style PNGs and a table (Appendix C).
 * ``brdfx study merl-vs-published [NAME...] [-o DIR]``: how many MERL materials a DS1 in-plane fit
   matches at least as well as the published full-data loew2012 fit (Eq. 5 glossy, and Eq. 4).
+* ``brdfx study acquisition [NAME...] [-o DIR]``: glossy Eq. 5 against the number of readings for the
+  adaptive rule, the static design, random plans and DS1-DS4 (default: the prints and all 100 MERL).
 """
 
 from __future__ import annotations
@@ -12,13 +14,17 @@ import argparse
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("study", choices=["ablation", "merl-vs-published"])
+    parser.add_argument("study", choices=["ablation", "merl-vs-published", "acquisition"])
     parser.add_argument("materials", nargs="*", metavar="NAME",
                         help="ablation: materials (gold, merl/<name>, a file, ...); merl-vs-published: MERL "
                              "names without the merl/ prefix (default: all 100)")
     parser.add_argument("-o", "--output", metavar="DIR", help="output folder (default: out/study-<study>)")
     parser.add_argument("--plans", default="DS1,DS2,DS3,DS4", help="ablation: comma-separated plans")
     parser.add_argument("--plan", default="DS1", help="merl-vs-published: the plan of the in-plane fit")
+    parser.add_argument("--budgets", default="6,8,10,12,16,20,25,30",
+                        help="acquisition: comma-separated numbers of readings (each >= 6)")
+    parser.add_argument("--random-plans", type=int, default=3, metavar="N",
+                        help="acquisition: random plans per material and budget (their median is scored)")
     parser.add_argument("--convention", default="chitnis2024", choices=["chitnis2024", "loew2012"])
     parser.add_argument("--json", action="store_true", help="print the table (ablation) or the summary "
                                                                "(merl-vs-published) as one JSON document")
@@ -34,6 +40,8 @@ def run(args: argparse.Namespace) -> int:
 
     out = args.output or f"out/study-{args.study}"
     study.check_output(out)
+    if args.study == "acquisition":
+        return _acquisition(args, out)
     if args.study == "ablation":
         if not args.materials:
             raise InputError("study ablation: name at least one material (e.g. gold merl/tungsten-carbide)")
@@ -69,4 +77,39 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(study.comparison_text(summary))
         print(f"wrote {path}/ (merl-vs-published.csv, .md, .png, study.json)")
+    return 0
+
+
+def _acquisition(args: argparse.Namespace, out: str) -> int:
+    import json
+
+    import brdfx.studies.acquisition as acquisition_study
+    from brdfx.cli.progress import progress_lines
+    from brdfx.errors import InputError
+
+    try:
+        budgets = tuple(int(b) for b in args.budgets.split(",") if b.strip())
+    except ValueError:
+        raise InputError(f"--budgets {args.budgets!r}: expected comma-separated whole numbers") from None
+    if args.random_plans < 1:
+        raise InputError("--random-plans: expected at least 1")
+    if args.materials:
+        materials = list(args.materials)
+    else:
+        from brdfx.materials.merl_nbrdf import material_names
+        from brdfx.materials.simulated import MATERIALS
+
+        materials = list(MATERIALS) + [f"merl/{n}" for n in material_names()]
+    from brdfx.acquisition.virtual.sample import open_sample
+
+    for m in materials:   # every name checked before the first fit
+        open_sample(m)
+    summary = acquisition_study.acquisition_study(materials, budgets, random_plans=args.random_plans,
+                                                  progress=progress_lines())
+    path = acquisition_study.write_acquisition_study(summary, out)
+    if args.json:
+        print(json.dumps({"curves": summary["curves"], "goals": summary["goals"]}, indent=1))
+        return 0
+    print(acquisition_study.goals_text(summary))
+    print(f"wrote {path}/ (acquisition.png, acquisition.md, acquisition.csv, study.json)")
     return 0

@@ -1,0 +1,239 @@
+"""The acquisition study: glossy relative RMSE against the number of readings, for the adaptive rule, the
+static design, random plans and the paper's DS1-DS4.
+
+Every fit is scored on the material's dense DS1 data (Eq. 5 in the glossy region, channel-averaged, as
+:mod:`brdfx.studies.ablation` scores the ablation), never on the readings it was fitted to. The adaptive loop runs
+on the material itself, without the USB stack: a reading is the noiseless value the virtual instrument's
+sample gives (:func:`brdfx.acquisition.virtual.sample.open_sample`, converted to RGB by Eq. 2), which is what
+``brdfx acquire --device sim:<material> --noise 0`` measures. DS1-DS4 are fitted to the dense data's own
+samples, as in the ablation.
+
+The prior must not leak: for ``merl/<m>`` the prior is the Löw fits of the other folds
+(:func:`study_prior`: the 100 MERL names in :data:`FOLDS` folds by index, a material's own fold left out),
+so m's own fit is never in it; the built-in prints use all 100 fits.
+
+:func:`write_acquisition_study` writes ``acquisition.png`` (median and p80 curves, one row per material
+group), ``acquisition.md``/``.csv`` (the curves) and ``study.json`` (every material's errors and the goals).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+import brdfx.materials
+from brdfx.acquisition.design import (SEED_READINGS, AdaptiveRule, Prior, candidate_pairs, greedy_design, load_prior,
+                                      orbit_keys, order_for_travel)
+from brdfx.acquisition.virtual.sample import open_sample
+from brdfx.errors import InputError
+from brdfx.fileio import write_folder
+from brdfx.fitting.abc import fit_abc, fit_metrics
+from brdfx.materials.loew2012 import material_names
+from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
+from brdfx.model.colour import spectral_to_linear_srgb
+from brdfx.model.plans import BUILTIN_PLANS
+from brdfx.studies.ablation import STUDY_FOLDER, STUDY_MARKER, _pyplot, rows_to_csv, rows_to_markdown
+
+BUDGETS = (6, 8, 10, 12, 16, 20, 25, 30)
+FOLDS = 5
+RANDOM_PLANS = 3
+METHODS = ("adaptive", "static", "random")
+PLAN_READINGS = {"DS1": 909, "DS2": 169, "DS3": 53, "DS4": 6}
+CURVE_COLUMNS = ("group", "method", "readings", "median", "p80", "n_materials")
+
+
+def study_prior(material: str, folds: int = FOLDS) -> Prior:
+    """The prior for scoring ``material``: without its own Löw fit (its whole fold's, for merl/<m>)."""
+    if not material.startswith("merl/"):
+        return load_prior()
+    names = material_names()
+    name = material.split("/", 1)[1]
+    fold = names.index(name) % folds if name in names else -1
+    return load_prior(exclude=[n for k, n in enumerate(names) if k % folds == fold] or [name])
+
+
+def _reader(material: str):
+    sample = open_sample(material)
+
+    def read(pairs: np.ndarray) -> np.ndarray:
+        spectra = np.array([sample.brdf(ti, tr, DEFAULT_WAVELENGTHS_NM) for ti, tr in pairs])
+        return np.maximum(spectral_to_linear_srgb(spectra, DEFAULT_WAVELENGTHS_NM), 0.0)
+    return read
+
+
+def _score(pairs: np.ndarray, values: np.ndarray, dense: Measurement) -> float:
+    m = Measurement(theta_i=pairs[:, 0], theta_r=pairs[:, 1], values=values, name="readings")
+    return float(fit_metrics(fit_abc(m).parameters, dense)["glossy_rrmse"])
+
+
+def _adaptive(rule: AdaptiveRule, read, dense: Measurement, budgets: tuple[int, ...]) -> dict[int, float]:
+    pairs, values, out = np.zeros((0, 2)), np.zeros((0, 3)), {}
+    while True:
+        d = rule.next(pairs, values)
+        if len(pairs) in budgets:
+            out[len(pairs)] = float(fit_metrics(rule.fit.parameters, dense)["glossy_rrmse"])
+        if d is None:
+            return out
+        p = np.array([[d.theta_i, d.theta_r]])
+        pairs, values = np.vstack([pairs, p]), np.vstack([values, read(p)])
+
+
+def acquisition_study(materials: list[str], budgets: tuple[int, ...] = BUDGETS, *, random_plans: int = RANDOM_PLANS,
+                      folds: int = FOLDS, seed: int = 0, progress: Callable[[str], None] | None = None) -> dict:
+    """Every method's glossy Eq. 5 per material and budget, the median/p80 curves and the goals;
+    ``progress(line)`` after each material."""
+    budgets = tuple(sorted(set(int(b) for b in budgets)))
+    if not materials or not budgets or budgets[0] < SEED_READINGS:
+        raise InputError(f"study acquisition: name materials and budgets of at least {SEED_READINGS} readings "
+                         f"(the adaptive rule's seed)")
+    emit = progress or (lambda line: None)
+    designs: dict[str, tuple[Prior, np.ndarray]] = {}
+    candidates = candidate_pairs()
+    rows = []
+    t0 = time.perf_counter()
+    for k, material in enumerate(materials, start=1):
+        prior = study_prior(material, folds)
+        if prior.name not in designs:
+            designs[prior.name] = (prior, greedy_design(prior, max(budgets), candidates=candidates))
+        prior, greedy = designs[prior.name]
+        dense = brdfx.materials.load(material).to_rgb()
+        read = _reader(material)
+        row = {"material": material, "prior": prior.name, "errors": {}}
+        for plan in BUILTIN_PLANS:
+            r = fit_abc(dense, plan)
+            row["errors"][plan] = {PLAN_READINGS[plan]: r.metrics.get("all_samples", r.metrics)["glossy_rrmse"]}
+        rule = AdaptiveRule(prior, max(budgets), seed=order_for_travel(greedy[:SEED_READINGS]))
+        row["errors"]["adaptive"] = _adaptive(rule, read, dense, budgets)
+        values = read(greedy)
+        row["errors"]["static"] = {n: _score(greedy[:n], values[:n], dense) for n in budgets}
+        rng = np.random.default_rng([seed, k])
+        row["errors"]["random"] = {}
+        for n in budgets:
+            scores = []
+            for _ in range(random_plans):
+                pick = _distinct_random(candidates, n, rng)
+                scores.append(_score(pick, read(pick), dense))
+            row["errors"]["random"][n] = float(np.median(scores))
+        rows.append(row)
+        e = row["errors"]
+        emit(f"[{k}/{len(materials)}] {material}: adaptive@{budgets[-1]} {e['adaptive'].get(budgets[-1], np.nan):.4f} "
+             f"static {e['static'][budgets[-1]]:.4f} random {e['random'][budgets[-1]]:.4f} DS1 {e['DS1'][909]:.4f} "
+             f"({time.perf_counter() - t0:.0f} s)")
+    return summarise(rows, budgets)
+
+
+def _distinct_random(candidates: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` random candidates, no two images of one pair (see :mod:`brdfx.design`)."""
+    keys = orbit_keys(candidates)
+    _, first = np.unique(keys, return_index=True)
+    return candidates[rng.choice(first, size=n, replace=False)]
+
+
+def _group(material: str) -> str:
+    return "MERL" if material.startswith("merl/") else "prints"
+
+
+def summarise(rows: list[dict], budgets: tuple[int, ...]) -> dict:
+    """Median and p80 curves per material group and method, and the goals on MERL."""
+    curves = []
+    for group in sorted({_group(r["material"]) for r in rows}):
+        members = [r for r in rows if _group(r["material"]) == group]
+        for method in METHODS + BUILTIN_PLANS:
+            points = budgets if method in METHODS else (PLAN_READINGS[method],)
+            for n in points:
+                vals = np.array([r["errors"][method].get(n, np.nan) for r in members], dtype=np.float64)
+                vals = vals[np.isfinite(vals)]
+                if vals.size:
+                    curves.append({"group": group, "method": method, "readings": n, "median": float(np.median(vals)),
+                                   "p80": float(np.percentile(vals, 80)), "n_materials": int(vals.size)})
+    return {"budgets": list(budgets), "rows": rows, "curves": curves, "goals": goals(curves)}
+
+
+def goals(curves: list[dict]) -> dict:
+    """The issue's goals on the MERL group (None where the curves lack a point)."""
+    def at(method: str, n: int, key: str) -> float | None:
+        for c in curves:
+            if c["group"] == "MERL" and c["method"] == method and c["readings"] == n:
+                return c[key]
+        return None
+
+    out = {}
+    a12, ds2 = at("adaptive", 12, "median"), at("DS2", 169, "median")
+    if a12 is not None and ds2 is not None:
+        out["median_12_vs_DS2"] = {"adaptive": a12, "DS2": ds2, "met": a12 <= ds2}
+    a30, ds1 = at("adaptive", 30, "median"), at("DS1", 909, "median")
+    if a30 is not None and ds1 is not None:
+        out["median_30_vs_1.1_DS1"] = {"adaptive": a30, "1.1xDS1": 1.1 * ds1, "met": a30 <= 1.1 * ds1}
+    ds3 = at("DS3", 53, "p80")
+    p80 = {c["readings"]: c["p80"] for c in curves
+           if c["group"] == "MERL" and c["method"] == "adaptive" and c["readings"] >= 10}
+    if ds3 is not None and p80:
+        out["p80_vs_DS3_p80"] = {"adaptive": p80, "DS3": ds3, "met": all(v <= ds3 for v in p80.values())}
+    return out
+
+
+def figure(summary: dict, path: Path) -> None:
+    """Median and p80 glossy Eq. 5 against readings (log axes), a row per material group."""
+    plt = _pyplot()
+    groups = sorted({c["group"] for c in summary["curves"]})
+    fig, axes = plt.subplots(len(groups), 2, figsize=(10, 3.8 * len(groups)), squeeze=False)
+    colours = {"adaptive": "tab:red", "static": "tab:blue", "random": "tab:gray", "DS1": "k", "DS2": "tab:orange",
+               "DS3": "tab:green", "DS4": "tab:purple"}
+    for row, group in zip(axes, groups):
+        for ax, key in zip(row, ("median", "p80")):
+            for method in METHODS + BUILTIN_PLANS:
+                pts = [c for c in summary["curves"] if c["group"] == group and c["method"] == method]
+                if not pts:
+                    continue
+                x, y = [c["readings"] for c in pts], [c[key] for c in pts]
+                style = {"marker": "o", "ms": 4} if method in METHODS else {"marker": "s", "ms": 7, "ls": "none"}
+                ax.plot(x, y, color=colours[method], label=method, **style)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel("readings")
+            ax.set_ylabel(f"{key} glossy relative RMSE (Eq. 5)")
+            ax.set_title(f"{group} ({pts[0]['n_materials']} materials): {key}", fontsize=10)
+            ax.grid(alpha=0.3, which="both", lw=0.4)
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def goals_text(summary: dict) -> str:
+    g = summary["goals"]
+    lines = []
+    if "median_12_vs_DS2" in g:
+        v = g["median_12_vs_DS2"]
+        lines.append(f"MERL median, adaptive 12 readings {v['adaptive']:.4f} vs DS2 (169) {v['DS2']:.4f}: "
+                     f"{'met' if v['met'] else 'NOT met'}")
+    if "median_30_vs_1.1_DS1" in g:
+        v = g["median_30_vs_1.1_DS1"]
+        lines.append(f"MERL median, adaptive 30 readings {v['adaptive']:.4f} vs 1.1 x DS1 (909) {v['1.1xDS1']:.4f}: "
+                     f"{'met' if v['met'] else 'NOT met'}")
+    if "p80_vs_DS3_p80" in g:
+        v = g["p80_vs_DS3_p80"]
+        worst = max(v["adaptive"].values())
+        lines.append(f"MERL p80, adaptive at every budget >= 10 (worst {worst:.4f}) vs DS3 (53) {v['DS3']:.4f}: "
+                     f"{'met' if v['met'] else 'NOT met'}")
+    return "\n".join(lines)
+
+
+def write_acquisition_study(summary: dict, out_dir: str | os.PathLike) -> Path:
+    """Write ``acquisition.png``, ``acquisition.md``, ``acquisition.csv`` and ``study.json``."""
+    def build(tmp: Path) -> None:
+        figure(summary, tmp / "acquisition.png")
+        (tmp / "acquisition.csv").write_text(rows_to_csv(summary["curves"], CURVE_COLUMNS), encoding="utf-8")
+        (tmp / "acquisition.md").write_text(
+            "# Glossy relative RMSE (Eq. 5, scored on the dense DS1 data) against the number of readings\n\n"
+            + goals_text(summary) + "\n\n" + rows_to_markdown(summary["curves"], CURVE_COLUMNS), encoding="utf-8")
+        doc = {"study": "acquisition", **summary}
+        (tmp / STUDY_MARKER).write_text(json.dumps(doc, indent=1, default=float) + "\n", encoding="utf-8")
+
+    write_folder(out_dir, build, marker=STUDY_MARKER, what=STUDY_FOLDER)
+    return Path(out_dir)
