@@ -191,73 +191,89 @@ def run_acquisition(instrument: Instrument, plan: Plan | AdaptivePlan, output: s
     path = journal_path(output)
     grid = np.asarray(wavelengths_nm, dtype=np.float64)
     resampler = BandResampler(instrument.spectrometer.wavelengths_nm, grid)
-    fresh = _header(instrument, plan, device, grid, sample_id, operator)
-    if resume:
-        state = read_journal(path)
-        _check_resumable(state, fresh, path)
-        journal = Journal(path)
-    else:
-        if path.exists() and not read_journal(path).complete:
-            raise InputError(f"{path}: an interrupted run's journal is here; continue it with --resume "
-                             f"or delete it to start again")
-        journal = Journal(path, fresh)
-        state = JournalState(header={"type": "header", **fresh})
+    state, journal = _open_journal(path, _header(instrument, plan, device, grid, sample_id, operator), resume)
     total = (plan.budget if _is_adaptive(plan) else len(plan)) + 2
-    done = (state.dark is not None) + (state.white is not None) + len(state.samples)
     if _is_adaptive(plan):
         _replay(plan, state, path)
     start = time.perf_counter()
-    taken = 0
-    report = progress or (lambda done, total: None)
     try:
-        report(done, total)
-        if state.dark is None:
-            instrument.goniometer.select("dark")
-            state.dark = _read(instrument, journal, resampler, {"type": "dark"})
-            taken += 1
-            report(done + taken, total)
-        if state.white is None:
-            instrument.goniometer.move_to(*WHITE_GEOMETRY_DEG)
-            instrument.goniometer.select("white")
-            state.white = _read(instrument, journal, resampler, {"type": "white", "theta_i": WHITE_GEOMETRY_DEG[0],
-                                                                  "theta_r": WHITE_GEOMETRY_DEG[1]})
-            taken += 1
-            report(done + taken, total)
-        selected = False
-        while not state.complete and (step := _next_pair(plan, state)) is not None:
-            ti, tr, extra = step
-            if not selected:
-                instrument.goniometer.select("sample")
-                selected = True
-            instrument.goniometer.move_to(ti, tr)
-            state.samples.append(_read(instrument, journal, resampler, {"type": "sample", "index": len(state.samples),
-                                                                        "theta_i": ti, "theta_r": tr, **extra}))
-            taken += 1
-            if _is_adaptive(plan) and plan.predicted_rrmse is not None:
-                report(done + taken, total, note=f"predicted glossy rel-RMSE {plan.predicted_rrmse:.3f}")
-            else:
-                report(done + taken, total)
+        taken = _take_readings(instrument, plan, state, journal, resampler, progress or (lambda done, total: None),
+                               total)
         if not state.complete:
-            state.finished = utc_now()
-            state.end = {"type": "end", "time": state.finished}
-            if _is_adaptive(plan):
-                state.end["predicted_rrmse"] = plan.predicted_rrmse
-                state.end["stopped"] = "budget" if len(state.samples) >= plan.budget else "target"
-            journal.append(state.end)
+            _finish(state, plan, journal)
     except KeyboardInterrupt:
-        done = (state.dark is not None) + (state.white is not None) + len(state.samples)
-        raise RunInterrupted(f"interrupted after {done} of {total} readings; journal {path} kept "
-                             f"(continue with --resume)", done, total) from None
+        raise RunInterrupted(f"interrupted after {_readings(state)} of {total} readings; journal {path} kept "
+                             f"(continue with --resume)", _readings(state), total) from None
     except BrdfxError as exc:
-        done = (state.dark is not None) + (state.white is not None) + len(state.samples)
-        raise RunInterrupted(f"{exc} after {done} of {total} readings; journal {path} kept "
-                             f"(continue with --resume)", done, total, cause=exc) from None
+        raise RunInterrupted(f"{exc} after {_readings(state)} of {total} readings; journal {path} kept "
+                             f"(continue with --resume)", _readings(state), total, cause=exc) from None
     finally:
         journal.close()
     measurement = measurement_from_journal(state, name=state.header["sample_id"] or output.stem,
                                            finished=state.finished or utc_now())
     measurement.save(output)
     return RunResult(measurement, taken, time.perf_counter() - start)
+
+
+def _open_journal(path: Path, fresh: dict, resume: bool) -> tuple[JournalState, Journal]:
+    """The state so far and the journal to append to: a resumed run's (checked against ``fresh``) or a new one."""
+    if resume:
+        state = read_journal(path)
+        _check_resumable(state, fresh, path)
+        return state, Journal(path)
+    if path.exists() and not read_journal(path).complete:
+        raise InputError(f"{path}: an interrupted run's journal is here; continue it with --resume "
+                         f"or delete it to start again")
+    return JournalState(header={"type": "header", **fresh}), Journal(path, fresh)
+
+
+def _readings(state: JournalState) -> int:
+    return (state.dark is not None) + (state.white is not None) + len(state.samples)
+
+
+def _take_readings(instrument: Instrument, plan: Plan | AdaptivePlan, state: JournalState, journal: Journal,
+                   resampler: BandResampler, report: Callable[..., None], total: int) -> int:
+    """Dark, white, then the plan's samples, each journaled before the next; returns the readings taken now."""
+    done = _readings(state)
+    taken = 0
+    report(done, total)
+    if state.dark is None:
+        instrument.goniometer.select("dark")
+        state.dark = _read(instrument, journal, resampler, {"type": "dark"})
+        taken += 1
+        report(done + taken, total)
+    if state.white is None:
+        instrument.goniometer.move_to(*WHITE_GEOMETRY_DEG)
+        instrument.goniometer.select("white")
+        state.white = _read(instrument, journal, resampler, {"type": "white", "theta_i": WHITE_GEOMETRY_DEG[0],
+                                                              "theta_r": WHITE_GEOMETRY_DEG[1]})
+        taken += 1
+        report(done + taken, total)
+    selected = False
+    while not state.complete and (step := _next_pair(plan, state)) is not None:
+        ti, tr, extra = step
+        if not selected:
+            instrument.goniometer.select("sample")
+            selected = True
+        instrument.goniometer.move_to(ti, tr)
+        state.samples.append(_read(instrument, journal, resampler, {"type": "sample", "index": len(state.samples),
+                                                                    "theta_i": ti, "theta_r": tr, **extra}))
+        taken += 1
+        if _is_adaptive(plan) and plan.predicted_rrmse is not None:
+            report(done + taken, total, note=f"predicted glossy rel-RMSE {plan.predicted_rrmse:.3f}")
+        else:
+            report(done + taken, total)
+    return taken
+
+
+def _finish(state: JournalState, plan: Plan | AdaptivePlan, journal: Journal) -> None:
+    """Close a completed run's journal with its end record (an adaptive run: why it stopped)."""
+    state.finished = utc_now()
+    state.end = {"type": "end", "time": state.finished}
+    if _is_adaptive(plan):
+        state.end["predicted_rrmse"] = plan.predicted_rrmse
+        state.end["stopped"] = "budget" if len(state.samples) >= plan.budget else "target"
+    journal.append(state.end)
 
 
 def measurement_from_journal(state: JournalState, *, name: str, finished: str) -> Measurement:
