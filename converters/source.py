@@ -20,12 +20,17 @@ import brdfx.pipeline as pipeline
 from brdfx.pipeline import memo
 
 
+SPECTRAL_ABC_KINDS = ("spectral-abc", "hybrid")
+"""Spectral kinds with a spectral ABC (a hybrid's is its physics part: USD and MaterialX get its lobe,
+without the hybrid's angle-dependent hue, which only the ONNX graph and the EXR tables carry)."""
+
+
 @dataclass
 class ExportJob:
     name: str
     stem: str
     rgb: object | None  # brdfx.artifact.document.Artifact of kind "abc"
-    spectral: object | None  # brdfx.artifact.document.Artifact of kind "spectral-abc" or "mlp"
+    spectral: object | None  # brdfx.artifact.document.Artifact of kind "spectral-abc", "hybrid" or "mlp"
     options: dict = field(default_factory=dict)
     files: dict[str, str] = field(default_factory=dict)
     fits: dict = field(default_factory=dict)
@@ -44,7 +49,7 @@ class ExportJob:
 
     @property
     def has_abc(self) -> bool:
-        return self.rgb is not None or (self.spectral is not None and self.spectral.kind == "spectral-abc")
+        return self.rgb is not None or (self.spectral is not None and self.spectral.kind in SPECTRAL_ABC_KINDS)
 
     def require_spectral(self) -> None:
         if self.spectral is None:
@@ -66,7 +71,7 @@ class ExportJob:
         """RGB ABC parameters for ``what`` (a format name), from the RGB or spectral ABC artifact."""
         if self.rgb is not None:
             return self.rgb.abc_parameters()
-        if self.spectral is not None and self.spectral.kind == "spectral-abc":
+        if self.spectral is not None and self.spectral.kind in SPECTRAL_ABC_KINDS:
             return spectral_to_rgb_parameters(self.spectral.abc_parameters())
         raise InputError(f"{self.name}: {what} export needs an ABC artifact (this is a {self.primary.kind} artifact)")
 

@@ -13,6 +13,8 @@ import brdfx.model.abc as abc_model
 import brdfx.artifact.document as artifact
 
 import brdfx.materials.loew2012 as published
+from brdfx.fitting import hybrid
+from brdfx.model.hybrid import HybridParameters
 
 NODE_DIR = Path(__file__).resolve().parents[1] / "examples" / "node"
 
@@ -39,7 +41,11 @@ def artifacts(tmp_path_factory):
     wl = np.arange(400.0, 701.0, 20.0)
     spectral = abc_model.ABCParameters(kd=np.linspace(0.05, 0.4, len(wl)), A=np.linspace(3, 1, len(wl)), B=2e5,
                                        C=0.6, eta=1.4, channels=tuple(f"{w:g}nm" for w in wl), wavelengths_nm=wl)
-    return rgb, artifact.write_abc_artifact(spectral, tmp / "spectral.brdfx", name="spectral")
+    coefficients = np.random.default_rng(0).normal(scale=0.2, size=(3, 3, 4))
+    params = HybridParameters(spectral, coefficients, ((0.0, 0.6), (0.5, 1.0), (400.0, 700.0)))
+    fit = hybrid.HybridFit(params, 0.0, 0.0, 0.0, np.array([0.0]), 1, 3.0, "rad", 1e-3)
+    return (rgb, artifact.write_abc_artifact(spectral, tmp / "spectral.brdfx", name="spectral"),
+            artifact.write_hybrid_artifact(fit, tmp / "hybrid.brdfx", name="hybrid"))
 
 
 def test_node_reproduces_fresh_artifacts(node, artifacts):

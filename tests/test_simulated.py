@@ -121,6 +121,33 @@ def test_gonio_changes_hue_with_angle():
     assert abs(w1 - w2) >= 100
 
 
+@pytest.mark.parametrize("name, h15, h60", [("thinfilm", 337, 89), ("colourtravel", 135, 305), ("pearl", 178, 243)])
+def test_effect_finishes_are_goniochromatic(name, h15, h60):
+    """CIELAB hue of the mirror reflection at 15° and 60°: each finish changes colour with angle."""
+    from brdfx.model.colour import cielab_hue_deg
+
+    m = simulated.simulate(name, noise=False)
+    hue = cielab_hue_deg(np.stack([_at(m, 15.0, 15.0), _at(m, 60.0, 60.0)]), W)
+    np.testing.assert_allclose(hue, [h15, h60], atol=1.0)
+    assert min(abs(hue[1] - hue[0]), 360 - abs(hue[1] - hue[0])) > 50  # a hue shift, not a brightness change
+
+
+def test_thin_film_is_the_airy_formula():
+    """thinfilm's film reflectance against Airy's formula typed in independently (s and p, Born & Wolf 7.6.1)."""
+    c0 = np.linspace(0.2, 1.0, 9)[:, None]
+    n0, n1, n2, t = 1.0, simulated.THINFILM_INDEX, simulated.THINFILM_SUBSTRATE_INDEX, simulated.THINFILM_NM
+    c1 = np.sqrt(1 - (n0 / n1) ** 2 * (1 - c0 ** 2))
+    c2 = np.sqrt(1 - (n0 / n2) ** 2 * (1 - c0 ** 2))
+    delta = 4 * np.pi * n1 * t * c1 / W
+    R = 0
+    for ra, rb in (((n0 * c0 - n1 * c1) / (n0 * c0 + n1 * c1), (n1 * c1 - n2 * c2) / (n1 * c1 + n2 * c2)),
+                   ((n1 * c0 - n0 * c1) / (n1 * c0 + n0 * c1), (n2 * c1 - n1 * c2) / (n2 * c1 + n1 * c2))):
+        e = np.exp(1j * delta)
+        R = R + 0.5 * np.abs((ra + rb * e) / (1 + ra * rb * e)) ** 2
+    got = simulated.multilayer_reflectance(c0, W, n0, [(n1, t)], n2)
+    np.testing.assert_allclose(got, R, rtol=1e-10)
+
+
 def test_prints_colours_and_body_reflectance():
     for name, check in (("cn", lambda c: c[2] > c[1] > 2 * c[0]), ("mag", lambda c: c[0] > c[2] > 2 * c[1])):
         m = simulated.simulate(name)
@@ -169,7 +196,7 @@ def test_noiseless_chain_is_the_physical_model_and_reciprocal():
 
 def test_catalogue_says_simulated():
     entries = simulated.catalogue()
-    assert [e.name for e in entries] == ["gold", "gonio", "cn", "mag"]
+    assert [e.name for e in entries] == ["gold", "gonio", "cn", "mag", "thinfilm", "colourtravel", "pearl"]
     assert all(e.kind == "measurement" and "SIMULATED" in e.description and "simulation" in e.source
                for e in entries)
     assert "Johnson" in entries[0].source

@@ -35,15 +35,16 @@ import numpy as np
 
 from brdfx.timestamps import utc_now
 from brdfx.errors import InputError, GraphRunError, as_invalid_artifact
-from brdfx.artifact.format import (DOCUMENT_FILE, FLOAT64_RTOL, IR_VERSION, KINDS, MAX_DOCUMENT_BYTES, MAX_MODEL_BYTES,
-                                   METADATA_PREFIX, MODEL_FILE, OPSET, REPLAY_ATOL, REPLAY_RTOL, SCHEMA_VERSION,
-                                   default_reference_inputs, schema_name, signature_spec)
+from brdfx.artifact.format import (DOCUMENT_FILE, FLOAT64_KINDS, FLOAT64_RTOL, IR_VERSION, KINDS, MAX_DOCUMENT_BYTES,
+                                   MAX_MODEL_BYTES, METADATA_PREFIX, MODEL_FILE, OPSET, REPLAY_ATOL, REPLAY_RTOL,
+                                   SCHEMA_VERSION, SPECTRAL_DIRECTION_KINDS, default_reference_inputs, schema_name,
+                                   signature_spec)
 from brdfx.fileio import check_folder_replaceable, write_folder
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM
 from brdfx import __version__
 from brdfx.documents import check_schema, check_schema_version, semantic_version
 from brdfx.model.abc import ABCParameters
-from brdfx.model.abc import evaluate
+from brdfx.model.abc import evaluate_tabulated as abc_float64  # the float64 reference of the ABC graphs
 from brdfx.artifact.onnx_abc import build_abc_graph
 from brdfx.documents import schema_errors
 
@@ -340,7 +341,7 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
         document["migrated_from"] = migrated_from
     if extra_files:
         document["files"] = [{"name": n, "sha256": sha256(b), "size_bytes": len(b)} for n, b in sorted(extra_files.items())]
-    if kind in ("abc", "spectral-abc"):
+    if kind in FLOAT64_KINDS:
         check_against_float64(document, outputs, source)
     check_schema(document, schema_name(kind), source)
     write_folder(out_dir, lambda tmp: _write_files(tmp, document, final_bytes, extra_files),
@@ -377,7 +378,7 @@ def _new_document(parsed, onnx_bytes: bytes, *, name: str, kind: str, signature:
         "created": utc_now(),
         "brdfx_version": __version__,
         "units": {"f": "1/sr", "wavelength": "nm", "angle": "deg"},
-        "signature": signature_spec(signature, _output_channels(parsed), spectral=kind == "spectral-abc"),
+        "signature": signature_spec(signature, _output_channels(parsed), spectral=kind in SPECTRAL_DIRECTION_KINDS),
         "model": model,
         "metrics": metrics,
         "provenance": provenance,
@@ -444,31 +445,24 @@ def _session(onnx_bytes: bytes, threads: int | None = None):
 
 
 def check_against_float64(document: dict, outputs: np.ndarray, source: str) -> None:
-    """ABC kinds: the recorded onnxruntime outputs match the float64 model within FLOAT64_RTOL."""
-    params = ABCParameters.from_dict(document["model"]["parameters"])
+    """:data:`~brdfx.artifact.format.FLOAT64_KINDS`: the recorded onnxruntime outputs match the float64 model
+    within FLOAT64_RTOL (the ABC of :mod:`brdfx.model.abc`, or the hybrid of :mod:`brdfx.fitting.hybrid`)."""
     inputs = {k: np.asarray(v, dtype=np.float64) for k, v in document["reference"]["inputs"].items()}
-    expected = abc_float64(params, inputs["wi"], inputs["wo"], inputs.get("wavelength_nm"))
+    if document["kind"] == "hybrid":
+        from brdfx.model.hybrid import HybridParameters, evaluate
+
+        expected = evaluate(HybridParameters.from_dict(document["model"]["parameters"]), inputs["wi"], inputs["wo"],
+                            inputs["wavelength_nm"])
+        what = "hybrid"
+    else:
+        params = ABCParameters.from_dict(document["model"]["parameters"])
+        expected = abc_float64(params, inputs["wi"], inputs["wo"], inputs.get("wavelength_nm"))
+        what = "ABC"
     bad = np.abs(outputs - expected) > FLOAT64_RTOL * np.abs(expected) + 1e-30
     if bad.any():
         row = int(np.argwhere(bad)[0, 0])
-        raise InputError(f"{source}: the ONNX graph differs from the float64 ABC model at reference pair {row} "
+        raise InputError(f"{source}: the ONNX graph differs from the float64 {what} model at reference pair {row} "
                          f"({outputs[row].tolist()} vs {expected[row].tolist()})")
-
-
-def abc_float64(params, wi: np.ndarray, wo: np.ndarray, wavelength_nm: np.ndarray | None = None) -> np.ndarray:
-    """The float64 ABC model (:func:`brdfx.model.abc.evaluate`) with the spectral graph's interpolation."""
-    f = evaluate(params, wi, wo)
-    if params.wavelengths_nm is None:
-        return f
-    wl = params.wavelengths_nm
-    lam = np.clip(np.asarray(wavelength_nm, dtype=np.float64), wl[0], wl[-1])
-    if len(wl) == 1:
-        return f[:, :1]
-    # f is linear in (kd, A) at fixed directions, so interpolating kd and A interpolates f
-    j = np.clip(np.searchsorted(wl, lam, side="right") - 1, 0, len(wl) - 2)
-    t = (lam - wl[j]) / (wl[j + 1] - wl[j])
-    rows = np.arange(len(lam))
-    return ((1 - t) * f[rows, j] + t * f[rows, j + 1])[:, None]
 
 
 def write_abc_artifact(params, out_dir: str | os.PathLike, *, name: str, metrics: dict | None = None,
@@ -479,6 +473,16 @@ def write_abc_artifact(params, out_dir: str | os.PathLike, *, name: str, metrics
     return write_artifact(out_dir, name=name, kind="spectral-abc" if spectral else "abc",
                           onnx_bytes=build_abc_graph(params).SerializeToString(), signature="direction",
                           model=model, metrics=metrics or {}, provenance=provenance or {})
+
+
+def write_hybrid_artifact(fit, out_dir: str | os.PathLike, *, name: str, metrics: dict | None = None,
+                          provenance: dict | None = None) -> Path:
+    """Write a hybrid artifact (kind ``hybrid``, direction signature) of a :class:`brdfx.fitting.hybrid.HybridFit`."""
+    from brdfx.artifact.onnx_hybrid import build_hybrid_graph
+
+    return write_artifact(out_dir, name=name, kind="hybrid",
+                          onnx_bytes=build_hybrid_graph(fit.parameters).SerializeToString(), signature="direction",
+                          model=fit.model_dict(), metrics=metrics or {}, provenance=provenance or {})
 
 
 # -- reading ---------------------------------------------------------------------------------------
@@ -525,7 +529,7 @@ class Artifact:
         if self.kind == "spectral-abc":
             wl = self.document["model"]["parameters"]["wavelengths_nm"]
             return float(wl[0]), float(wl[-1])
-        if self.kind == "mlp" and "wavelength_range_nm" in self.document["model"]:
+        if self.kind in ("mlp", "hybrid") and "wavelength_range_nm" in self.document["model"]:
             lo, hi = self.document["model"]["wavelength_range_nm"]
             return float(lo), float(hi)
         return None
@@ -540,11 +544,12 @@ class Artifact:
         return DEFAULT_WAVELENGTHS_NM[(DEFAULT_WAVELENGTHS_NM >= lo) & (DEFAULT_WAVELENGTHS_NM <= hi)]
 
     def abc_parameters(self):
-        """The :class:`~brdfx.model.abc.ABCParameters` of an ABC artifact."""
-        if self.kind not in ("abc", "spectral-abc"):
+        """The :class:`~brdfx.model.abc.ABCParameters` of an ABC artifact (of a hybrid: its spectral ABC part)."""
+        if self.kind not in FLOAT64_KINDS:
             raise InputError(f"{self.path}: a {self.kind} artifact has no ABC parameters")
 
-        return ABCParameters.from_dict(self.document["model"]["parameters"])
+        parameters = self.document["model"]["parameters"]
+        return ABCParameters.from_dict(parameters["abc"] if self.kind == "hybrid" else parameters)
 
 
 def read_document(path: Path) -> dict:

@@ -60,9 +60,9 @@ class _Graph:
         return names[0] if len(names) == 1 else names
 
 
-def _lobe(g: _Graph, wi: str, wo: str, params: ABCParameters) -> tuple[str, str]:
-    """(mask, lobe) rows [1, N]: mask = 1 where n.l > 0 and n.v > 0, else 0; lobe = F G S / (A (n.l)(n.v)) / scale
-    there, else 0 (``scale`` = :func:`_lobe_scale`).
+def _lobe(g: _Graph, wi: str, wo: str, params: ABCParameters) -> tuple[str, str, str]:
+    """(mask, lobe, above) rows [1, N]: mask = 1 where n.l > 0 and n.v > 0, else 0 (``above``: the same as
+    bool); lobe = F G S / (A (n.l)(n.v)) / scale there, else 0 (``scale`` = :func:`_lobe_scale`).
 
     The batch runs along the last axis ([1, N] rows) so that every broadcast against a constant takes
     onnxruntime's contiguous fast path (a [N, 1] layout is ~50x slower there).
@@ -105,7 +105,7 @@ def _lobe(g: _Graph, wi: str, wo: str, params: ABCParameters) -> tuple[str, str]
     above = g.op("Greater", m, g.const(0.0, "zero"))
     lobe = g.op("Where", above, lobe, g.const(0.0, "zero"))
     mask = g.op("Cast", above, to=FLOAT)
-    return mask, lobe
+    return mask, lobe, above
 
 
 def _lobe_scale(params: ABCParameters) -> float:
@@ -114,8 +114,8 @@ def _lobe_scale(params: ABCParameters) -> float:
     return CONVENTIONS[params.convention] * 32.0 * e * e * 2.0
 
 
-def _model(g: _Graph, inputs: list, output: onnx.ValueInfoProto, doc: str) -> onnx.ModelProto:
-    graph = helper.make_graph(g.nodes, "abc_brdf", inputs, [output], initializer=g.initializers, doc_string=doc)
+def _model(g: _Graph, inputs: list, output: onnx.ValueInfoProto, doc: str, graph_name: str = "abc_brdf") -> onnx.ModelProto:
+    graph = helper.make_graph(g.nodes, graph_name, inputs, [output], initializer=g.initializers, doc_string=doc)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="brdfx",
                               ir_version=IR_VERSION)
     return model  # checked once, by write_artifact (onnx.checker, full_check)
@@ -128,7 +128,7 @@ def _direction_inputs() -> list:
 def build_abc_rgb(params: ABCParameters) -> onnx.ModelProto:
     """The direction-signature graph of an RGB (any C, no wavelengths) ABC parameter set: f [N, C]."""
     g = _Graph()
-    mask, lobe = _lobe(g, "wi", "wo", params)
+    mask, lobe, _ = _lobe(g, "wi", "wo", params)
     # f = [mask, lobe]^T @ [[kd/pi], [scale * A]]  -> [N, C]
     table = np.stack([params.kd / np.pi, _lobe_scale(params) * params.A])
     g.op("Gemm", g.op("Concat", mask, lobe, axis=0), g.const(table, "kd_A"), transA=1, out="f")
@@ -137,16 +137,15 @@ def build_abc_rgb(params: ABCParameters) -> onnx.ModelProto:
                   f"ABC BRDF (Eq. 3), convention {params.convention}, f in 1/sr, channels {','.join(params.channels)}")
 
 
-def build_abc_spectral(params: ABCParameters) -> onnx.ModelProto:
-    """The direction-signature graph of a spectral ABC: inputs wi, wo, wavelength_nm [N]; f [N, 1].
+def spectral_abc_row(g: _Graph, params: ABCParameters) -> tuple[str, str]:
+    """(f, above) rows [1, N] of a spectral ABC on inputs wi, wo, wavelength_nm (``above`` as :func:`_lobe`).
 
     kd(lambda), A(lambda) are piecewise linear in the tabulated wavelengths: with knots l_0 < ... < l_K,
     value(lambda) = value_0 + sum_j slope_j * clamp(lambda - l_j, 0, l_{j+1} - l_j), which also clamps
     lambda to [l_0, l_K].
     """
     wl = np.asarray(params.wavelengths_nm, dtype=np.float64)
-    g = _Graph()
-    mask, lobe = _lobe(g, "wi", "wo", params)
+    mask, lobe, above = _lobe(g, "wi", "wo", params)
     values = np.stack([params.kd / np.pi, _lobe_scale(params) * params.A])  # [2, L]
     lam = g.op("Unsqueeze", "wavelength_nm", g.const([0], "axis0", dtype=np.int64))  # [1, N]
     base = g.const(values[:, :1], "table_0")
@@ -159,11 +158,23 @@ def build_abc_spectral(params: ABCParameters) -> onnx.ModelProto:
     else:
         table = base
     weighted = g.op("Mul", g.op("Concat", mask, lobe, axis=0), table)
-    g.op("Transpose", g.op("ReduceSum", weighted, g.const([0], "axis0", dtype=np.int64), keepdims=1),
-         perm=[1, 0], out="f")
-    inputs = _direction_inputs() + [helper.make_tensor_value_info("wavelength_nm", FLOAT, ["N"])]
+    return g.op("ReduceSum", weighted, g.const([0], "axis0", dtype=np.int64), keepdims=1), above
+
+
+def spectral_inputs() -> list:
+    """The direction signature's inputs of a spectral model: wi, wo [N, 3], wavelength_nm [N]."""
+    return _direction_inputs() + [helper.make_tensor_value_info("wavelength_nm", FLOAT, ["N"])]
+
+
+def build_abc_spectral(params: ABCParameters) -> onnx.ModelProto:
+    """The direction-signature graph of a spectral ABC: inputs wi, wo, wavelength_nm [N]; f [N, 1]
+    (kd and A interpolated as :func:`spectral_abc_row` says)."""
+    wl = np.asarray(params.wavelengths_nm, dtype=np.float64)
+    g = _Graph()
+    row, _ = spectral_abc_row(g, params)
+    g.op("Transpose", row, perm=[1, 0], out="f")
     out = helper.make_tensor_value_info("f", FLOAT, ["N", 1])
-    return _model(g, inputs, out,
+    return _model(g, spectral_inputs(), out,
                   f"spectral ABC BRDF (Eq. 3), convention {params.convention}, f in 1/sr, "
                   f"{len(wl)} wavelengths {wl[0]:g}-{wl[-1]:g} nm, linear interpolation, clamped outside")
 

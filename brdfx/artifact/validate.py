@@ -111,7 +111,9 @@ def replay(model) -> list[str]:
         raise InvalidArtifactError(f"{source}: reference pair {row} replays to {got[row].tolist()}, recorded "
                          f"{expected[row].tolist()}")
     checks = ["replay"]
-    if model.artifact.kind in ("abc", "spectral-abc"):
+    from brdfx.artifact.format import FLOAT64_KINDS
+
+    if model.artifact.kind in FLOAT64_KINDS:
         from brdfx.artifact.document import check_against_float64
 
         try:

@@ -7,7 +7,9 @@
 * :func:`compare_spectral_models` — trains the Section 4.2 MLP and fits the spectral ABC (kd_lambda and
   A_lambda per band, B, C, eta shared; :func:`brdfx.fitting.abc.fit_abc` with ``spectral=True``) on the
   same training incident angles (Table 2) and scores both on the test angles.
-* :func:`reduced_data_study` — the same two models trained on fewer incident angles (every 10°, 15°,
+* :func:`fit_model` — any of :data:`MODELS` (the paper's MLP, the spectral ABC, the hybrid of
+  :mod:`brdfx.fitting.hybrid`) trained on a split, with a common ``predict``.
+* :func:`reduced_data_study` — the same two models (and the hybrid) trained on fewer incident angles (every 10°, 15°,
   30° among Table 2's training angles) and on the training pairs of the DS2-DS4 plans, always scored on
   Table 2's test angles: test error against the number of measured angle pairs.
 """
@@ -28,6 +30,11 @@ from brdfx.model.abc import evaluate_inplane
 from brdfx.measurement.plan_file import get_plan
 
 MODEL_NAMES = ("mlp", "spectral-abc")
+"""The models of the paper's comparison; :func:`reduced_data_study` also takes ``hybrid``."""
+MODELS = ("paper-mlp", "spectral-abc", "hybrid")
+"""The spectral models :func:`fit_model` trains (``brdfx train --model``)."""
+_MODEL_ALIASES = {"mlp": "paper-mlp"}
+"""Names of the paper's comparison -> :data:`MODELS`."""
 
 
 def spectral_scores(test: Measurement, pred: np.ndarray) -> dict:
@@ -109,6 +116,46 @@ def compare_spectral_models(measurement: Measurement, config: TrainingConfig = T
     return Comparison(measurement.name, split, trained, abc, scores)
 
 
+@dataclass
+class FittedModel:
+    """One trained spectral model: its name (one of :data:`MODELS`), the fitted object, the training time."""
+
+    name: str
+    model: object  # brdfx.fitting.mlp.TrainedMLP | brdfx.fitting.abc.FitResult | brdfx.fitting.hybrid.HybridFit
+    seconds: float
+
+    def predict(self, measurement: Measurement) -> np.ndarray:
+        """f [N, C] on a spectral measurement's pairs and wavelengths."""
+        if self.name == "paper-mlp":
+            return self.model.predict_measurement(measurement)
+        if self.name == "spectral-abc":
+            from brdfx.model.abc import evaluate_inplane
+
+            return evaluate_inplane(self.model.parameters, measurement.theta_i, measurement.theta_r)
+        from brdfx.fitting.hybrid import predict_measurement
+
+        return predict_measurement(self.model.parameters, measurement)
+
+
+def fit_model(name: str, split: Split, config: TrainingConfig = TrainingConfig(), *,
+              on_epoch: Callable[[dict], None] | None = None) -> FittedModel:
+    """Train model ``name`` on ``split.train`` (the MLP also picks its epoch on ``split.test``, as the paper)."""
+    import time
+
+    started = time.perf_counter()
+    if name == "paper-mlp":
+        model = train_mlp(split.train, config, split=split, on_epoch=on_epoch)
+    elif name == "spectral-abc":
+        model = fit_spectral_abc(split.train)
+    elif name == "hybrid":
+        from brdfx.fitting.hybrid import fit_hybrid
+
+        model = fit_hybrid(split.train, gamma=config.gamma, gamma_unit=config.gamma_unit)
+    else:
+        raise InputError(f"unknown spectral model {name!r} (known: {', '.join(MODELS)})")
+    return FittedModel(name, model, time.perf_counter() - started)
+
+
 def _every(step_deg: float) -> Callable[[Measurement], np.ndarray]:
     return lambda m: np.isclose(np.mod(m.theta_i, step_deg), 0.0) | np.isclose(np.mod(m.theta_i, step_deg), step_deg)
 
@@ -162,12 +209,7 @@ def reduced_data_study(measurement: Measurement, config: TrainingConfig = Traini
         sub_split = Split(train=train, test=test)
         for model in models:
             try:
-                if model == "mlp":
-                    pred = train_mlp(measurement, config, split=sub_split).predict_measurement(test)
-                else:
-                    params = fit_spectral_abc(train).parameters
-                    pred = evaluate_inplane(params, test.theta_i, test.theta_r)
-                s = spectral_scores(test, pred)
+                s = spectral_scores(test, fit_model(_MODEL_ALIASES.get(model, model), sub_split, config).predict(test))
                 row[model] = {k: s[k] for k in ("glossy_median", "glossy_overall", "all_overall")}
             except BrdfxError as exc:
                 row[model] = {"error": str(exc)}

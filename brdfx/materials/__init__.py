@@ -2,7 +2,8 @@
 
 Sources, each in its own module:
 
-* ``gold``, ``gonio``, ``cn``, ``mag``: simulated stand-ins for the paper's four packaging prints
+* ``gold``, ``gonio``, ``cn``, ``mag``: simulated stand-ins for the paper's four packaging prints, and
+  ``thinfilm``, ``colourtravel``, ``pearl``: simulated goniochromatic finishes
   (:mod:`brdfx.materials.simulated`), spectral, on DS1 geometry.
 * ``merl/<name>``: in-plane RGB data of the 100 MERL materials queried from the Neural-BRDF networks
   (:mod:`brdfx.materials.merl_nbrdf`), on DS1 geometry.

@@ -1,4 +1,5 @@
-"""Simulated stand-ins for the paper's four packaging prints (gold, gonio, cn, mag).
+"""Simulated stand-ins for the paper's four packaging prints (gold, gonio, cn, mag) and three
+goniochromatic effect finishes beyond the paper (thinfilm, colourtravel, pearl).
 
 The paper's GCMS measurements of its packaging prints (Section 2.2) were not published, so brdfx
 simulates physically plausible substitutes and labels them as simulated everywhere (provenance
@@ -35,6 +36,24 @@ masking-shadowing term, Walter et al. 2007, "Microfacet models for refraction th
   so that the varnished print's 45°/0° radiance factor (gloss included) equals the ColorChecker patch
   "cyan" / "magenta" of colour-science's ``SDS_COLOURCHECKERS["ColorChecker N Ohta"]``.
 
+* ``thinfilm`` -- thin-film interference over a base: a dielectric film (index 2.0, 400 nm; both are
+  parameters of :func:`_thinfilm`) on a glossy dark substrate (1.5, GGX alpha 0.08). The microfacets
+  reflect with the film's Airy reflectance (Fresnel r at both interfaces, phase 4 pi n t cos theta_t /
+  lambda; Born & Wolf, "Principles of Optics", 7th ed., sec. 7.6.1) at v.h, and a dark diffuse base
+  (albedo 0.02) is seen through the film twice: f = R(v.h) D G / (4 n.l n.v) + (1 - R(n.l))(1 - R(n.v))
+  0.02/pi. The mirror colour runs magenta (15°) -> red -> yellow (60°).
+* ``colourtravel`` -- a multilayer interference-pigment ink (colour travel): flakes of TiO2 (60 nm) /
+  SiO2 (475 nm) / TiO2 (60 nm), well aligned (GGX alpha 0.12 of the flake normals, 80 % coverage) over a
+  black base (albedo 0.01) under the clear coat, as for ``gonio``. The thick spacer's higher-order
+  fringes travel green (15°) -> cyan -> blue -> purple (60°). Pigment design after G. Pfaff, "Special
+  Effect Pigments", 2nd ed. (Vincentz, 2008) and F. J. Maile, G. Pfaff, P. Reynders, "Effect pigments
+  -- past, present and future", Prog. Org. Coat. 54, 150-163 (2005).
+* ``pearl`` -- a pearlescent ink: mica platelets (1.58, thick and incoherent) coated with 260 nm of TiO2,
+  broadly oriented (GGX alpha 0.35, 50 % coverage), on a white paper (albedo 0.8) seen through the
+  flake layer twice, so the diffuse body shows the complementary (transmitted) colour of the lustre,
+  f_body = (1 - c R(n.l'))(1 - c R(n.v')) 0.8/pi inside the coat (Pfaff 2008, ch. 2; Maile et al.
+  2005). The lustre goes cyan (15°) -> blue (60°) over a warm off-white body.
+
 The virtual instrument (Appendix B): the GCMS reports radiance factors beta (relative to a perfect
 reflecting diffuser, so beta = pi f). It measures the sample (beta_material = pi f plus noise) and a
 Munsell N9 sheet, a Lambertian of reflectance 0.79 read at 45°/0° (beta_N9 = 0.79 plus noise), and
@@ -63,7 +82,9 @@ from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
 from brdfx import __version__
 from brdfx.measurement.plan_file import get_plan
 
-MATERIALS = ("gold", "gonio", "cn", "mag")
+MATERIALS = ("gold", "gonio", "cn", "mag", "thinfilm", "colourtravel", "pearl")
+GONIOCHROMATIC = ("gonio", "thinfilm", "colourtravel", "pearl")
+"""The simulated materials whose spectrum changes with angle (interference colours)."""
 WAVELENGTH_RANGE_NM = (380.0, 780.0)
 N9_REFLECTANCE = 0.79
 N9_GEOMETRY_DEG = (45.0, 0.0)  # (theta_i, theta_r) at which the virtual instrument reads the white
@@ -85,6 +106,10 @@ COAT_ETA = 1.5
 GONIO_COAT_ALPHA, GONIO_FLAKE_ALPHA, GONIO_FLAKE_COVERAGE, GONIO_BASE_ALBEDO = 0.05, 0.3, 0.7, 0.03
 GONIO_TIO2_NM, GONIO_SIO2_NM, GONIO_SIO2_INDEX = 80.0, 200.0, 1.46
 PRINT_VARNISH_ALPHA = 0.12
+THINFILM_INDEX, THINFILM_NM, THINFILM_SUBSTRATE_INDEX, THINFILM_ALPHA, THINFILM_BASE_ALBEDO = 2.0, 400.0, 1.5, 0.08, 0.02
+TRAVEL_STACK = ((None, 60.0), (1.46, 475.0), (None, 60.0))  # (index or None for TiO2, thickness nm), top first
+TRAVEL_FLAKE_ALPHA, TRAVEL_COVERAGE, TRAVEL_BASE_ALBEDO = 0.12, 0.8, 0.01
+PEARL_TIO2_NM, PEARL_MICA_INDEX, PEARL_FLAKE_ALPHA, PEARL_COVERAGE, PEARL_PAPER_ALBEDO = 260.0, 1.58, 0.35, 0.5, 0.8
 PRINT_PATCHES = {"cn": "cyan", "mag": "magenta"}
 
 NOISE_MODEL = (
@@ -99,6 +124,9 @@ _DESCRIPTIONS = {
     "gonio": "SIMULATED goniochromatic effect print: TiO2/SiO2/TiO2 interference flakes under a clear coat, dark base",
     "cn": "SIMULATED cyan print: ColorChecker 'cyan' (Ohta) Lambertian body under a glossy varnish (eta 1.5)",
     "mag": "SIMULATED magenta print: ColorChecker 'magenta' (Ohta) Lambertian body under a glossy varnish (eta 1.5)",
+    "thinfilm": "SIMULATED thin-film interference: a 400 nm film (n 2.0) on a glossy dark base (n 1.5), Airy reflectance",
+    "colourtravel": "SIMULATED colour-travel ink: TiO2/SiO2/TiO2 multilayer flakes, aligned, on black; green to purple",
+    "pearl": "SIMULATED pearlescent ink: TiO2-coated mica flakes on white paper; soft interference lustre",
 }
 _SOURCES = {
     "gold": f"brdfx physical simulation (not the paper's data); gold n, k from {JOHNSON_CHRISTY_1972}; "
@@ -109,6 +137,13 @@ _SOURCES = {
           "SDS_COLOURCHECKERS['ColorChecker N Ohta']['cyan']",
     "mag": "brdfx physical simulation (not the paper's data); body spectrum colour-science "
            "SDS_COLOURCHECKERS['ColorChecker N Ohta']['magenta']",
+    "thinfilm": "brdfx physical simulation; Airy thin-film reflectance (Born & Wolf, Principles of Optics, 7th ed., "
+                "sec. 7.6.1; Macleod, Thin-Film Optical Filters, ch. 2) on GGX microfacets (Walter et al. 2007)",
+    "colourtravel": "brdfx physical simulation; multilayer interference pigment (Pfaff, Special Effect Pigments, "
+                    "2nd ed. 2008; Maile, Pfaff, Reynders, Prog. Org. Coat. 54, 150-163 (2005)), characteristic "
+                    "matrices (Macleod), GGX-oriented flakes",
+    "pearl": "brdfx physical simulation; TiO2-on-mica pearlescent pigment (Pfaff 2008; Maile et al. 2005), "
+             "single-layer Airy reflectance on broadly oriented flakes over a white substrate",
 }
 
 
@@ -225,17 +260,67 @@ def _gold(l: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
     return F * lobe[:, None] + diffuse
 
 
-def _gonio(l: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+def _flake_ink(l: np.ndarray, v: np.ndarray, w: np.ndarray, stack: list, substrate_index: float,
+               flake_alpha: float, coverage: float, base) -> np.ndarray:
+    """Interference flakes in a binder under a clear coat (``gonio``, ``colourtravel``, ``pearl``).
+
+    f = F_coat D G / (4 n.l n.v) + T(theta_l) T(theta_v) / eta^2 * (coverage R_stack D' G' / (4 n.l' n.v')
+    + base(l', v')): l', v' refracted into the binder, the flake normals GGX-distributed (``flake_alpha``),
+    R_stack the stack's reflectance (:func:`multilayer_reflectance`, from the binder into ``stack`` over
+    ``substrate_index``) at the internal angle between l' and the flake normal h', ``base`` [N, C] the
+    diffuse light from under the flakes.
+    """
     coat, vh = ggx_lobe(l, v, GONIO_COAT_ALPHA)
     specular = (fresnel(vh, COAT_ETA) * coat)[:, None]
     li, vi = _refract_in(l, COAT_ETA), _refract_in(v, COAT_ETA)
-    flakes, cos_flake = ggx_lobe(li, vi, GONIO_FLAKE_ALPHA)
-    tio2 = tio2_index(w)
-    stack = [(tio2, GONIO_TIO2_NM), (GONIO_SIO2_INDEX, GONIO_SIO2_NM), (tio2, GONIO_TIO2_NM)]
-    film = multilayer_reflectance(cos_flake[:, None], w, COAT_ETA, stack, COAT_ETA)
-    inside = GONIO_FLAKE_COVERAGE * film * flakes[:, None] + GONIO_BASE_ALBEDO / np.pi
+    flakes, cos_flake = ggx_lobe(li, vi, flake_alpha)
+    film = multilayer_reflectance(cos_flake[:, None], w, COAT_ETA, stack, substrate_index)
+    inside = coverage * film * flakes[:, None] + base(li, vi, w)
     through = _coat_transmission(l[:, 2]) * _coat_transmission(v[:, 2]) / COAT_ETA ** 2
     return specular + through[:, None] * inside
+
+
+def _gonio(l: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    tio2 = tio2_index(w)
+    stack = [(tio2, GONIO_TIO2_NM), (GONIO_SIO2_INDEX, GONIO_SIO2_NM), (tio2, GONIO_TIO2_NM)]
+    return _flake_ink(l, v, w, stack, COAT_ETA, GONIO_FLAKE_ALPHA, GONIO_FLAKE_COVERAGE,
+                      lambda li, vi, w: GONIO_BASE_ALBEDO / np.pi)
+
+
+def _thinfilm(l: np.ndarray, v: np.ndarray, w: np.ndarray, film_index: float = THINFILM_INDEX,
+              thickness_nm: float = THINFILM_NM, substrate_index: float = THINFILM_SUBSTRATE_INDEX,
+              alpha: float = THINFILM_ALPHA, base_albedo: float = THINFILM_BASE_ALBEDO) -> np.ndarray:
+    """A dielectric film (index ``film_index``, ``thickness_nm``) on a glossy dark base (``substrate_index``).
+
+    f = R_film(v.h) D G / (4 n.l n.v) + (1 - R_film(n.l)) (1 - R_film(n.v)) base_albedo / pi, R_film the
+    Airy reflectance of the film (Fresnel at both interfaces, one layer of :func:`multilayer_reflectance`)
+    on GGX microfacets of roughness ``alpha``; the base's diffuse light crosses the film twice.
+    """
+    layer = [(film_index, thickness_nm)]
+    lobe, vh = ggx_lobe(l, v, alpha)
+    film = multilayer_reflectance(vh[:, None], w, 1.0, layer, substrate_index)
+    t_l = 1.0 - multilayer_reflectance(l[:, 2:3], w, 1.0, layer, substrate_index)
+    t_v = 1.0 - multilayer_reflectance(v[:, 2:3], w, 1.0, layer, substrate_index)
+    return film * lobe[:, None] + t_l * t_v * base_albedo / np.pi
+
+
+def _colourtravel(l: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    tio2 = tio2_index(w)
+    stack = [(tio2 if n is None else n, t) for n, t in TRAVEL_STACK]
+    return _flake_ink(l, v, w, stack, COAT_ETA, TRAVEL_FLAKE_ALPHA, TRAVEL_COVERAGE,
+                      lambda li, vi, w: TRAVEL_BASE_ALBEDO / np.pi)
+
+
+def _pearl(l: np.ndarray, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    stack = [(tio2_index(w), PEARL_TIO2_NM)]
+
+    def paper(li, vi, w):
+        # white paper seen through the flake layer twice: it shows the complementary (transmitted) colour
+        r_l = multilayer_reflectance(li[:, 2:3], w, COAT_ETA, stack, PEARL_MICA_INDEX)
+        r_v = multilayer_reflectance(vi[:, 2:3], w, COAT_ETA, stack, PEARL_MICA_INDEX)
+        return (1.0 - PEARL_COVERAGE * r_l) * (1.0 - PEARL_COVERAGE * r_v) * PEARL_PAPER_ALBEDO / np.pi
+
+    return _flake_ink(l, v, w, stack, PEARL_MICA_INDEX, PEARL_FLAKE_ALPHA, PEARL_COVERAGE, paper)
 
 
 @lru_cache(maxsize=16)
@@ -267,6 +352,9 @@ _MODELS = {
     "gonio": _gonio,
     "cn": lambda l, v, w: _print("cn", l, v, w),
     "mag": lambda l, v, w: _print("mag", l, v, w),
+    "thinfilm": _thinfilm,
+    "colourtravel": _colourtravel,
+    "pearl": _pearl,
 }
 
 
@@ -315,8 +403,9 @@ def _noise_sigma(theta_i: np.ndarray, theta_r: np.ndarray, beta: np.ndarray, sca
     return np.sqrt((rel * beta) ** 2 + (_NOISE_FLOOR * scale) ** 2)
 
 
-def _seed(name: str, plan_name: str) -> int:
-    return int.from_bytes(hashlib.sha256(f"brdfx.simulated/{name}/{plan_name}".encode()).digest()[:8], "little")
+def _seed(name: str, plan_name: str, repeat: int = 0) -> int:
+    key = f"brdfx.simulated/{name}/{plan_name}" + (f"/repeat{repeat}" if repeat else "")
+    return int.from_bytes(hashlib.sha256(key.encode()).digest()[:8], "little")
 
 
 def _readonly(m: Measurement) -> Measurement:
@@ -325,22 +414,25 @@ def _readonly(m: Measurement) -> Measurement:
     return m
 
 
-def simulate(name: str, plan: str = "DS1", *, noise: bool = True) -> Measurement:
+def simulate(name: str, plan: str = "DS1", *, noise: bool = True, repeat: int = 0) -> Measurement:
     """A simulated GCMS measurement of ``name`` on ``plan``'s pairs: spectral (31 λ, 400-700 nm), 1/sr.
 
     The instrument reads radiance factors of the sample (beta = pi f + noise) and of a Munsell N9 white
     at 45°/0° (0.79 + noise) and applies Eq. 13, f = 0.79/pi * beta_material / beta_N9. ``noise=False``
-    returns the physical BRDF (:func:`simulate_brdf`) exactly. Cached (``simulate.cache_clear()``): the
-    same (name, plan, noise) gives the same read-only Measurement.
+    returns the physical BRDF (:func:`simulate_brdf`) exactly. ``repeat`` k > 0 is the k-th repeated
+    measurement run of the same sample (another noise draw, for statistics over runs). Cached
+    (``simulate.cache_clear()``): the same (name, plan, noise, repeat) gives the same read-only Measurement.
     """
     if not isinstance(name, str) or not isinstance(plan, str):
         raise InputError("simulate: the material and the plan are given by name (a plan name or a plan file path)")
     _check_name(name)
-    return _simulate(name, plan, bool(noise))
+    if not isinstance(repeat, int) or repeat < 0:
+        raise InputError(f"simulate: repeat must be a non-negative integer, not {repeat!r}")
+    return _simulate(name, plan, bool(noise), repeat)
 
 
 @lru_cache(maxsize=64)
-def _simulate(name: str, plan: str, noise: bool) -> Measurement:
+def _simulate(name: str, plan: str, noise: bool, repeat: int = 0) -> Measurement:
 
     p = get_plan(plan)
     w = DEFAULT_WAVELENGTHS_NM
@@ -348,7 +440,7 @@ def _simulate(name: str, plan: str, noise: bool) -> Measurement:
     beta = np.pi * simulate_brdf(name, l, v, w)
     beta_white = np.full(len(w), N9_REFLECTANCE)
     if noise:
-        rng = np.random.default_rng(_seed(name, p.name))
+        rng = np.random.default_rng(_seed(name, p.name, repeat))
         scale = _lamp_noise_scale(w)
         ti_w, tr_w = (np.array([a]) for a in N9_GEOMETRY_DEG)
         beta_white = beta_white + _noise_sigma(ti_w, tr_w, beta_white[None, :], scale)[0] * rng.standard_normal(len(w))
@@ -371,7 +463,8 @@ def _simulate(name: str, plan: str, noise: bool) -> Measurement:
                        "radiance factors beta = pi f read " + ("with" if noise else "without") + " instrument noise",
                        "Eq. 13: f = 0.79/pi * beta_material/beta_N9"],
         "citation": _SOURCES[name],
-        "notes": "Simulated data: the paper's packaging-print measurements were not published.",
+        "notes": "Simulated data: the paper's packaging-print measurements were not published."
+                 + (f" Repeated measurement run {repeat} (another noise draw)." if repeat else ""),
         "software": {"name": "brdfx", "version": __version__},
     }
     reference_white = {
@@ -390,5 +483,5 @@ simulate.cache_clear = _simulate.cache_clear
 
 
 def catalogue() -> list:
-    """The four simulated materials as :class:`brdfx.materials.MaterialInfo` entries."""
+    """The simulated materials as :class:`brdfx.materials.MaterialInfo` entries."""
     return [MaterialInfo(n, "measurement", _DESCRIPTIONS[n], _SOURCES[n]) for n in MATERIALS]

@@ -118,3 +118,21 @@ def evaluate_inplane(params: ABCParameters, theta_i_deg: np.ndarray, theta_r_deg
     """f [N, C] at signed in-plane angles in degrees (the convention of :mod:`brdfx.model.geometry`)."""
     l, v = inplane_directions(theta_i_deg, theta_r_deg)
     return evaluate(params, l, v)
+
+
+def evaluate_tabulated(params: ABCParameters, l: np.ndarray, v: np.ndarray,
+                       wavelength_nm: np.ndarray | None = None) -> np.ndarray:
+    """f for unit directions [N, 3]: [N, C] for RGB parameters; [N, 1] at per-row wavelengths [N] for a
+    spectral ABC, kd and A interpolated linearly between its bands and clamped outside (as its ONNX graph)."""
+    f = evaluate(params, l, v)
+    if params.wavelengths_nm is None:
+        return f
+    wl = params.wavelengths_nm
+    lam = np.clip(np.asarray(wavelength_nm, dtype=np.float64), wl[0], wl[-1])
+    if len(wl) == 1:
+        return f[:, :1]
+    # f is linear in (kd, A) at fixed directions, so interpolating kd and A interpolates f
+    j = np.clip(np.searchsorted(wl, lam, side="right") - 1, 0, len(wl) - 2)
+    t = (lam - wl[j]) / (wl[j + 1] - wl[j])
+    rows = np.arange(len(lam))
+    return ((1 - t) * f[rows, j] + t * f[rows, j + 1])[:, None]

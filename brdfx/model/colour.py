@@ -60,3 +60,14 @@ def spectral_to_linear_srgb(values: np.ndarray, wavelengths_nm: np.ndarray, illu
     """Linear sRGB [..., 3] of spectral BRDFs [..., C] (Eq. 2, then XYZ -> sRGB)."""
     key = tuple(float(x) for x in wavelengths_nm)
     return spectral_to_xyz(values, wavelengths_nm, illuminant) @ _xyz_to_srgb(key, illuminant).T
+
+
+def cielab_hue_deg(values: np.ndarray, wavelengths_nm: np.ndarray, illuminant: str = "A") -> np.ndarray:
+    """CIELAB hue angle h_ab in degrees [0, 360) of spectral BRDFs [..., C] (CIE 15:2004, Eq. 8.9), the
+    reference white being a perfect reflecting diffuser (f = 1/pi) under ``illuminant`` (Eq. 2's XYZ)."""
+    import colour
+
+    xyz = spectral_to_xyz(values, wavelengths_nm, illuminant)
+    white = spectral_to_xyz(np.full(len(wavelengths_nm), 1.0 / np.pi), wavelengths_nm, illuminant)
+    lab = colour.XYZ_to_Lab(xyz / white[1], illuminant=colour.XYZ_to_xy(white))
+    return np.mod(np.degrees(np.arctan2(lab[..., 2], lab[..., 1])), 360.0)

@@ -25,7 +25,7 @@ from brdfx.measurement.core import Measurement
 from brdfx.model.plans import glossy_mask
 
 FIG10_WAVELENGTHS_NM = (400.0, 450.0, 500.0, 550.0, 600.0, 650.0, 700.0)
-MODEL_COLOURS = {"mlp": "tab:blue", "spectral-abc": "tab:orange"}
+MODEL_COLOURS = {"mlp": "tab:blue", "spectral-abc": "tab:orange", "hybrid": "tab:green"}
 
 
 def _pyplot():

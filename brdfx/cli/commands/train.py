@@ -1,4 +1,10 @@
-"""``brdfx train NAME|FILE``: train the spectral MLP of Objective B (Section 4.2, loss Eq. 6).
+"""``brdfx train NAME|FILE``: train a spectral model of Objective B (default: the Section 4.2 MLP, loss Eq. 6).
+
+``--model`` picks the model: ``paper-mlp`` (default, the paper's network, as below), ``spectral-abc``,
+``hybrid`` (:mod:`brdfx.hybrid`) or ``auto``, which cross-validates all three over the training incident
+angles (:mod:`brdfx.model_selection`; Table 2's test angles untouched), prints the CV table and trains
+the winner. Other models than ``paper-mlp`` write ``<name>-<model>.brdfx``, ``fig10_curves.png``,
+``fig11_rrmse.png`` and ``summary.json`` into ``out/<name>-<model>/`` (``out/<name>-auto/`` for auto).
 
 Writes into the output folder (default ``out/<name>-mlp/``): the MLP artifact ``<name>-mlp.brdfx``, the
 figures ``fig10_curves.png`` (Fig. 10 at theta_i = -50°), ``fig11_rrmse.png`` (Fig. 11) and
@@ -19,7 +25,11 @@ SUMMARY_FILE = "summary.json"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("material", help="a spectral material: gold, gonio, cn, mag, or a spectral measurement file")
+    parser.add_argument("material", help="a spectral material: gold, gonio, cn, mag, thinfilm, colourtravel, pearl, "
+                                         "or a spectral measurement file")
+    parser.add_argument("--model", choices=["paper-mlp", "spectral-abc", "hybrid", "auto"], default="paper-mlp",
+                        help="the spectral model (default paper-mlp, the paper's 3 x 10 network); auto chooses by "
+                             "cross-validation over whole training incident angles and prints the CV table")
     parser.add_argument("--gamma", type=float, default=3.0,
                         help="Eq. 6 weight exp(-gamma |theta_i - theta_r|) (default 3; 0 = plain MSE)")
     parser.add_argument("--gamma-unit", choices=["deg", "rad"], default="rad",
@@ -32,7 +42,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="also fit and export the spectral ABC on the same training angles and compare (minutes)")
     parser.add_argument("--reduced-study", action="store_true",
                         help="test error of both models against fewer training angles / DS2-DS4 pairs (long)")
-    parser.add_argument("-o", "--output", help="output folder (default out/<name>-mlp)")
+    parser.add_argument("-o", "--output", help="output folder (default out/<name>-mlp; out/<name>-<model> for others)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON instead of tables")
 
 
@@ -102,17 +112,21 @@ def _reduced_csv(rows: list[dict]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import json
     from pathlib import Path
 
     import brdfx.studies.figures as figs
     from brdfx.artifact.document import write_abc_artifact, write_artifact
     from brdfx.materials import load as load_material
     from brdfx.errors import naming
-    from brdfx.fileio import atomic_write_text, check_folder_writable, write_folder
+    from brdfx.fileio import atomic_write_text, check_folder_writable
     from brdfx.fitting.mlp import TrainingConfig, require_spectral, table2_split, train_mlp
     from brdfx.fitting.spectral import compare_spectral_models, reduced_data_study, score_summary, spectral_scores
 
+    if args.model != "paper-mlp" and (args.compare_abc or args.reduced_study):
+        from brdfx.errors import InputError
+
+        raise InputError("--compare-abc and --reduced-study go with --model paper-mlp (the paper's comparison); "
+                         "benchmarks/bench_spectral_models.py --reduced compares every model")
     config = TrainingConfig(gamma=args.gamma, gamma_unit=args.gamma_unit, epochs=args.epochs, seed=args.seed,
                             batch_size=args.batch_size)
     m = load_material(args.material)
@@ -121,8 +135,22 @@ def run(args: argparse.Namespace) -> int:
         require_spectral(m)
         split = table2_split(m)
     name = _safe_name(m.name)
-    target = Path(args.output or Path("out") / f"{name}-mlp")
+    suffix = "mlp" if args.model == "paper-mlp" else args.model
+    target = Path(args.output or Path("out") / f"{name}-{suffix}")
     check_folder_writable(target, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
+    cv = None
+    if args.model == "auto":
+        from brdfx.fitting.selection import cross_validate
+        from brdfx.fitting.spectral import MODELS
+
+        _status(f"cross-validating {', '.join(MODELS)} over the {len(split.train_angles)} training incident angles ...")
+        with naming(source):
+            cv = cross_validate(m, config=config, split=split,
+                                on_fold=lambda model, j: _status(f"  {model}: fold {j + 1} done"))
+        _print_cv(cv)
+    model_name = cv.choice if cv is not None else args.model
+    if model_name != "paper-mlp":
+        return _run_model(args, model_name, m, split, config, target, name, source, cv)
 
 
     def on_epoch(rec: dict) -> None:
@@ -200,12 +228,108 @@ def run(args: argparse.Namespace) -> int:
                                        "seconds": abc.time_s}
         if reduced is not None:
             summary["reduced_study"] = reduced
-        atomic_write_text(tmp / SUMMARY_FILE, json.dumps(summary, indent=1) + "\n")
-        return summary
+        return _save_summary(tmp, summary, cv)
+
+    return _write_and_report(target, build, args, _print_tables)
+
+
+def _save_summary(tmp, summary: dict, cv) -> dict:
+    """Write ``summary.json`` (with the cross-validation, if any) into the folder being assembled."""
+    import json
+
+    from brdfx.fileio import atomic_write_text
+
+    if cv is not None:
+        summary["cross_validation"] = cv.to_dict()
+    atomic_write_text(tmp / SUMMARY_FILE, json.dumps(summary, indent=1) + "\n")
+    return summary
+
+
+def _write_and_report(target, build, args, print_tables) -> int:
+    """Assemble the output folder with ``build`` and print its summary (JSON or tables)."""
+    import json
+
+    from brdfx.fileio import write_folder
 
     summary = write_folder(target, build, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
     if args.json:
         print(json.dumps(summary, indent=1))
     else:
-        _print_tables(summary)
+        print_tables(summary)
     return 0
+
+
+def _print_cv(cv) -> None:
+    import numpy as np
+
+    print("cross-validation over the training incident angles (Table 2's test angles untouched)")
+    print("  folds (held-out theta_i): " + " | ".join(", ".join(f"{a:g}" for a in f) for f in cv.folds))
+    print(f"{'model':14s} {'CV glossy med':>13s} {'sd':>8s} {'train s':>8s}")
+    for model, scores in cv.scores.items():
+        mark = "  <- chosen" if model == cv.choice else ""
+        print(f"{model:14s} {np.mean(scores):13.4f} {np.std(scores):8.4f} {cv.seconds[model]:8.1f}{mark}")
+    for model, error in cv.errors.items():
+        print(f"{model:14s} not trainable here: {error}")
+    print()
+
+
+def _run_model(args, model_name: str, m, split, config, target, name: str, source, cv) -> int:
+    """Train ``model_name`` (spectral-abc or hybrid) on the Table 2 split, score, export and plot it."""
+    import brdfx.studies.figures as figs
+    from brdfx.artifact.document import write_abc_artifact, write_hybrid_artifact
+    from brdfx.errors import naming
+    from brdfx.fitting.spectral import fit_model, score_summary, spectral_scores
+
+    _status(f"fitting the {model_name} model to the {len(split.train_angles)} training incident angles ...")
+    with naming(source):
+        fitted = fit_model(model_name, split, config)
+    test = split.test
+    scores = {model_name: spectral_scores(test, fitted.predict(test))}
+    art_name = f"{name}-{model_name}"
+
+    def build(tmp):
+        metrics = {"train_incident_angles_deg": [float(a) for a in split.train_angles],
+                   **score_summary(scores[model_name])}
+        if model_name == "hybrid":
+            art = write_hybrid_artifact(fitted.model, tmp / f"{art_name}.brdfx", name=art_name, metrics=metrics,
+                                        provenance=m.provenance)
+        else:
+            art = write_abc_artifact(fitted.model.parameters, tmp / f"{art_name}.brdfx", name=art_name,
+                                     metrics={"cost_eq4": fitted.model.cost, **metrics}, provenance=m.provenance)
+        wl = m.wavelengths_nm
+        theta = FIG10_THETA_I_DEG if FIG10_THETA_I_DEG in test.incident_angles else float(test.incident_angles[0])
+        figs.plot_curves(test, lambda ti, tr: fitted.predict(_pairs(m, ti, tr)), theta, tmp / "fig10_curves.png",
+                         title=f"{name}: measured (points) and {model_name} (lines) BRDF at θi = {theta:g}° (test angle)")
+        figs.plot_rrmse_boxes(scores[model_name], test, tmp / "fig11_rrmse.png",
+                              title=f"{name}: {model_name} relative RMSE on the test θi, glossy region")
+        files = [art.name, "fig10_curves.png", "fig11_rrmse.png", SUMMARY_FILE]
+        summary = {"material": m.name, "model": model_name, "output": str(target), "files": files,
+                   "artifact": str(target / art.name), "training_seconds": round(fitted.seconds, 3),
+                   "train_incident_angles_deg": [float(a) for a in split.train_angles],
+                   "test_incident_angles_deg": [float(a) for a in split.test_angles],
+                   "wavelengths_nm": [float(x) for x in wl], "scores": scores}
+        return _save_summary(tmp, summary, cv)
+
+    return _write_and_report(target, build, args, _print_model_tables)
+
+
+def _print_model_tables(summary: dict) -> None:
+    model = summary["model"]
+    print(f"{summary['material']}: {model} trained in {summary['training_seconds']:.1f} s on theta_i "
+          + ", ".join(f"{a:g}" for a in summary["train_incident_angles_deg"]))
+    print("relative RMSE (Eq. 5) on the test incident angles")
+    print(f"{'model':14s} {'glossy med':>10s} {'glossy':>10s} {'all θr':>10s}")
+    print(_score_line(model, summary["scores"][model]))
+    print()
+    print(f"wrote {summary['output']}: " + ", ".join(summary["files"]))
+
+
+def _pairs(m, theta_i, theta_r):
+    """A measurement shell with ``m``'s wavelengths at the pairs (theta_i, theta_r), for a model's predict."""
+    import numpy as np
+
+    from brdfx.measurement.core import Measurement
+
+    ti, tr = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (theta_i, theta_r))
+    return Measurement(theta_i=ti, theta_r=tr, values=np.zeros((len(ti), len(m.wavelengths_nm))),
+                       wavelengths_nm=m.wavelengths_nm, name=m.name)
