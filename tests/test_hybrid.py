@@ -127,13 +127,14 @@ def test_train_auto_chooses_within_ten_percent_of_the_best(tmp_path, capsys, spl
     """``brdfx train --model auto`` on colourtravel: the CV table, then the winner's artifact; its test score
     within 10 % of the best of the three models trained on the same angles."""
     out = tmp_path / "auto"
-    assert main(["train", "colourtravel", "--model", "auto", "-o", str(out)]) == 0
+    assert main(["train", "colourtravel", "--model", "auto", "--epochs", "5", "-o", str(out)]) == 0  # a cheap MLP
     printed = capsys.readouterr().out
     assert "cross-validation over the training incident angles" in printed and "<- chosen" in printed
     summary = json.loads((out / "summary.json").read_text())
     chosen = summary["cross_validation"]["choice"]
     assert summary["model"] == chosen and (out / f"colourtravel-{chosen}.brdfx").is_dir()
-    test = {name: spectral_scores(split.test, fit_model(name, split).predict(split.test))["glossy_median"]
+    test = {name: spectral_scores(split.test, fit_model(name, split, TrainingConfig(epochs=5)).predict(split.test))
+            ["glossy_median"]
             for name in ("paper-mlp", "spectral-abc", "hybrid")}
     assert summary["scores"][chosen]["glossy_median"] == pytest.approx(test[chosen], rel=1e-9)
     assert test[chosen] <= 1.1 * min(test.values())
