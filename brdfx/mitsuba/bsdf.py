@@ -1,0 +1,252 @@
+"""The ``brdfx`` Mitsuba 3 BSDF: an artifact evaluated natively in Dr.Jit or through onnxruntime.
+
+    {"type": "brdfx", "filename": "gold.brdfx", "backend": "native" | "onnx"}
+
+The artifact is opened through every check of ``brdfx validate``
+(:func:`brdfx.validate.validated_artifact`). Only the direction signature can be rendered; an in-plane
+model gets one error saying how to make a direction model from it.
+
+* ``native`` (default for ``abc`` and ``spectral-abc``): Eq. 3 in Dr.Jit (:mod:`brdfx.mitsuba.abc`), so it
+  runs vectorised in every variant, with ``kd``, ``A``, ``B``, ``C``, ``eta`` exposed to ``mi.traverse``.
+* ``onnx``: the artifact's graph through onnxruntime, one batch per wavefront (any direction-signature
+  artifact). It needs a JIT variant with ``SymbolicLoops`` and ``SymbolicCalls`` off, which the plugin
+  sets when it is loaded (arrays become numpy at every call).
+
+Colour. In RGB variants an RGB artifact is used as it is and a spectral one by its Eq. 2 linear sRGB
+(CIE A, :func:`brdfx.export_cache.srgb_matrix`; f is linear in kd and A, so converting kd and A converts
+f). In spectral variants a spectral artifact's kd(λ), A(λ) are interpolated linearly at the sampled
+wavelengths (clamped to its range, as its graph does), and an RGB artifact is upsampled with Mitsuba's
+sRGB model (``srgb_model_fetch``/``srgb_model_eval``, Jakob & Hanika 2019). That model maps [0, 1]
+colours; kd/pi and A are not bounded by 1, so each colour is scaled as Mitsuba scales unbounded
+(emitter) colours: spectrum = 2 max(rgb) * model(rgb / (2 max(rgb))).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from brdfx.errors import BrdfxError
+
+BACKENDS = ("native", "onnx")
+NATIVE_KINDS = ("abc", "spectral-abc")
+
+
+def open_artifact(filename: str | Path, backend: str | None = None):
+    """(artifact, backend): the artifact after ``brdfx validate``'s checks, and the backend that will evaluate it."""
+    from brdfx.validate import artifact_root, validated_artifact
+
+    path = artifact_root(filename)
+    try:
+        artifact = validated_artifact(path)
+    except BrdfxError as exc:
+        raise BrdfxError(str(exc)) from None
+    if artifact.signature != "direction":
+        raise BrdfxError(
+            f"{path}: a {artifact.kind} artifact with the {artifact.signature} signature takes in-plane angles "
+            f"only, which a renderer cannot evaluate; make a direction model from it: 'brdfx measure {path} "
+            f"-o m.meas' then 'brdfx fit m.meas --spectral -o fit' (a spectral ABC artifact)")
+    backend = backend or ("native" if artifact.kind in NATIVE_KINDS else "onnx")
+    if backend not in BACKENDS:
+        raise BrdfxError(f"backend {backend!r}: choose {' or '.join(BACKENDS)}")
+    if backend == "native" and artifact.kind not in NATIVE_KINDS:
+        raise BrdfxError(f"{path}: the native backend evaluates ABC artifacts; use backend 'onnx' for a "
+                         f"{artifact.kind} artifact")
+    return artifact, backend
+
+
+def upsampling(mi, rgb) -> tuple[object, float]:
+    """(sRGB-model coefficients, scale) of a possibly unbounded linear sRGB colour (see module doc)."""
+    rgb = np.maximum(np.asarray(rgb, dtype=np.float64), 0.0)
+    scale = 2.0 * float(rgb.max())
+    unit = rgb / scale if scale > 0 else rgb
+    return mi.srgb_model_fetch(mi.ScalarColor3f(*map(float, unit))), scale
+
+
+def make_plugin():
+    """The plugin constructor for Mitsuba's current variant (``mi.register_bsdf("brdfx", ...)``)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    from brdfx.mitsuba.abc import LobeSampler, lobe
+
+    Knots = mi.Float if dr.is_jit_v(mi.Float) else dr.scalar.ArrayXf
+
+    class BrdfxBSDF(mi.BSDF):
+        """A brdfx artifact (module :mod:`brdfx.mitsuba.bsdf`)."""
+
+        def __init__(self, props):
+            mi.BSDF.__init__(self, props)
+            if "filename" not in props:
+                raise BrdfxError("the brdfx BSDF needs a 'filename' (an artifact folder <name>.brdfx)")
+            requested = props.get("backend", "")
+            artifact, self.backend = open_artifact(props["filename"], requested or None)
+            self.artifact = artifact
+            self.name = artifact.name
+            self.m_flags = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
+            self.m_components = [mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide,
+                                 mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide]
+            spectral_artifact = artifact.kind == "spectral-abc" or artifact.wavelength_range_nm is not None
+            if self.backend == "onnx":
+                self._init_onnx(spectral_artifact)
+            else:
+                self._init_native(artifact.abc_parameters())
+
+        # -- native ----------------------------------------------------------------------------
+        def _init_native(self, params) -> None:
+            self.convention = params.convention
+            self.B, self.C, self.eta = (mi.Float(float(v)) for v in (params.B, params.C, params.eta))
+            kd, A = params.kd, params.A
+            if params.wavelengths_nm is not None and not mi.is_spectral:
+                from brdfx.export_cache import srgb_matrix
+
+                M = srgb_matrix(params.wavelengths_nm)
+                kd, A = kd @ M, A @ M
+            if params.wavelengths_nm is not None and mi.is_spectral:
+                self.mode = "spectral"
+                self.wavelengths = [float(w) for w in params.wavelengths_nm]
+                self.kd, self.A = Knots([float(v) for v in kd]), Knots([float(v) for v in A])
+            else:
+                self.mode = "upsampled" if mi.is_spectral else "rgb"
+                self.kd, self.A = mi.Color3f(*map(float, kd)), mi.Color3f(*map(float, A))
+            self.parameters_changed([])
+
+        def _host(self, value) -> np.ndarray:
+            return np.atleast_1d(np.asarray(value, dtype=np.float64)).ravel()
+
+        def parameters_changed(self, keys=None) -> None:
+            kd, A = self._host(self.kd), self._host(self.A)
+            B, C, eta = (float(self._host(v)[0]) for v in (self.B, self.C, self.eta))
+            if B <= 0 or C <= 0:
+                raise BrdfxError(f"{self.name}: B and C must be positive (B={B:g}, C={C:g})")
+            self.sampler = LobeSampler(B, C, eta, float(kd.mean()), float(A.mean()), self.convention)
+            if self.mode == "upsampled":
+                self.kd_model, self.A_model = upsampling(mi, kd), upsampling(mi, A)
+
+        def traverse(self, callback) -> None:
+            if self.backend != "native":
+                return
+            colour = (mi.ParamFlags.NonDifferentiable if self.mode == "upsampled"
+                      else mi.ParamFlags.Differentiable)
+            callback.put("kd", self.kd, colour)
+            callback.put("A", self.A, colour)
+            for key in ("B", "C", "eta"):
+                callback.put(key, getattr(self, key), mi.ParamFlags.Differentiable)
+
+        def _spectral_pair(self, si):
+            """(kd, A) as Spectrum at the interaction's wavelengths."""
+            if self.mode == "rgb":
+                return self.kd, self.A
+            if self.mode == "upsampled":
+                (ckd, skd), (ca, sa) = self.kd_model, self.A_model
+                return (mi.srgb_model_eval(mi.Vector3f(ckd), si.wavelengths) * skd,
+                        mi.srgb_model_eval(mi.Vector3f(ca), si.wavelengths) * sa)
+            wl = self.wavelengths
+            kd, A = [], []
+            for c in range(len(si.wavelengths)):
+                lam = dr.clip(si.wavelengths[c], wl[0], wl[-1])
+                if len(wl) == 1:
+                    kd.append(dr.gather(mi.Float, self.kd, 0) + 0.0 * lam)
+                    A.append(dr.gather(mi.Float, self.A, 0) + 0.0 * lam)
+                    continue
+                j = mi.UInt32(0)
+                for k in range(1, len(wl) - 1):
+                    j = dr.select(lam >= wl[k], mi.UInt32(k), j)
+                lo, hi = dr.gather(mi.Float, Knots(wl), j), dr.gather(mi.Float, Knots(wl), j + 1)
+                t = (lam - lo) / (hi - lo)
+                kd.append(dr.lerp(dr.gather(mi.Float, self.kd, j), dr.gather(mi.Float, self.kd, j + 1), t))
+                A.append(dr.lerp(dr.gather(mi.Float, self.A, j), dr.gather(mi.Float, self.A, j + 1), t))
+            return mi.Spectrum(kd), mi.Spectrum(A)
+
+        def _f_native(self, si, wo):
+            """f (Spectrum, 1/sr): mi's wo is the light direction, si.wi the view."""
+            kd, A = self._spectral_pair(si)
+            s = lobe(wo, si.wi, self.B, self.C, self.eta, self.convention)
+            above = (wo.z > 0) & (si.wi.z > 0)
+            return dr.select(above, kd * (1.0 / math.pi) + A * s, 0.0)
+
+        # -- onnx ------------------------------------------------------------------------------
+        def _init_onnx(self, spectral_artifact: bool) -> None:
+            from brdfx.runtime import Model
+
+            if mi.is_spectral and not spectral_artifact:
+                raise BrdfxError(f"{self.artifact.path}: the onnx backend renders an RGB artifact in an RGB variant "
+                                 f"only (use variant {mi.variant().replace('spectral', 'rgb')}, or backend 'native')")
+            if not dr.is_jit_v(mi.Float):
+                raise BrdfxError("the onnx backend needs a JIT variant (llvm_ad_rgb, llvm_ad_spectral, cuda_*)")
+            dr.set_flag(dr.JitFlag.SymbolicLoops, False)
+            dr.set_flag(dr.JitFlag.SymbolicCalls, False)
+            self.model = Model(self.artifact)
+            self.mode = "onnx"
+            self.convention = "chitnis2024"
+            span = self.artifact.wavelength_range_nm
+            self.span = span
+            if span is not None and not mi.is_spectral:
+                from brdfx.converters.exr import model_wavelengths
+                from brdfx.export_cache import srgb_matrix
+
+                self.bands = model_wavelengths(self.artifact)
+                self.to_rgb = srgb_matrix(self.bands)
+            # sampling: the ABC parameters when the artifact has them, else a broad lobe and cosine
+            if self.artifact.kind in NATIVE_KINDS:
+                p = self.artifact.abc_parameters()
+                self.sampler = LobeSampler(p.B, p.C, p.eta, float(p.kd.mean()), float(p.A.mean()), p.convention)
+            else:
+                self.sampler = LobeSampler(100.0, 1.5, 1.5, 0.5, 0.5, "chitnis2024")
+
+        def _f_onnx(self, si, wo):
+            n = max(dr.width(si.wi), dr.width(wo), dr.width(si.wavelengths) if mi.is_spectral else 1)
+            light = np.broadcast_to(np.asarray(wo, dtype=np.float32).reshape(3, -1).T, (n, 3))
+            view = np.broadcast_to(np.asarray(si.wi, dtype=np.float32).reshape(3, -1).T, (n, 3))
+            if mi.is_spectral:
+                k = len(si.wavelengths)
+                lam = np.broadcast_to(np.asarray(si.wavelengths, dtype=np.float32).reshape(k, -1).T, (n, k))
+                lam = np.clip(lam, *self.span)
+                f = self.model.evaluate_directions(np.repeat(light, k, axis=0), np.repeat(view, k, axis=0),
+                                                   lam.reshape(-1)).reshape(n, k)
+                return mi.Spectrum([mi.Float(np.ascontiguousarray(f[:, c])) for c in range(k)])
+            if self.span is not None:
+                m = len(self.bands)
+                f = self.model.evaluate_directions(np.repeat(light, m, axis=0), np.repeat(view, m, axis=0),
+                                                   np.tile(self.bands, n)).reshape(n, m).astype(np.float64)
+                f = (f @ self.to_rgb).astype(np.float32)
+            else:
+                f = self.model.evaluate_directions(light, view)
+            return mi.Color3f([mi.Float(np.ascontiguousarray(f[:, c])) for c in range(3)])
+
+        # -- the BSDF interface ----------------------------------------------------------------
+        def _value(self, si, wo):
+            f = self._f_onnx(si, wo) if self.backend == "onnx" else self._f_native(si, wo)
+            return f * dr.maximum(wo.z, 0.0)
+
+        def eval(self, ctx, si, wo, active=True):
+            return dr.select(active & (si.wi.z > 0) & (wo.z > 0), self._value(si, wo), 0.0)
+
+        def pdf(self, ctx, si, wo, active=True):
+            return dr.select(active, self.sampler.pdf(wo, si.wi), 0.0)
+
+        def eval_pdf(self, ctx, si, wo, active=True):
+            return self.eval(ctx, si, wo, active), self.pdf(ctx, si, wo, active)
+
+        def sample(self, ctx, si, sample1, sample2, active=True):
+            use_lobe = sample1 < self.sampler.p_lobe
+            h = self.sampler.sample_half(mi, sample2)
+            reflected = mi.reflect(si.wi, h)
+            cosine = mi.warp.square_to_cosine_hemisphere(sample2)
+            bs = dr.zeros(mi.BSDFSample3f)
+            bs.wo = dr.select(use_lobe, reflected, cosine)
+            bs.pdf = self.sampler.pdf(bs.wo, si.wi)
+            bs.eta = 1.0
+            bs.sampled_type = dr.select(use_lobe, mi.UInt32(+mi.BSDFFlags.GlossyReflection),
+                                        mi.UInt32(+mi.BSDFFlags.DiffuseReflection))
+            bs.sampled_component = dr.select(use_lobe, mi.UInt32(1), mi.UInt32(0))
+            ok = active & (si.wi.z > 0) & (bs.wo.z > 0) & (bs.pdf > 0)
+            weight = self._value(si, bs.wo) / dr.select(ok, bs.pdf, 1.0)
+            return bs, dr.select(ok, weight, 0.0)
+
+        def to_string(self) -> str:
+            return f"BrdfxBSDF[name={self.name!r}, kind={self.artifact.kind}, backend={self.backend}]"
+
+    return BrdfxBSDF
