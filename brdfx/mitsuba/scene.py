@@ -1,0 +1,156 @@
+"""Mitsuba scenes for a brdfx material, rendered to a tone-mapped PNG/JPEG and a linear EXR.
+
+* ``preview``: the material on a sphere resting on a grey checkerboard plane, under Mitsuba's
+  ``sunsky`` emitter (Hosek-Wilkie sky and sun, made in code; nothing is read from disk), seen by a
+  perspective camera, path traced (``path``, 6 bounces).
+* ``sphere``: a unit sphere seen orthographically under a uniform white environment (``constant``,
+  radiance 1): every pixel shows the directional albedo a(wo) = int f (n.wi) dwi at its n.wo, so the
+  image is an exact check of evaluation plus sampling against a numpy integral.
+
+Exposure: the preview is exposed so that a white Lambertian under the same sky (its radiance E/pi,
+rendered once per variant) maps to :data:`WHITE_LEVEL`; the sphere scene has exposure 1. Tone mapping
+is the ACES filmic fit of Narkowicz (2015) per channel, then IEC 61966-2-1 sRGB encoding. The EXR
+holds the linear radiance before exposure.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from brdfx.errors import BrdfxError
+from brdfx.fileio import atomic_write_bytes
+
+SCENES = ("preview", "sphere")
+IMAGE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG"}
+WHITE_LEVEL = 0.9
+"""Exposed radiance of a white Lambertian in the preview (before the filmic curve)."""
+SUN_DIRECTION = (-0.6, 0.55, 0.6)
+"""Toward the sun (world, y up): behind the camera on its left, 33° above the horizon."""
+PREVIEW_DEPTH = 6
+
+
+def bsdf_dict(artifact_path: str | os.PathLike, backend: str | None = None) -> dict:
+    """The ``brdfx`` BSDF of an artifact folder as a ``mi.load_dict`` entry."""
+    d = {"type": "brdfx", "filename": str(artifact_path)}
+    if backend:
+        d["backend"] = backend
+    return d
+
+
+def sphere_scene(bsdf: dict, size: int, *, film: dict | None = None) -> dict:
+    """An orthographic view of a unit sphere under a uniform environment of radiance 1 (see module doc)."""
+    import mitsuba as mi
+
+    return {
+        "type": "scene",
+        "integrator": {"type": "path", "max_depth": 2},
+        "sensor": {"type": "orthographic",
+                   "to_world": mi.ScalarTransform4f().look_at(origin=[0, 0, 5], target=[0, 0, 0], up=[0, 1, 0]),
+                   "film": film or {"type": "hdrfilm", "width": size, "height": size, "pixel_format": "rgb",
+                                    "rfilter": {"type": "box"}}},
+        "emitter": {"type": "constant", "radiance": {"type": "uniform", "value": 1.0}},
+        "shape": {"type": "sphere", "radius": 1.0, "bsdf": bsdf},
+    }
+
+
+def preview_scene(bsdf: dict, size: int) -> dict:
+    """A sphere on a checkerboard plane under a sun and sky, perspective camera (see module doc)."""
+    import mitsuba as mi
+
+    T = mi.ScalarTransform4f
+    return {
+        "type": "scene",
+        "integrator": {"type": "path", "max_depth": PREVIEW_DEPTH},
+        "sensor": {"type": "perspective", "fov": 30.0,
+                   "to_world": T().look_at(origin=[0.0, 2.6, 6.4], target=[0.0, 1.0, 0.0], up=[0, 1, 0]),
+                   "film": {"type": "hdrfilm", "width": size, "height": size, "pixel_format": "rgb",
+                            "rfilter": {"type": "gaussian"}}},
+        "sky": sunsky(mi),
+        "object": {"type": "sphere", "center": [0.0, 1.0, 0.0], "radius": 1.0, "bsdf": bsdf},
+        "floor": {"type": "rectangle", "to_world": T().rotate([1, 0, 0], -90).scale(60.0),
+                  "bsdf": {"type": "diffuse", "reflectance": {
+                      "type": "checkerboard", "color0": 0.18, "color1": 0.42,
+                      "to_uv": T().scale([60.0, 60.0, 1.0])}}},
+    }
+
+
+def sunsky(mi) -> dict:
+    """Mitsuba's sun and sky (its +z up turned to the scene's +y), sun toward :data:`SUN_DIRECTION`."""
+    return {"type": "sunsky", "turbidity": 3.0, "sun_direction": list(SUN_DIRECTION),
+            "to_world": mi.ScalarTransform4f().rotate([1, 0, 0], -90)}
+
+
+def white_level_radiance(mi) -> float:
+    """Mean radiance of a white Lambertian floor under :func:`sunsky` (E/pi), for the exposure."""
+    scene = mi.load_dict({
+        "type": "scene", "integrator": {"type": "direct"},
+        "sensor": {"type": "perspective", "fov": 5.0,
+                   "to_world": mi.ScalarTransform4f().look_at(origin=[0, 3, 0.01], target=[0, 0, 0], up=[0, 0, -1]),
+                   "film": {"type": "hdrfilm", "width": 8, "height": 8, "pixel_format": "rgb"}},
+        "sky": sunsky(mi),
+        "floor": {"type": "rectangle", "to_world": mi.ScalarTransform4f().rotate([1, 0, 0], -90).scale(10.0),
+                  "bsdf": {"type": "diffuse", "reflectance": 1.0}},
+    })
+    image = np.asarray(mi.render(scene, spp=256), dtype=np.float64)
+    return float(image.mean())
+
+
+def render_scene(mi, scene: dict, spp: int, seed: int = 0) -> np.ndarray:
+    """Linear radiance [H, W, C] of a scene dict (float64)."""
+    return np.asarray(mi.render(mi.load_dict(scene), spp=spp, seed=seed), dtype=np.float64)
+
+
+def filmic(x: np.ndarray) -> np.ndarray:
+    """ACES filmic approximation (Narkowicz 2015), [0, inf) -> [0, 1]."""
+    x = np.maximum(x, 0.0)
+    return np.clip(x * (2.51 * x + 0.03) / (x * (2.43 * x + 0.59) + 0.14), 0.0, 1.0)
+
+
+def encode_srgb(linear: np.ndarray) -> np.ndarray:
+    """8-bit IEC 61966-2-1 sRGB of values in [0, 1]."""
+    x = np.clip(linear, 0.0, 1.0)
+    srgb = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1.0 / 2.4) - 0.055)
+    return np.round(srgb * 255.0).astype(np.uint8)
+
+
+def check_image_path(path: str | os.PathLike) -> Path:
+    """``path`` if its suffix names a format brdfx writes (PNG, JPEG); a one-line error otherwise."""
+    path = Path(path)
+    if path.suffix.lower() not in IMAGE_FORMATS:
+        raise BrdfxError(f"{path}: write .png or .jpg (the linear image goes to {path.with_suffix('.exr').name})")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise BrdfxError(f"{path}: the folder {folder} does not exist")
+    return path
+
+
+def encode_image(pixels: np.ndarray, fmt: str) -> bytes:
+    """PNG or JPEG bytes of 8-bit RGB pixels [H, W, 3] (Pillow)."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(pixels), "RGB").save(buf, format=fmt, **({"quality": 92} if fmt == "JPEG" else {}))
+    return buf.getvalue()
+
+
+def exr_bytes(mi, linear: np.ndarray) -> bytes:
+    """A float32 RGB OpenEXR of ``linear`` [H, W, 3] (mi.Bitmap)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "image.exr"
+        mi.Bitmap(np.ascontiguousarray(linear[..., :3], dtype=np.float32)).write(str(path))
+        return path.read_bytes()
+
+
+def write_outputs(mi, linear: np.ndarray, out_path: str | os.PathLike, exposure: float) -> list[Path]:
+    """The tone-mapped image at ``out_path`` and the linear EXR beside it; returns both paths."""
+    path = check_image_path(out_path)
+    pixels = encode_srgb(filmic(linear[..., :3] * exposure))
+    exr = exr_bytes(mi, linear)
+    return [atomic_write_bytes(path, encode_image(pixels, IMAGE_FORMATS[path.suffix.lower()])),
+            atomic_write_bytes(path.with_suffix(".exr"), exr)]
