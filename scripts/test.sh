@@ -17,6 +17,11 @@ if [ ! -x .venv-blender/bin/python ] || ! .venv-blender/bin/python -c "import bp
   python3 -m venv .venv-blender
   .venv-blender/bin/pip install -q --disable-pip-version-check bpy==5.0.1
 fi
+# Mitsuba's LLVM variants need libLLVM >= 16 (Debian 12's 14/15 abort with "Cannot select: fminimum");
+# brdfx.mitsuba finds /usr/lib/*/libLLVM-19.so itself (DRJIT_LIBLLVM_PATH overrides).
+if ! ls /usr/lib/*/libLLVM-19.so* >/dev/null 2>&1; then
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libllvm19 >/dev/null
+fi
 # onnxruntime-node for the Node.js example that replays artifacts in another runtime.
 if [ -f examples/node/package.json ] && [ ! -d examples/node/node_modules ]; then
   (cd examples/node && npm install --no-audit --no-fund --silent)

@@ -180,3 +180,32 @@ def test_an_inplane_model_is_refused_with_what_to_do(mlp_artifact, capsys, tmp_p
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and "brdfx measure" in err and "--spectral" in err
     assert not list(tmp_path.iterdir())
+
+
+def test_compare_merl_writes_the_labelled_figure(tmp_path, capsys):
+    out = tmp_path / "nylon.png"
+    assert main(["render", "--compare", "merl/nylon", "-o", str(out), "--size", "32", "--spp", "4"]) == 0
+    from PIL import Image
+
+    image = Image.open(out)
+    assert image.format == "PNG" and image.size[0] > 3 * image.size[1] / 1.5
+    # the labels are drawn by matplotlib; the Eq. 5 errors are those of fit_metrics on the DS1 samples
+    from brdfx.mitsuba.compare import panels
+
+    entries, spectral = panels("merl/nylon")
+    assert [e[0] for e in entries] == ["reference (Neural-BRDF)", "DS1 fit", "Löw et al. 2012"] and not spectral
+    assert entries[0][2] is None and 0 < entries[1][2] < entries[2][2]
+
+
+def test_render_writes_a_real_jpeg_and_a_linear_exr(artifacts, tmp_path, capsys):
+    out = tmp_path / "x.jpg"
+    assert main(["render", str(artifacts["rgb"]), "-o", str(out), "--size", "32", "--spp", "4",
+                 "--scene", "sphere"]) == 0
+    assert out.read_bytes()[:3] == b"\xff\xd8\xff"
+    import OpenImageIO as oiio
+
+    exr = oiio.ImageBuf(str(out.with_suffix(".exr")))
+    assert exr.spec().format == oiio.FLOAT and exr.spec().nchannels == 3
+    assert main(["render", str(artifacts["rgb"]), "-o", str(tmp_path / "x.tiff")]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+    assert not (tmp_path / "x.tiff").exists()

@@ -24,7 +24,7 @@ COMMANDS: dict[str, str] = {
     "validate": "validate artifacts (schema, ONNX checks, hash, reference replay)",
     "eval": "evaluate an artifact at given directions or angles",
     "migrate": "migrate an artifact written by an older schema version",
-    "render": "render a sphere shaded by a material or artifact to PNG",
+    "render": "render a material or artifact with Mitsuba 3 (or the quick sphere) to PNG/JPEG + EXR",
     "info": "show an artifact's or measurement's provenance and summary",
     "acquire": "take a measurement run with a USB instrument",
     "devices": "list the instruments found on USB",

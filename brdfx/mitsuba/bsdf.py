@@ -1,6 +1,7 @@
 """The ``brdfx`` Mitsuba 3 BSDF: an artifact evaluated natively in Dr.Jit or through onnxruntime.
 
     {"type": "brdfx", "filename": "gold.brdfx", "backend": "native" | "onnx"}
+    {"type": "brdfx", "merl": "nylon"}      the Neural-BRDF reference of a built-in MERL material (RGB variants)
 
 The artifact is opened through every check of ``brdfx validate``
 (:func:`brdfx.validate.validated_artifact`). Only the direction signature can be rendered; an in-plane
@@ -79,15 +80,18 @@ def make_plugin():
 
         def __init__(self, props):
             mi.BSDF.__init__(self, props)
+            self.m_flags = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
+            self.m_components = [mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide,
+                                 mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide]
+            if "merl" in props:
+                self._init_nbrdf(props["merl"])
+                return
             if "filename" not in props:
                 raise BrdfxError("the brdfx BSDF needs a 'filename' (an artifact folder <name>.brdfx)")
             requested = props.get("backend", "")
             artifact, self.backend = open_artifact(props["filename"], requested or None)
             self.artifact = artifact
             self.name = artifact.name
-            self.m_flags = mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide
-            self.m_components = [mi.BSDFFlags.DiffuseReflection | mi.BSDFFlags.FrontSide,
-                                 mi.BSDFFlags.GlossyReflection | mi.BSDFFlags.FrontSide]
             spectral_artifact = artifact.kind == "spectral-abc" or artifact.wavelength_range_nm is not None
             if self.backend == "onnx":
                 self._init_onnx(spectral_artifact)
@@ -216,9 +220,26 @@ def make_plugin():
                 f = self.model.evaluate_directions(light, view)
             return mi.Color3f([mi.Float(np.ascontiguousarray(f[:, c])) for c in range(3)])
 
+        # -- Neural-BRDF reference --------------------------------------------------------------
+        def _init_nbrdf(self, name: str) -> None:
+            from brdfx.mitsuba.nbrdf import network
+            from brdfx.published import loew2012_parameters
+
+            if mi.is_spectral:
+                raise BrdfxError(f"merl/{name}: the Neural-BRDF reference is RGB; use an RGB variant")
+            self.layers = network(name)
+            self.name, self.backend, self.mode, self.convention = f"merl/{name}", "nbrdf", "nbrdf", "loew2012"
+            p = loew2012_parameters(name)  # its published ABC fit is a good importance function
+            self.sampler = LobeSampler(p.B, p.C, p.eta, float(p.kd.mean()), float(p.A.mean()), p.convention)
+
+        def _f_nbrdf(self, si, wo):
+            from brdfx.mitsuba.nbrdf import evaluate
+
+            return mi.Color3f(evaluate(self.layers, wo, si.wi))
+
         # -- the BSDF interface ----------------------------------------------------------------
         def _value(self, si, wo):
-            f = self._f_onnx(si, wo) if self.backend == "onnx" else self._f_native(si, wo)
+            f = {"onnx": self._f_onnx, "nbrdf": self._f_nbrdf}.get(self.backend, self._f_native)(si, wo)
             return f * dr.maximum(wo.z, 0.0)
 
         def eval(self, ctx, si, wo, active=True):
@@ -247,6 +268,6 @@ def make_plugin():
             return bs, dr.select(ok, weight, 0.0)
 
         def to_string(self) -> str:
-            return f"BrdfxBSDF[name={self.name!r}, kind={self.artifact.kind}, backend={self.backend}]"
+            return f"BrdfxBSDF[name={self.name!r}, backend={self.backend}]"
 
     return BrdfxBSDF

@@ -66,15 +66,15 @@ def preview_scene(bsdf: dict, size: int) -> dict:
         "type": "scene",
         "integrator": {"type": "path", "max_depth": PREVIEW_DEPTH},
         "sensor": {"type": "perspective", "fov": 30.0,
-                   "to_world": T().look_at(origin=[0.0, 2.6, 6.4], target=[0.0, 1.0, 0.0], up=[0, 1, 0]),
+                   "to_world": T().look_at(origin=[0.0, 2.6, 6.4], target=[0.0, 1.25, 0.0], up=[0, 1, 0]),
                    "film": {"type": "hdrfilm", "width": size, "height": size, "pixel_format": "rgb",
                             "rfilter": {"type": "gaussian"}}},
         "sky": sunsky(mi),
         "object": {"type": "sphere", "center": [0.0, 1.0, 0.0], "radius": 1.0, "bsdf": bsdf},
-        "floor": {"type": "rectangle", "to_world": T().rotate([1, 0, 0], -90).scale(60.0),
+        "floor": {"type": "rectangle", "to_world": T().rotate([1, 0, 0], -90).scale(1000.0),
                   "bsdf": {"type": "diffuse", "reflectance": {
                       "type": "checkerboard", "color0": 0.18, "color1": 0.42,
-                      "to_uv": T().scale([60.0, 60.0, 1.0])}}},
+                      "to_uv": T().scale([1000.0, 1000.0, 1.0])}}},
     }
 
 
@@ -154,3 +154,63 @@ def write_outputs(mi, linear: np.ndarray, out_path: str | os.PathLike, exposure:
     exr = exr_bytes(mi, linear)
     return [atomic_write_bytes(path, encode_image(pixels, IMAGE_FORMATS[path.suffix.lower()])),
             atomic_write_bytes(path.with_suffix(".exr"), exr)]
+
+
+def source_artifact(source: str, spectral: bool | None = None):
+    """The artifact of ``source``: an artifact folder as it is, or the (cached) ABC fit of a material name or
+    measurement file, spectral when ``spectral`` (None: when the material has spectral data)."""
+    from brdfx.catalogue import SIMULATED
+    from brdfx.export_cache import material_artifact, names_an_artifact
+
+    if names_an_artifact(source):
+        from brdfx.mitsuba.bsdf import open_artifact
+
+        return open_artifact(source)[0]
+    if spectral is None:
+        spectral = source in SIMULATED
+    return material_artifact(source, spectral=spectral)
+
+
+def pick_variant(mi, spectral: bool, variant: str | None = None) -> str:
+    """``variant``, else llvm_ad_spectral / llvm_ad_rgb (scalar_* where Dr.Jit has no LLVM backend)."""
+    if variant:
+        return variant
+    import drjit as dr
+
+    jit = "llvm_ad" if dr.has_backend(dr.JitBackend.LLVM) else "scalar"
+    return f"{jit}_{'spectral' if spectral else 'rgb'}"
+
+
+def exposure(mi, scene: str) -> float:
+    return WHITE_LEVEL / white_level_radiance(mi) if scene == "preview" else 1.0
+
+
+def build_scene(scene: str, bsdf: dict, size: int) -> dict:
+    return preview_scene(bsdf, size) if scene == "preview" else sphere_scene(bsdf, size)
+
+
+def check_options(spp: int, size: int, scene: str = "preview") -> None:
+    if scene not in SCENES:
+        raise BrdfxError(f"--scene {scene}: choose {' or '.join(SCENES)}")
+    if not 1 <= spp <= 65536:
+        raise BrdfxError(f"--spp {spp}: choose 1..65536 samples per pixel")
+    if not 16 <= size <= 4096:
+        raise BrdfxError(f"--size {size}: choose 16..4096 pixels")
+
+
+def render(source: str, out_path: str | os.PathLike, *, spp: int = 64, size: int = 256, variant: str | None = None,
+           scene: str = "preview", backend: str | None = None) -> list[Path]:
+    """Render ``source`` (material name, measurement file or artifact folder) in a Mitsuba scene; returns the
+    image and EXR written. The variant defaults to spectral for spectral artifacts."""
+    from brdfx.mitsuba import import_mitsuba, set_variant
+    from brdfx.mitsuba.bsdf import open_artifact
+
+    check_options(spp, size, scene)
+    check_image_path(out_path)
+    spectral = None if variant is None else "spectral" in variant
+    artifact = source_artifact(source, spectral)
+    open_artifact(artifact.path, backend)  # refuses what the plugin cannot evaluate, before Mitsuba starts
+    spectral_artifact = artifact.wavelength_range_nm is not None
+    mi = set_variant(pick_variant(import_mitsuba(), spectral_artifact, variant))
+    linear = render_scene(mi, build_scene(scene, bsdf_dict(artifact.path, backend), size), spp)
+    return write_outputs(mi, linear, out_path, exposure(mi, scene))

@@ -1,0 +1,91 @@
+"""``brdfx render --compare``: the paper's side-by-side renders, each panel labelled with its Eq. 5 error.
+
+* A material with data (``gold``, a measurement file, ...): its DS1-DS4 fits (Figs. 12 and 17).
+* ``merl/<name>``: the reference (the material's Neural-BRDF network, :mod:`brdfx.mitsuba.nbrdf`) beside
+  the DS1 fit and Löw et al.'s published fit ``loew2012/<name>`` (Fig. 5).
+
+Every fit is evaluated on all of the material's samples (glossy Eq. 5 relative RMSE, as
+:func:`brdfx.fitting.fit_metrics` and the ablation study report it). Panels share one scene, variant
+(spectral for spectral materials), spp and exposure; the figure is one PNG (matplotlib, Agg).
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from pathlib import Path
+
+import numpy as np
+
+from brdfx.errors import BrdfxError
+from brdfx.fileio import atomic_write_bytes
+
+PLANS = ("DS1", "DS2", "DS3", "DS4")
+
+
+def panels(material: str) -> tuple[list[tuple[str, dict, float | None]], bool]:
+    """([(label, bsdf dict, Eq. 5 error or None)], spectral) for ``material``."""
+    from brdfx.catalogue import load_measurement
+    from brdfx.export_cache import material_artifact
+    from brdfx.fitting import fit_metrics
+    from brdfx.mitsuba.scene import bsdf_dict
+
+    measurement = load_measurement(material)
+    spectral = measurement.is_spectral
+    data = measurement if spectral else measurement.to_rgb()
+
+    def fitted(label: str, artifact) -> tuple[str, dict, float | None]:
+        return label, bsdf_dict(artifact.path), fit_metrics(artifact.abc_parameters(), data).get("glossy_rrmse")
+
+    if material.startswith("merl/"):
+        name = material.split("/", 1)[1]
+        out = [("reference (Neural-BRDF)", {"type": "brdfx", "merl": name}, None),
+               fitted("DS1 fit", material_artifact(material, plan="DS1")),
+               fitted("Löw et al. 2012", material_artifact(f"loew2012/{name}"))]
+        return out, False
+    return [fitted(f"{p} fit", material_artifact(material, spectral=spectral, plan=p)) for p in PLANS], spectral
+
+
+def figure(images: list[np.ndarray], labels: list[str], errors: list[float | None], title: str) -> bytes:
+    """PNG bytes of the panels in one row with their labels and Eq. 5 errors."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(images), figsize=(2.6 * len(images), 3.0), facecolor="white")
+    for ax, image, label, err in zip(np.atleast_1d(axes), images, labels, errors):
+        ax.imshow(image)
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("reference data" if err is None else f"Eq. 5 glossy rel. RMSE {err:.3f}", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def compare(material: str, out_path: str | os.PathLike, *, spp: int = 64, size: int = 256,
+            variant: str | None = None, scene: str = "preview") -> Path:
+    """Render ``material``'s comparison figure (see module doc) to ``out_path`` (PNG)."""
+    from brdfx.mitsuba import import_mitsuba, set_variant
+    from brdfx.mitsuba.scene import build_scene, check_options, encode_srgb, exposure, filmic, pick_variant, \
+        render_scene
+
+    check_options(spp, size, scene)
+    path = Path(out_path)
+    if path.suffix.lower() != ".png":
+        raise BrdfxError(f"{path}: --compare writes a .png figure")
+    if not (path.parent if str(path.parent) else Path(".")).is_dir():
+        raise BrdfxError(f"{path}: the folder {path.parent} does not exist")
+    entries, spectral = panels(material)
+    mi = set_variant(pick_variant(import_mitsuba(), spectral, variant))
+    scale = exposure(mi, scene)
+    images = [encode_srgb(filmic(render_scene(mi, build_scene(scene, bsdf, size), spp)[..., :3] * scale))
+              for _, bsdf, _ in entries]
+    what = "Fig. 5: reference, DS1 fit, published fit" if material.startswith("merl/") else "Figs. 12/17: DS1-DS4 fits"
+    return atomic_write_bytes(path, figure(images, [e[0] for e in entries], [e[2] for e in entries],
+                                           f"{material} — {what} ({mi.variant()}, {spp} spp)"))
