@@ -4,15 +4,14 @@ integral, and `brdfx render` on Mitsuba (figures, formats, refusals)."""
 import numpy as np
 import pytest
 
-from brdfx import mlp
-from brdfx.abc_model import ABCParameters, evaluate, evaluate_inplane
-from brdfx.artifact import write_abc_artifact, write_artifact
-from brdfx.cli import main
-from brdfx.colorimetry import spectral_to_linear_srgb, spectral_to_xyz
-from brdfx.measurement import Measurement, spectral_channel_names
-from brdfx.plans import get_plan
-
 import brdfx.mitsuba as bm
+from brdfx.artifact.document import write_abc_artifact, write_artifact
+from brdfx.cli.main import main
+from brdfx.fitting import mlp
+from brdfx.measurement.core import Measurement, spectral_channel_names
+from brdfx.model.abc import ABCParameters, evaluate, evaluate_inplane
+from brdfx.model.colour import spectral_to_linear_srgb, spectral_to_xyz
+from brdfx.model.plans import get_plan
 
 LAM = np.arange(400.0, 701.0, 10.0)
 SIZE, SPP, DISK = 48, 256, 0.9
@@ -103,8 +102,8 @@ def test_lobe_quadrature_is_exact_for_a_known_integral():
 def test_rgb_sphere_matches_the_numpy_albedo_integral(artifacts, backend):
     from brdfx.mitsuba.scene import bsdf_dict, render_scene, sphere_scene
 
-    mi = bm.set_variant("llvm_ad_rgb")
-    image = render_scene(mi, sphere_scene(bsdf_dict(artifacts["rgb"], backend), SIZE), SPP)
+    bm.set_variant("llvm_ad_rgb")
+    image = render_scene(sphere_scene(bsdf_dict(artifacts["rgb"], backend), SIZE), SPP)
     got, want = disk_mean(image), disk_reference(RGB)
     assert np.allclose(got, want, rtol=0.02), (got, want)
 
@@ -127,8 +126,8 @@ def test_spectral_sphere_matches_the_numpy_albedo_integral(artifacts, backend):
     per-band albedo, both converted XYZ -> linear sRGB by the same matrix."""
     from brdfx.mitsuba.scene import bsdf_dict, render_scene, sphere_scene
 
-    mi = bm.set_variant("llvm_ad_spectral")
-    image = render_scene(mi, sphere_scene(bsdf_dict(artifacts["spectral"], backend), SIZE, film=xyz_film(LAM)), SPP)
+    bm.set_variant("llvm_ad_spectral")
+    image = render_scene(sphere_scene(bsdf_dict(artifacts["spectral"], backend), SIZE, film=xyz_film(LAM)), SPP)
     eye = np.eye(len(LAM))
     M = np.linalg.lstsq(spectral_to_xyz(eye, LAM), spectral_to_linear_srgb(eye, LAM), rcond=None)[0]
     got = disk_mean(image) @ M
@@ -202,10 +201,11 @@ def test_render_writes_a_real_jpeg_and_a_linear_exr(artifacts, tmp_path, capsys)
     assert main(["render", str(artifacts["rgb"]), "-o", str(out), "--size", "32", "--spp", "4",
                  "--scene", "sphere"]) == 0
     assert out.read_bytes()[:3] == b"\xff\xd8\xff"
-    import OpenImageIO as oiio
+    import mitsuba as mi
 
-    exr = oiio.ImageBuf(str(out.with_suffix(".exr")))
-    assert exr.spec().format == oiio.FLOAT and exr.spec().nchannels == 3
+    exr = mi.Bitmap(str(out.with_suffix(".exr")))
+    assert exr.component_format() == mi.Struct.Type.Float32 and exr.channel_count() == 3
+    assert np.asarray(exr).max() > 0.05  # linear radiance, not the tone-mapped image
     assert main(["render", str(artifacts["rgb"]), "-o", str(tmp_path / "x.tiff")]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
     assert not (tmp_path / "x.tiff").exists()

@@ -7,8 +7,8 @@ wavefront (``"backend": "onnx"``, any direction-signature artifact). :mod:`brdfx
 preview scenes of ``brdfx render``, :mod:`brdfx.mitsuba.compare` the paper's side-by-side figures.
 
 Mitsuba's LLVM variants need a newer libLLVM than Debian 12's 14/15 (they abort with "Cannot select:
-fminimum"): :func:`import_mitsuba` points ``DRJIT_LIBLLVM_PATH`` at the newest ``libLLVM-1[6-9]`` it finds
-before Mitsuba is first imported, unless the user has set the variable.
+fminimum"): importing this package points ``DRJIT_LIBLLVM_PATH`` at the newest ``libLLVM-16`` or later it
+finds (:func:`find_libllvm`), before any submodule imports Dr.Jit, unless the user has set the variable.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import glob
 import os
 import re
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 
 LLVM_SEARCH = ("/usr/lib/x86_64-linux-gnu/libLLVM-*.so*", "/usr/lib/aarch64-linux-gnu/libLLVM-*.so*",
                "/usr/lib/llvm-*/lib/libLLVM*.so*", "/usr/lib64/libLLVM*.so*")
@@ -37,16 +37,16 @@ def find_libllvm() -> str | None:
     return best[1] if best else None
 
 
+if "DRJIT_LIBLLVM_PATH" not in os.environ and find_libllvm():
+    os.environ["DRJIT_LIBLLVM_PATH"] = find_libllvm()
+
+
 def import_mitsuba():
-    """``mitsuba``, imported after ``DRJIT_LIBLLVM_PATH`` is set (user's value kept); one-line error if absent."""
-    if "DRJIT_LIBLLVM_PATH" not in os.environ:
-        lib = find_libllvm()
-        if lib:
-            os.environ["DRJIT_LIBLLVM_PATH"] = lib
+    """``mitsuba`` (with ``DRJIT_LIBLLVM_PATH`` set above); a one-line error if it is not installed."""
     try:
         import mitsuba
     except ImportError:
-        raise BrdfxError("Mitsuba 3 is not installed (pip install 'brdfx[render]'), or use --renderer quick") from None
+        raise InputError("Mitsuba 3 is not installed (pip install 'brdfx[render]'), or use --renderer quick") from None
     return mitsuba
 
 
@@ -55,7 +55,7 @@ def set_variant(variant: str | None = None):
     mi = import_mitsuba()
     wanted = variant or mi.variant() or DEFAULT_VARIANT
     if wanted not in mi.variants():
-        raise BrdfxError(f"Mitsuba variant {wanted!r} is not available (choose from {', '.join(mi.variants())})")
+        raise InputError(f"Mitsuba variant {wanted!r} is not available (choose from {', '.join(mi.variants())})")
     if mi.variant() != wanted:
         mi.set_variant(wanted)
     register()

@@ -1,6 +1,6 @@
 """The ABC model (Eq. 3 with Eqs. 8-10) in Dr.Jit, and importance sampling of its lobe.
 
-Evaluation follows :func:`brdfx.abc_model.evaluate` term by term (both conventions, k = 1 or 1/pi on the
+Evaluation follows :func:`brdfx.model.abc.evaluate` term by term (both conventions, k = 1 or 1/pi on the
 specular term; F the Cook-Torrance Fresnel with the square root in g; G Eq. 9; S(sqrt(1 - n.h)) with
 x^2 = 1 - n.h formed without cancellation, so lobes with B ~ 1e6 stay exact in float32).
 
@@ -22,7 +22,7 @@ import math
 
 import drjit as dr
 
-from brdfx.abc_model import CONVENTIONS
+from brdfx.model.abc import CONVENTIONS
 
 MIN_MIX = 0.02
 """Each strategy keeps at least this share, so a mis-estimated albedo never starves the other part."""
@@ -42,7 +42,7 @@ def expm1(z):
 
 def half_vector_terms(wi, wo):
     """(n.h, 1 - n.h, wo.h) for h = normalize(wi + wo), 1 - n.h without cancellation
-    (as :func:`brdfx.geometry.half_vector_terms`)."""
+    (as :func:`brdfx.model.geometry.half_vector_terms`)."""
     H = wi + wo
     hxy2 = dr.fma(H.x, H.x, H.y * H.y)
     norm = dr.sqrt(hxy2 + H.z * H.z)

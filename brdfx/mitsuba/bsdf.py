@@ -4,7 +4,7 @@
     {"type": "brdfx", "merl": "nylon"}      the Neural-BRDF reference of a built-in MERL material (RGB variants)
 
 The artifact is opened through every check of ``brdfx validate``
-(:func:`brdfx.validate.validated_artifact`). Only the direction signature can be rendered; an in-plane
+(:func:`brdfx.artifact.validate.validated_artifact`). Only the direction signature can be rendered; an in-plane
 model gets one error saying how to make a direction model from it.
 
 * ``native`` (default for ``abc`` and ``spectral-abc``): Eq. 3 in Dr.Jit (:mod:`brdfx.mitsuba.abc`), so it
@@ -14,7 +14,7 @@ model gets one error saying how to make a direction model from it.
   sets when it is loaded (arrays become numpy at every call).
 
 Colour. In RGB variants an RGB artifact is used as it is and a spectral one by its Eq. 2 linear sRGB
-(CIE A, :func:`brdfx.export_cache.srgb_matrix`; f is linear in kd and A, so converting kd and A converts
+(CIE A, :func:`brdfx.pipeline.srgb_matrix`; f is linear in kd and A, so converting kd and A converts
 f). In spectral variants a spectral artifact's kd(λ), A(λ) are interpolated linearly at the sampled
 wavelengths (clamped to its range, as its graph does), and an RGB artifact is upsampled with Mitsuba's
 sRGB model (``srgb_model_fetch``/``srgb_model_eval``, Jakob & Hanika 2019). That model maps [0, 1]
@@ -27,38 +27,45 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import drjit as dr
+import mitsuba as mi
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.artifact.document import Artifact
+from brdfx.artifact.runtime import Model
+from brdfx.artifact.validate import artifact_root, validated_artifact
+from brdfx.errors import BrdfxError, InputError
+from brdfx.materials.loew2012 import loew2012_parameters
+from brdfx.mitsuba import nbrdf
+from brdfx.mitsuba.abc import LobeSampler, lobe
+from brdfx.pipeline import srgb_matrix
 
 BACKENDS = ("native", "onnx")
 NATIVE_KINDS = ("abc", "spectral-abc")
 
 
-def open_artifact(filename: str | Path, backend: str | None = None):
+def open_artifact(filename: str | Path, backend: str | None = None) -> tuple[Artifact, str]:
     """(artifact, backend): the artifact after ``brdfx validate``'s checks, and the backend that will evaluate it."""
-    from brdfx.validate import artifact_root, validated_artifact
-
     path = artifact_root(filename)
     try:
         artifact = validated_artifact(path)
     except BrdfxError as exc:
-        raise BrdfxError(str(exc)) from None
+        raise InputError(str(exc)) from None
     if artifact.signature != "direction":
-        raise BrdfxError(
+        raise InputError(
             f"{path}: a {artifact.kind} artifact with the {artifact.signature} signature takes in-plane angles "
             f"only, which a renderer cannot evaluate; make a direction model from it: 'brdfx measure {path} "
             f"-o m.meas' then 'brdfx fit m.meas --spectral -o fit' (a spectral ABC artifact)")
     backend = backend or ("native" if artifact.kind in NATIVE_KINDS else "onnx")
     if backend not in BACKENDS:
-        raise BrdfxError(f"backend {backend!r}: choose {' or '.join(BACKENDS)}")
+        raise InputError(f"backend {backend!r}: choose {' or '.join(BACKENDS)}")
     if backend == "native" and artifact.kind not in NATIVE_KINDS:
-        raise BrdfxError(f"{path}: the native backend evaluates ABC artifacts; use backend 'onnx' for a "
+        raise InputError(f"{path}: the native backend evaluates ABC artifacts; use backend 'onnx' for a "
                          f"{artifact.kind} artifact")
     return artifact, backend
 
 
-def upsampling(mi, rgb) -> tuple[object, float]:
+def upsampling(rgb) -> tuple[object, float]:
     """(sRGB-model coefficients, scale) of a possibly unbounded linear sRGB colour (see module doc)."""
     rgb = np.maximum(np.asarray(rgb, dtype=np.float64), 0.0)
     scale = 2.0 * float(rgb.max())
@@ -68,11 +75,6 @@ def upsampling(mi, rgb) -> tuple[object, float]:
 
 def make_plugin():
     """The plugin constructor for Mitsuba's current variant (``mi.register_bsdf("brdfx", ...)``)."""
-    import drjit as dr
-    import mitsuba as mi
-
-    from brdfx.mitsuba.abc import LobeSampler, lobe
-
     Knots = mi.Float if dr.is_jit_v(mi.Float) else dr.scalar.ArrayXf
 
     class BrdfxBSDF(mi.BSDF):
@@ -87,7 +89,7 @@ def make_plugin():
                 self._init_nbrdf(props["merl"])
                 return
             if "filename" not in props:
-                raise BrdfxError("the brdfx BSDF needs a 'filename' (an artifact folder <name>.brdfx)")
+                raise InputError("the brdfx BSDF needs a 'filename' (an artifact folder <name>.brdfx)")
             requested = props.get("backend", "")
             artifact, self.backend = open_artifact(props["filename"], requested or None)
             self.artifact = artifact
@@ -104,8 +106,6 @@ def make_plugin():
             self.B, self.C, self.eta = (mi.Float(float(v)) for v in (params.B, params.C, params.eta))
             kd, A = params.kd, params.A
             if params.wavelengths_nm is not None and not mi.is_spectral:
-                from brdfx.export_cache import srgb_matrix
-
                 M = srgb_matrix(params.wavelengths_nm)
                 kd, A = kd @ M, A @ M
             if params.wavelengths_nm is not None and mi.is_spectral:
@@ -124,10 +124,10 @@ def make_plugin():
             kd, A = self._host(self.kd), self._host(self.A)
             B, C, eta = (float(self._host(v)[0]) for v in (self.B, self.C, self.eta))
             if B <= 0 or C <= 0:
-                raise BrdfxError(f"{self.name}: B and C must be positive (B={B:g}, C={C:g})")
+                raise InputError(f"{self.name}: B and C must be positive (B={B:g}, C={C:g})")
             self.sampler = LobeSampler(B, C, eta, float(kd.mean()), float(A.mean()), self.convention)
             if self.mode == "upsampled":
-                self.kd_model, self.A_model = upsampling(mi, kd), upsampling(mi, A)
+                self.kd_model, self.A_model = upsampling(kd), upsampling(A)
 
         def traverse(self, callback) -> None:
             if self.backend != "native":
@@ -173,13 +173,11 @@ def make_plugin():
 
         # -- onnx ------------------------------------------------------------------------------
         def _init_onnx(self, spectral_artifact: bool) -> None:
-            from brdfx.runtime import Model
-
             if mi.is_spectral and not spectral_artifact:
-                raise BrdfxError(f"{self.artifact.path}: the onnx backend renders an RGB artifact in an RGB variant "
+                raise InputError(f"{self.artifact.path}: the onnx backend renders an RGB artifact in an RGB variant "
                                  f"only (use variant {mi.variant().replace('spectral', 'rgb')}, or backend 'native')")
             if not dr.is_jit_v(mi.Float):
-                raise BrdfxError("the onnx backend needs a JIT variant (llvm_ad_rgb, llvm_ad_spectral, cuda_*)")
+                raise InputError("the onnx backend needs a JIT variant (llvm_ad_rgb, llvm_ad_spectral, cuda_*)")
             dr.set_flag(dr.JitFlag.SymbolicLoops, False)
             dr.set_flag(dr.JitFlag.SymbolicCalls, False)
             self.model = Model(self.artifact)
@@ -188,10 +186,7 @@ def make_plugin():
             span = self.artifact.wavelength_range_nm
             self.span = span
             if span is not None and not mi.is_spectral:
-                from brdfx.converters.exr import model_wavelengths
-                from brdfx.export_cache import srgb_matrix
-
-                self.bands = model_wavelengths(self.artifact)
+                self.bands = self.artifact.band_wavelengths_nm
                 self.to_rgb = srgb_matrix(self.bands)
             # sampling: the ABC parameters when the artifact has them, else a broad lobe and cosine
             if self.artifact.kind in NATIVE_KINDS:
@@ -222,20 +217,15 @@ def make_plugin():
 
         # -- Neural-BRDF reference --------------------------------------------------------------
         def _init_nbrdf(self, name: str) -> None:
-            from brdfx.mitsuba.nbrdf import network
-            from brdfx.published import loew2012_parameters
-
             if mi.is_spectral:
-                raise BrdfxError(f"merl/{name}: the Neural-BRDF reference is RGB; use an RGB variant")
-            self.layers = network(name)
+                raise InputError(f"merl/{name}: the Neural-BRDF reference is RGB; use an RGB variant")
+            self.layers = nbrdf.network(name)
             self.name, self.backend, self.mode, self.convention = f"merl/{name}", "nbrdf", "nbrdf", "loew2012"
             p = loew2012_parameters(name)  # its published ABC fit is a good importance function
             self.sampler = LobeSampler(p.B, p.C, p.eta, float(p.kd.mean()), float(p.A.mean()), p.convention)
 
         def _f_nbrdf(self, si, wo):
-            from brdfx.mitsuba.nbrdf import evaluate
-
-            return mi.Color3f(evaluate(self.layers, wo, si.wi))
+            return mi.Color3f(nbrdf.evaluate(self.layers, wo, si.wi))
 
         # -- the BSDF interface ----------------------------------------------------------------
         def _value(self, si, wo):

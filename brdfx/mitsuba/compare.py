@@ -5,7 +5,7 @@
   the DS1 fit and Löw et al.'s published fit ``loew2012/<name>`` (Fig. 5).
 
 Every fit is evaluated on all of the material's samples (glossy Eq. 5 relative RMSE, as
-:func:`brdfx.fitting.fit_metrics` and the ablation study report it). Panels share one scene, variant
+:func:`brdfx.fitting.abc.fit_metrics` and the ablation study report it). Panels share one scene, variant
 (spectral for spectral materials), spp and exposure; the figure is one PNG (matplotlib, Agg).
 """
 
@@ -15,21 +15,23 @@ import io
 import os
 from pathlib import Path
 
+import mitsuba as mi
 import numpy as np
 
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_bytes
+from brdfx.fitting.abc import fit_metrics
+from brdfx.materials import load as load_measurement
+from brdfx.mitsuba import set_variant
+from brdfx.mitsuba.scene import bsdf_dict, build_scene, check_options, encode_srgb, exposure, filmic, pick_variant, \
+    render_scene
+from brdfx.pipeline import material_artifact
 
 PLANS = ("DS1", "DS2", "DS3", "DS4")
 
 
 def panels(material: str) -> tuple[list[tuple[str, dict, float | None]], bool]:
     """([(label, bsdf dict, Eq. 5 error or None)], spectral) for ``material``."""
-    from brdfx.catalogue import load_measurement
-    from brdfx.export_cache import material_artifact
-    from brdfx.fitting import fit_metrics
-    from brdfx.mitsuba.scene import bsdf_dict
-
     measurement = load_measurement(material)
     spectral = measurement.is_spectral
     data = measurement if spectral else measurement.to_rgb()
@@ -71,20 +73,16 @@ def figure(images: list[np.ndarray], labels: list[str], errors: list[float | Non
 def compare(material: str, out_path: str | os.PathLike, *, spp: int = 64, size: int = 256,
             variant: str | None = None, scene: str = "preview") -> Path:
     """Render ``material``'s comparison figure (see module doc) to ``out_path`` (PNG)."""
-    from brdfx.mitsuba import import_mitsuba, set_variant
-    from brdfx.mitsuba.scene import build_scene, check_options, encode_srgb, exposure, filmic, pick_variant, \
-        render_scene
-
     check_options(spp, size, scene)
     path = Path(out_path)
     if path.suffix.lower() != ".png":
-        raise BrdfxError(f"{path}: --compare writes a .png figure")
+        raise InputError(f"{path}: --compare writes a .png figure")
     if not (path.parent if str(path.parent) else Path(".")).is_dir():
-        raise BrdfxError(f"{path}: the folder {path.parent} does not exist")
+        raise InputError(f"{path}: the folder {path.parent} does not exist")
     entries, spectral = panels(material)
-    mi = set_variant(pick_variant(import_mitsuba(), spectral, variant))
-    scale = exposure(mi, scene)
-    images = [encode_srgb(filmic(render_scene(mi, build_scene(scene, bsdf, size), spp)[..., :3] * scale))
+    set_variant(pick_variant(spectral, variant))
+    scale = exposure(scene)
+    images = [encode_srgb(filmic(render_scene(build_scene(scene, bsdf, size), spp)[..., :3] * scale))
               for _, bsdf, _ in entries]
     what = "Fig. 5: reference, DS1 fit, published fit" if material.startswith("merl/") else "Figs. 12/17: DS1-DS4 fits"
     return atomic_write_bytes(path, figure(images, [e[0] for e in entries], [e[2] for e in entries],

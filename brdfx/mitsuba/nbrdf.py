@@ -1,7 +1,7 @@
-"""The Neural-BRDF network of a built-in MERL material (:mod:`brdfx.merl`) in Dr.Jit: the reference panel of
+"""The Neural-BRDF network of a built-in MERL material (:mod:`brdfx.materials.merl_nbrdf`) in Dr.Jit: the reference panel of
 ``brdfx render --compare merl/<name>`` (Fig. 5).
 
-Same network and inputs as :func:`brdfx.merl.nbrdf_evaluate`: the Rusinkiewicz half vector rotated to
+Same network and inputs as :func:`brdfx.materials.merl_nbrdf.nbrdf_evaluate`: the Rusinkiewicz half vector rotated to
 phi_h = 0 and difference vector, x = [h, d], y = exp(relu(relu(x W1 + b1) W2 + b2) W3 + b3) - 1, clamped
 at 0, RGB in 1/sr. The rotations use cos/sin of theta_h and phi_h read off h itself (no trigonometry).
 """
@@ -11,21 +11,21 @@ from __future__ import annotations
 import drjit as dr
 import numpy as np
 
-from brdfx.merl import _weights
-from brdfx.errors import BrdfxError
+from brdfx.errors import InputError
+from brdfx.materials.merl_nbrdf import _weights
 
 
 def network(name: str) -> list[tuple[list[list[float]], list[float]]]:
     """The three (W, b) layers of MERL material ``name`` as Python floats (JIT literals)."""
     w = _weights()
     if f"{name}/W1" not in w:
-        raise BrdfxError(f"no MERL material named {name!r} (see 'brdfx materials')")
+        raise InputError(f"no MERL material named {name!r} (see 'brdfx materials')")
     return [(np.asarray(w[f"{name}/W{k}"], dtype=np.float64).tolist(),
              np.asarray(w[f"{name}/b{k}"], dtype=np.float64).tolist()) for k in (1, 2, 3)]
 
 
 def half_diff(l, v):
-    """(h rotated to phi_h = 0, d) as lists of three Dr.Jit arrays (see :func:`brdfx.merl.half_diff_vectors`)."""
+    """(h rotated to phi_h = 0, d) as lists of three Dr.Jit arrays (see :func:`brdfx.model.geometry.half_diff_vectors`)."""
     h = dr.normalize(l + v)
     rxy = dr.sqrt(dr.fma(h.x, h.x, h.y * h.y))
     flat = rxy <= 0

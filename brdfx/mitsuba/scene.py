@@ -15,14 +15,23 @@ holds the linear radiance before exposure.
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from pathlib import Path
 
+import drjit as dr
+import mitsuba as mi
 import numpy as np
+from PIL import Image
 
-from brdfx.errors import BrdfxError
+from brdfx.artifact.document import Artifact
+from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_bytes
+from brdfx.materials import SIMULATED
+from brdfx.mitsuba import set_variant
+from brdfx.mitsuba.bsdf import open_artifact
+from brdfx.pipeline import material_artifact, names_an_artifact
 
 SCENES = ("preview", "sphere")
 IMAGE_FORMATS = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG"}
@@ -43,8 +52,6 @@ def bsdf_dict(artifact_path: str | os.PathLike, backend: str | None = None) -> d
 
 def sphere_scene(bsdf: dict, size: int, *, film: dict | None = None) -> dict:
     """An orthographic view of a unit sphere under a uniform environment of radiance 1 (see module doc)."""
-    import mitsuba as mi
-
     return {
         "type": "scene",
         "integrator": {"type": "path", "max_depth": 2},
@@ -59,8 +66,6 @@ def sphere_scene(bsdf: dict, size: int, *, film: dict | None = None) -> dict:
 
 def preview_scene(bsdf: dict, size: int) -> dict:
     """A sphere on a checkerboard plane under a sun and sky, perspective camera (see module doc)."""
-    import mitsuba as mi
-
     T = mi.ScalarTransform4f
     return {
         "type": "scene",
@@ -69,7 +74,7 @@ def preview_scene(bsdf: dict, size: int) -> dict:
                    "to_world": T().look_at(origin=[0.0, 2.6, 6.4], target=[0.0, 1.25, 0.0], up=[0, 1, 0]),
                    "film": {"type": "hdrfilm", "width": size, "height": size, "pixel_format": "rgb",
                             "rfilter": {"type": "gaussian"}}},
-        "sky": sunsky(mi),
+        "sky": sunsky(),
         "object": {"type": "sphere", "center": [0.0, 1.0, 0.0], "radius": 1.0, "bsdf": bsdf},
         "floor": {"type": "rectangle", "to_world": T().rotate([1, 0, 0], -90).scale(1000.0),
                   "bsdf": {"type": "diffuse", "reflectance": {
@@ -78,20 +83,20 @@ def preview_scene(bsdf: dict, size: int) -> dict:
     }
 
 
-def sunsky(mi) -> dict:
+def sunsky() -> dict:
     """Mitsuba's sun and sky (its +z up turned to the scene's +y), sun toward :data:`SUN_DIRECTION`."""
     return {"type": "sunsky", "turbidity": 3.0, "sun_direction": list(SUN_DIRECTION),
             "to_world": mi.ScalarTransform4f().rotate([1, 0, 0], -90)}
 
 
-def white_level_radiance(mi) -> float:
+def white_level_radiance() -> float:
     """Mean radiance of a white Lambertian floor under :func:`sunsky` (E/pi), for the exposure."""
     scene = mi.load_dict({
         "type": "scene", "integrator": {"type": "direct"},
         "sensor": {"type": "perspective", "fov": 5.0,
                    "to_world": mi.ScalarTransform4f().look_at(origin=[0, 3, 0.01], target=[0, 0, 0], up=[0, 0, -1]),
                    "film": {"type": "hdrfilm", "width": 8, "height": 8, "pixel_format": "rgb"}},
-        "sky": sunsky(mi),
+        "sky": sunsky(),
         "floor": {"type": "rectangle", "to_world": mi.ScalarTransform4f().rotate([1, 0, 0], -90).scale(10.0),
                   "bsdf": {"type": "diffuse", "reflectance": 1.0}},
     })
@@ -99,7 +104,7 @@ def white_level_radiance(mi) -> float:
     return float(image.mean())
 
 
-def render_scene(mi, scene: dict, spp: int, seed: int = 0) -> np.ndarray:
+def render_scene(scene: dict, spp: int, seed: int = 0) -> np.ndarray:
     """Linear radiance [H, W, C] of a scene dict (float64)."""
     return np.asarray(mi.render(mi.load_dict(scene), spp=spp, seed=seed), dtype=np.float64)
 
@@ -121,25 +126,21 @@ def check_image_path(path: str | os.PathLike) -> Path:
     """``path`` if its suffix names a format brdfx writes (PNG, JPEG); a one-line error otherwise."""
     path = Path(path)
     if path.suffix.lower() not in IMAGE_FORMATS:
-        raise BrdfxError(f"{path}: write .png or .jpg (the linear image goes to {path.with_suffix('.exr').name})")
+        raise InputError(f"{path}: write .png or .jpg (the linear image goes to {path.with_suffix('.exr').name})")
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
-        raise BrdfxError(f"{path}: the folder {folder} does not exist")
+        raise InputError(f"{path}: the folder {folder} does not exist")
     return path
 
 
 def encode_image(pixels: np.ndarray, fmt: str) -> bytes:
     """PNG or JPEG bytes of 8-bit RGB pixels [H, W, 3] (Pillow)."""
-    import io
-
-    from PIL import Image
-
     buf = io.BytesIO()
     Image.fromarray(np.ascontiguousarray(pixels), "RGB").save(buf, format=fmt, **({"quality": 92} if fmt == "JPEG" else {}))
     return buf.getvalue()
 
 
-def exr_bytes(mi, linear: np.ndarray) -> bytes:
+def exr_bytes(linear: np.ndarray) -> bytes:
     """A float32 RGB OpenEXR of ``linear`` [H, W, 3] (mi.Bitmap)."""
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "image.exr"
@@ -147,42 +148,35 @@ def exr_bytes(mi, linear: np.ndarray) -> bytes:
         return path.read_bytes()
 
 
-def write_outputs(mi, linear: np.ndarray, out_path: str | os.PathLike, exposure: float) -> list[Path]:
+def write_outputs(linear: np.ndarray, out_path: str | os.PathLike, exposure: float) -> list[Path]:
     """The tone-mapped image at ``out_path`` and the linear EXR beside it; returns both paths."""
     path = check_image_path(out_path)
     pixels = encode_srgb(filmic(linear[..., :3] * exposure))
-    exr = exr_bytes(mi, linear)
+    exr = exr_bytes(linear)
     return [atomic_write_bytes(path, encode_image(pixels, IMAGE_FORMATS[path.suffix.lower()])),
             atomic_write_bytes(path.with_suffix(".exr"), exr)]
 
 
-def source_artifact(source: str, spectral: bool | None = None):
+def source_artifact(source: str, spectral: bool | None = None) -> Artifact:
     """The artifact of ``source``: an artifact folder as it is, or the (cached) ABC fit of a material name or
     measurement file, spectral when ``spectral`` (None: when the material has spectral data)."""
-    from brdfx.catalogue import SIMULATED
-    from brdfx.export_cache import material_artifact, names_an_artifact
-
     if names_an_artifact(source):
-        from brdfx.mitsuba.bsdf import open_artifact
-
         return open_artifact(source)[0]
     if spectral is None:
         spectral = source in SIMULATED
     return material_artifact(source, spectral=spectral)
 
 
-def pick_variant(mi, spectral: bool, variant: str | None = None) -> str:
+def pick_variant(spectral: bool, variant: str | None = None) -> str:
     """``variant``, else llvm_ad_spectral / llvm_ad_rgb (scalar_* where Dr.Jit has no LLVM backend)."""
     if variant:
         return variant
-    import drjit as dr
-
     jit = "llvm_ad" if dr.has_backend(dr.JitBackend.LLVM) else "scalar"
     return f"{jit}_{'spectral' if spectral else 'rgb'}"
 
 
-def exposure(mi, scene: str) -> float:
-    return WHITE_LEVEL / white_level_radiance(mi) if scene == "preview" else 1.0
+def exposure(scene: str) -> float:
+    return WHITE_LEVEL / white_level_radiance() if scene == "preview" else 1.0
 
 
 def build_scene(scene: str, bsdf: dict, size: int) -> dict:
@@ -191,26 +185,23 @@ def build_scene(scene: str, bsdf: dict, size: int) -> dict:
 
 def check_options(spp: int, size: int, scene: str = "preview") -> None:
     if scene not in SCENES:
-        raise BrdfxError(f"--scene {scene}: choose {' or '.join(SCENES)}")
+        raise InputError(f"--scene {scene}: choose {' or '.join(SCENES)}")
     if not 1 <= spp <= 65536:
-        raise BrdfxError(f"--spp {spp}: choose 1..65536 samples per pixel")
+        raise InputError(f"--spp {spp}: choose 1..65536 samples per pixel")
     if not 16 <= size <= 4096:
-        raise BrdfxError(f"--size {size}: choose 16..4096 pixels")
+        raise InputError(f"--size {size}: choose 16..4096 pixels")
 
 
 def render(source: str, out_path: str | os.PathLike, *, spp: int = 64, size: int = 256, variant: str | None = None,
            scene: str = "preview", backend: str | None = None) -> list[Path]:
     """Render ``source`` (material name, measurement file or artifact folder) in a Mitsuba scene; returns the
     image and EXR written. The variant defaults to spectral for spectral artifacts."""
-    from brdfx.mitsuba import import_mitsuba, set_variant
-    from brdfx.mitsuba.bsdf import open_artifact
-
     check_options(spp, size, scene)
     check_image_path(out_path)
     spectral = None if variant is None else "spectral" in variant
     artifact = source_artifact(source, spectral)
     open_artifact(artifact.path, backend)  # refuses what the plugin cannot evaluate, before Mitsuba starts
     spectral_artifact = artifact.wavelength_range_nm is not None
-    mi = set_variant(pick_variant(import_mitsuba(), spectral_artifact, variant))
-    linear = render_scene(mi, build_scene(scene, bsdf_dict(artifact.path, backend), size), spp)
-    return write_outputs(mi, linear, out_path, exposure(mi, scene))
+    set_variant(pick_variant(spectral_artifact, variant))
+    linear = render_scene(build_scene(scene, bsdf_dict(artifact.path, backend), size), spp)
+    return write_outputs(linear, out_path, exposure(scene))

@@ -36,7 +36,10 @@ def run(args: argparse.Namespace) -> int:
     from brdfx.errors import InputError
     from brdfx.pipeline import material_stem
 
-    renderer = args.renderer or ("mitsuba" if importlib.util.find_spec("mitsuba") else "quick")
+    installed = importlib.util.find_spec("mitsuba") is not None
+    renderer = args.renderer or ("mitsuba" if installed else "quick")
+    if renderer == "mitsuba" and not installed:
+        raise InputError("Mitsuba 3 is not installed (pip install 'brdfx[render]'); or use --renderer quick")
     suffix = "-compare.png" if args.compare else ".png"
     out = args.output or f"{material_stem(args.source)}{suffix}"
     if renderer == "quick":
