@@ -40,6 +40,7 @@ WHITE_LEVEL = 0.9
 SUN_DIRECTION = (-0.6, 0.55, 0.6)
 """Toward the sun (world, y up): behind the camera on its left, 33° above the horizon."""
 PREVIEW_DEPTH = 6
+WAVEFRONT_LANES = 1 << 21
 
 
 def bsdf_dict(artifact_path: str | os.PathLike, backend: str | None = None) -> dict:
@@ -105,8 +106,22 @@ def white_level_radiance() -> float:
 
 
 def render_scene(scene: dict, spp: int, seed: int = 0) -> np.ndarray:
-    """Linear radiance [H, W, C] of a scene dict (float64)."""
-    return np.asarray(mi.render(mi.load_dict(scene), spp=spp, seed=seed), dtype=np.float64)
+    """Linear radiance [H, W, C] of a scene dict (float64).
+
+    In wavefront mode (symbolic loops off, as the onnx backend needs) every path's state is held in
+    memory, so the samples are taken in passes of at most :data:`WAVEFRONT_LANES` paths and averaged.
+    """
+    loaded = mi.load_dict(scene)
+    film = loaded.sensors()[0].film().crop_size()
+    per_pass = spp
+    if not dr.flag(dr.JitFlag.SymbolicLoops):
+        per_pass = max(1, min(spp, WAVEFRONT_LANES // int(film[0] * film[1])))
+    total, done = 0.0, 0
+    while done < spp:
+        n = min(per_pass, spp - done)
+        total = total + n * np.asarray(mi.render(loaded, spp=n, seed=seed + done), dtype=np.float64)
+        done += n
+    return total / spp
 
 
 def filmic(x: np.ndarray) -> np.ndarray:
