@@ -1,10 +1,11 @@
-"""Render the README's gallery: the four built-in prints and a few MERL materials, as shaded spheres.
+"""Render the README's gallery: the four built-in prints and a few MERL materials, in Mitsuba 3.
 
     .venv/bin/python examples/gallery.py [OUT_DIR]      (default docs/gallery)
 
-Each material is fitted with the ABC model once (cached, see brdfx.pipeline), rendered by
-``brdfx.render.quick.render`` through onnxruntime to ``<OUT_DIR>/<name>.png`` (160 px), and all tiles are
-combined with their names into ``<OUT_DIR>/gallery.png``.
+Each material is fitted with the ABC model once (cached, see brdfx.pipeline; the prints per band, rendered
+in llvm_ad_spectral), rendered by ``brdfx.mitsuba.scene.render`` in the preview scene to
+``<OUT_DIR>/<name>.png`` (160 px, 128 spp; the linear EXRs are removed), and all tiles are combined with
+their names into ``<OUT_DIR>/gallery.png``.
 """
 
 from __future__ import annotations
@@ -14,11 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.render.quick import BACKGROUND, render, tone_map
+from brdfx.mitsuba.scene import render
 
 MATERIALS = ["gold", "gonio", "cn", "mag", "merl/blue-acrylic", "merl/gold-metallic-paint", "merl/red-fabric",
              "merl/chrome-steel", "loew2012/gold-metallic-paint"]
 SIZE = 160
+SPP = 128
 
 
 def combine(tiles: list[Path], labels: list[str], out: Path) -> Path:
@@ -30,13 +32,13 @@ def combine(tiles: list[Path], labels: list[str], out: Path) -> Path:
 
     cols = 5
     rows = -(-len(tiles) // cols)
-    face = tone_map(BACKGROUND) / 255.0
+    face = "white"
     fig, axes = plt.subplots(rows, cols, figsize=(cols * 1.9, rows * 2.1), facecolor=face)
     for ax in np.ravel(axes):
         ax.axis("off")
     for ax, tile, label in zip(np.ravel(axes), tiles, labels):
         ax.imshow(plt.imread(tile))
-        ax.set_title(label, color="white", fontsize=8)
+        ax.set_title(label, fontsize=8)
     fig.tight_layout(pad=0.3)
     fig.savefig(out, dpi=80, facecolor=face)
     plt.close(fig)
@@ -48,7 +50,9 @@ def main(out_dir: str = "docs/gallery") -> int:
     out.mkdir(parents=True, exist_ok=True)
     tiles = []
     for name in MATERIALS:
-        tiles.append(render(name, out / f"{name.replace('/', '_')}.png", size=SIZE))
+        image, exr = render(name, out / f"{name.replace('/', '_')}.png", size=SIZE, spp=SPP)
+        exr.unlink()
+        tiles.append(image)
         print(tiles[-1], flush=True)
     print(combine(tiles, MATERIALS, out / "gallery.png"))
     return 0
