@@ -195,7 +195,7 @@ def test_render_writes_a_png_of_the_lit_sphere(tmp_path, capsys):
 
     from brdfx.render.quick import BACKGROUND, tone_map
 
-    assert main(["render", "loew2012/gold-metallic-paint", "-o", "s.png", "--size", "64"]) == 0
+    assert main(["render", "loew2012/gold-metallic-paint", "-o", "s.png", "--size", "64", "--renderer", "quick"]) == 0
     assert capsys.readouterr().out.strip() == "s.png"
     img = oiio.ImageBuf(str(tmp_path / "s.png"))
     px = img.get_pixels(oiio.UINT8)
@@ -243,6 +243,7 @@ def test_gallery_script_renders_tiles_and_the_combined_image(tmp_path, monkeypat
     spec.loader.exec_module(gallery)
     monkeypatch.setattr(gallery, "MATERIALS", ["loew2012/nylon", "loew2012/chrome"])
     monkeypatch.setattr(gallery, "SIZE", 32)
+    monkeypatch.setattr(gallery, "SPP", 4)
     assert gallery.main(str(tmp_path / "g")) == 0
     assert sorted(p.name for p in (tmp_path / "g").iterdir()) == ["gallery.png", "loew2012_chrome.png",
                                                                   "loew2012_nylon.png"]
