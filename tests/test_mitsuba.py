@@ -209,3 +209,53 @@ def test_render_writes_a_real_jpeg_and_a_linear_exr(artifacts, tmp_path, capsys)
     assert main(["render", str(artifacts["rgb"]), "-o", str(tmp_path / "x.tiff")]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
     assert not (tmp_path / "x.tiff").exists()
+
+
+def _eval(mi, bsdf, l, v, wavelengths=None):
+    import drjit as dr
+
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    si.wi = mi.Vector3f(*map(float, v))
+    if wavelengths is not None:
+        si.wavelengths = mi.Spectrum(*map(float, wavelengths))
+    return np.array(bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(*map(float, l)))).ravel()
+
+
+L_DIR, V_DIR = np.array([-0.4, 0.1, np.sqrt(0.83)]), np.array([0.38, -0.05, np.sqrt(1 - 0.38 ** 2 - 0.05 ** 2)])
+
+
+@pytest.mark.parametrize("backend", ["native", "onnx"])
+def test_a_spectral_artifact_in_an_rgb_variant_is_its_eq2_rgb(artifacts, backend):
+    mi = bm.set_variant("llvm_ad_rgb")
+    got = _eval(mi, mi.load_dict({"type": "brdfx", "filename": str(artifacts["spectral"]), "backend": backend}),
+                L_DIR, V_DIR)
+    want = spectral_to_linear_srgb(evaluate(SPECTRAL, L_DIR[None], V_DIR[None])[0], LAM) * L_DIR[2]
+    assert np.allclose(got, want, rtol=1e-3)
+
+
+def test_an_unbounded_rgb_artifact_is_upsampled_without_clipping(tmp_path):
+    """A grey kd/pi + lobe A with A = 6 (far above 1) becomes a flat spectrum of the same value; Mitsuba's
+    sRGB model alone would clip A to 1."""
+    grey = ABCParameters(kd=[0.5] * 3, A=[6.0] * 3, B=50.0, C=1.2, eta=2.0)
+    path = write_abc_artifact(grey, tmp_path / "grey.brdfx", name="grey")
+    mi = bm.set_variant("scalar_spectral")
+    got = _eval(mi, mi.load_dict({"type": "brdfx", "filename": str(path)}), L_DIR, V_DIR, [420, 510, 600, 690])
+    want = evaluate(grey, L_DIR[None], V_DIR[None])[0, 0] * L_DIR[2]
+    assert np.allclose(got, want, rtol=0.01)
+
+
+def test_eval_is_differentiable_in_the_traversed_parameters(artifacts):
+    mi = bm.set_variant("llvm_ad_rgb")
+    import drjit as dr
+
+    bsdf = mi.load_dict({"type": "brdfx", "filename": str(artifacts["rgb"])})
+    params = mi.traverse(bsdf)
+    dr.enable_grad(params["A"])
+    params.update()
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    si.wi = mi.Vector3f(*map(float, V_DIR))
+    value = bsdf.eval(mi.BSDFContext(), si, mi.Vector3f(*map(float, L_DIR)))
+    dr.backward(value[0])
+    lobe = ABCParameters(kd=[0.0], A=[1.0], B=RGB.B, C=RGB.C, eta=RGB.eta, convention=RGB.convention, channels=("Y",))
+    want = evaluate(lobe, L_DIR[None], V_DIR[None])[0, 0] * L_DIR[2]  # d(f cos)/dA_R = lobe cos
+    assert np.array(dr.grad(params["A"])).ravel()[0] == pytest.approx(want, rel=1e-4)
