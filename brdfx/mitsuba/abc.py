@@ -22,7 +22,7 @@ import math
 
 import drjit as dr
 
-from brdfx.model.abc import CONVENTIONS
+from brdfx.model.abc import CONVENTIONS, ABCParameters
 
 MIN_MIX = 0.02
 """Each strategy keeps at least this share, so a mis-estimated albedo never starves the other part."""
@@ -93,6 +93,11 @@ class LobeSampler:
         diff = max(kd_mean, 0.0)
         share = spec / (spec + diff) if spec + diff > 0 else 0.5
         self.p_lobe = min(max(share, MIN_MIX), 1.0 - MIN_MIX)
+
+    @classmethod
+    def of(cls, params: ABCParameters) -> "LobeSampler":
+        """The sampler of an ABC parameter set."""
+        return cls(params.B, params.C, params.eta, float(params.kd.mean()), float(params.A.mean()), params.convention)
 
     def sample_x(self, u):
         """x = 1 - cos theta_h for uniform u in [0, 1) (the closed-form inverse CDF)."""

@@ -94,9 +94,8 @@ def make_plugin():
             artifact, self.backend = open_artifact(props["filename"], requested or None)
             self.artifact = artifact
             self.name = artifact.name
-            spectral_artifact = artifact.kind == "spectral-abc" or artifact.wavelength_range_nm is not None
             if self.backend == "onnx":
-                self._init_onnx(spectral_artifact)
+                self._init_onnx()
             else:
                 self._init_native(artifact.abc_parameters())
 
@@ -172,8 +171,9 @@ def make_plugin():
             return dr.select(above, kd * (1.0 / math.pi) + A * s, 0.0)
 
         # -- onnx ------------------------------------------------------------------------------
-        def _init_onnx(self, spectral_artifact: bool) -> None:
-            if mi.is_spectral and not spectral_artifact:
+        def _init_onnx(self) -> None:
+            self.span = self.artifact.wavelength_range_nm
+            if mi.is_spectral and self.span is None:
                 raise InputError(f"{self.artifact.path}: the onnx backend renders an RGB artifact in an RGB variant "
                                  f"only (use variant {mi.variant().replace('spectral', 'rgb')}, or backend 'native')")
             if not dr.is_jit_v(mi.Float):
@@ -181,17 +181,13 @@ def make_plugin():
             dr.set_flag(dr.JitFlag.SymbolicLoops, False)
             dr.set_flag(dr.JitFlag.SymbolicCalls, False)
             self.model = Model(self.artifact)
-            self.mode = "onnx"
-            self.convention = "chitnis2024"
-            span = self.artifact.wavelength_range_nm
-            self.span = span
-            if span is not None and not mi.is_spectral:
+            if self.span is not None and not mi.is_spectral:
                 self.bands = self.artifact.band_wavelengths_nm
                 self.to_rgb = srgb_matrix(self.bands)
             # sampling: the ABC parameters when the artifact has them, else a broad lobe and cosine
             if self.artifact.kind in NATIVE_KINDS:
                 p = self.artifact.abc_parameters()
-                self.sampler = LobeSampler(p.B, p.C, p.eta, float(p.kd.mean()), float(p.A.mean()), p.convention)
+                self.sampler = LobeSampler.of(p)
             else:
                 self.sampler = LobeSampler(100.0, 1.5, 1.5, 0.5, 0.5, "chitnis2024")
 
@@ -220,9 +216,9 @@ def make_plugin():
             if mi.is_spectral:
                 raise InputError(f"merl/{name}: the Neural-BRDF reference is RGB; use an RGB variant")
             self.layers = nbrdf.network(name)
-            self.name, self.backend, self.mode, self.convention = f"merl/{name}", "nbrdf", "nbrdf", "loew2012"
+            self.name, self.backend = f"merl/{name}", "nbrdf"
             p = loew2012_parameters(name)  # its published ABC fit is a good importance function
-            self.sampler = LobeSampler(p.B, p.C, p.eta, float(p.kd.mean()), float(p.A.mean()), p.convention)
+            self.sampler = LobeSampler.of(p)
 
         def _f_nbrdf(self, si, wo):
             return mi.Color3f(nbrdf.evaluate(self.layers, wo, si.wi))
