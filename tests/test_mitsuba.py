@@ -11,7 +11,7 @@ from brdfx.fitting import mlp
 from brdfx.measurement.core import Measurement, spectral_channel_names
 from brdfx.model.abc import ABCParameters, evaluate, evaluate_inplane
 from brdfx.model.colour import spectral_to_linear_srgb, spectral_to_xyz
-from brdfx.model.plans import get_plan
+from brdfx.measurement.plan_file import get_plan
 
 LAM = np.arange(400.0, 701.0, 10.0)
 SIZE, SPP, DISK = 48, 256, 0.9

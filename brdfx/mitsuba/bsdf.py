@@ -36,7 +36,7 @@ from brdfx.artifact.runtime import Model
 from brdfx.artifact.validate import artifact_root, validated_artifact
 from brdfx.errors import BrdfxError, InputError
 from brdfx.materials.loew2012 import loew2012_parameters
-from brdfx.mitsuba import nbrdf
+import brdfx.mitsuba.nbrdf as nbrdf
 from brdfx.mitsuba.abc import LobeSampler, lobe
 from brdfx.pipeline import srgb_matrix
 

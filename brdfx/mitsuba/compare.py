@@ -22,7 +22,7 @@ from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_bytes
 from brdfx.fitting.abc import fit_metrics
 from brdfx.materials import load as load_measurement
-from brdfx.mitsuba import set_variant
+from brdfx.mitsuba.plugin import set_variant
 from brdfx.mitsuba.scene import bsdf_dict, build_scene, check_options, encode_srgb, exposure, filmic, pick_variant, \
     render_scene
 from brdfx.pipeline import material_artifact

@@ -29,7 +29,7 @@ from brdfx.artifact.document import Artifact
 from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_bytes
 from brdfx.materials import SIMULATED
-from brdfx.mitsuba import set_variant
+from brdfx.mitsuba.plugin import set_variant
 from brdfx.mitsuba.bsdf import open_artifact
 from brdfx.pipeline import material_artifact, names_an_artifact
 
