@@ -259,3 +259,12 @@ def test_eval_is_differentiable_in_the_traversed_parameters(artifacts):
     lobe = ABCParameters(kd=[0.0], A=[1.0], B=RGB.B, C=RGB.C, eta=RGB.eta, convention=RGB.convention, channels=("Y",))
     want = evaluate(lobe, L_DIR[None], V_DIR[None])[0, 0] * L_DIR[2]  # d(f cos)/dA_R = lobe cos
     assert np.array(dr.grad(params["A"])).ravel()[0] == pytest.approx(want, rel=1e-4)
+
+
+def test_a_backend_a_variant_cannot_run_is_refused_in_one_line(artifacts, tmp_path, capsys):
+    for args in (["--backend", "onnx", "--variant", "scalar_rgb"], ["--backend", "onnx", "--variant", "llvm_ad_spectral"],
+                 ["--variant", "no_such_variant"], ["--size", "8"], ["--spp", "0"]):
+        code = main(["render", str(artifacts["rgb"]), "-o", str(tmp_path / "x.png"), *args])
+        assert code == 2, args
+        assert len(capsys.readouterr().err.strip().splitlines()) == 1, args
+    assert not list(tmp_path.iterdir())

@@ -37,6 +37,7 @@ def find_libllvm() -> str | None:
 if "DRJIT_LIBLLVM_PATH" not in os.environ and find_libllvm():
     os.environ["DRJIT_LIBLLVM_PATH"] = find_libllvm()
 
-from brdfx.mitsuba.plugin import DEFAULT_VARIANT, register, set_variant  # noqa: E402  (after the LLVM path)
+from brdfx.mitsuba.bsdf import wavefront  # noqa: E402  (after the LLVM path)
+from brdfx.mitsuba.plugin import DEFAULT_VARIANT, register, set_variant  # noqa: E402
 
-__all__ = ["DEFAULT_VARIANT", "find_libllvm", "register", "set_variant"]
+__all__ = ["DEFAULT_VARIANT", "find_libllvm", "register", "set_variant", "wavefront"]

@@ -10,8 +10,8 @@ model gets one error saying how to make a direction model from it.
 * ``native`` (default for ``abc`` and ``spectral-abc``): Eq. 3 in Dr.Jit (:mod:`brdfx.mitsuba.abc`), so it
   runs vectorised in every variant, with ``kd``, ``A``, ``B``, ``C``, ``eta`` exposed to ``mi.traverse``.
 * ``onnx``: the artifact's graph through onnxruntime, one batch per wavefront (any direction-signature
-  artifact). It needs a JIT variant with ``SymbolicLoops`` and ``SymbolicCalls`` off, which the plugin
-  sets when it is loaded (arrays become numpy at every call).
+  artifact). It needs a JIT variant with symbolic loops, calls and conditionals off (wavefront mode,
+  :func:`wavefront`; arrays become numpy at every call).
 
 Colour. In RGB variants an RGB artifact is used as it is and a spectral one by its Eq. 2 linear sRGB
 (CIE A, :func:`brdfx.pipeline.srgb_matrix`; f is linear in kd and A, so converting kd and A converts
@@ -63,6 +63,28 @@ def open_artifact(filename: str | Path, backend: str | None = None) -> tuple[Art
         raise InputError(f"{path}: the native backend evaluates ABC artifacts; use backend 'onnx' for a "
                          f"{artifact.kind} artifact")
     return artifact, backend
+
+
+def check_variant(artifact: Artifact, backend: str, variant: str) -> None:
+    """Refuse, in one line, a backend that cannot evaluate ``artifact`` in Mitsuba ``variant``."""
+    if backend != "onnx":
+        return
+    if variant.startswith("scalar"):
+        raise InputError(f"variant {variant}: the onnx backend needs a JIT variant (llvm_ad_rgb, llvm_ad_spectral, "
+                         f"cuda_*)")
+    if "spectral" in variant and artifact.wavelength_range_nm is None:
+        raise InputError(f"{artifact.path}: the onnx backend renders an RGB artifact in an RGB variant only (use "
+                         f"variant {variant.replace('spectral', 'rgb')}, or backend 'native')")
+
+
+def wavefront() -> None:
+    """Turn Dr.Jit's symbolic loops, calls and conditionals off on this thread, as the onnx backend needs.
+
+    Dr.Jit's flags are per thread and ``mi.load_dict`` builds plugins on worker threads, so call this (or
+    load with ``parallel=False``) before loading a scene that uses ``"backend": "onnx"``.
+    """
+    for flag in (dr.JitFlag.SymbolicLoops, dr.JitFlag.SymbolicCalls, dr.JitFlag.SymbolicConditionals):
+        dr.set_flag(flag, False)
 
 
 def upsampling(rgb) -> tuple[object, float]:
@@ -172,14 +194,9 @@ def make_plugin():
 
         # -- onnx ------------------------------------------------------------------------------
         def _init_onnx(self) -> None:
+            check_variant(self.artifact, self.backend, mi.variant())
             self.span = self.artifact.wavelength_range_nm
-            if mi.is_spectral and self.span is None:
-                raise InputError(f"{self.artifact.path}: the onnx backend renders an RGB artifact in an RGB variant "
-                                 f"only (use variant {mi.variant().replace('spectral', 'rgb')}, or backend 'native')")
-            if not dr.is_jit_v(mi.Float):
-                raise InputError("the onnx backend needs a JIT variant (llvm_ad_rgb, llvm_ad_spectral, cuda_*)")
-            dr.set_flag(dr.JitFlag.SymbolicLoops, False)
-            dr.set_flag(dr.JitFlag.SymbolicCalls, False)
+            wavefront()
             self.model = Model(self.artifact)
             if self.span is not None and not mi.is_spectral:
                 self.bands = self.artifact.band_wavelengths_nm
@@ -192,6 +209,9 @@ def make_plugin():
                 self.sampler = LobeSampler(100.0, 1.5, 1.5, 0.5, 0.5, "chitnis2024")
 
         def _f_onnx(self, si, wo):
+            if dr.flag(dr.JitFlag.SymbolicScope):
+                raise InputError("the onnx backend runs in wavefront mode: call brdfx.mitsuba.wavefront() before "
+                                 "mi.load_dict (Dr.Jit's flags are per thread), or load with parallel=False")
             n = max(dr.width(si.wi), dr.width(wo), dr.width(si.wavelengths) if mi.is_spectral else 1)
             light = np.broadcast_to(np.asarray(wo, dtype=np.float32).reshape(3, -1).T, (n, 3))
             view = np.broadcast_to(np.asarray(si.wi, dtype=np.float32).reshape(3, -1).T, (n, 3))

@@ -30,7 +30,7 @@ from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_bytes
 from brdfx.materials import SIMULATED
 from brdfx.mitsuba.plugin import set_variant
-from brdfx.mitsuba.bsdf import open_artifact
+from brdfx.mitsuba.bsdf import check_variant, open_artifact
 from brdfx.pipeline import material_artifact, names_an_artifact
 
 SCENES = ("preview", "sphere")
@@ -111,10 +111,11 @@ def render_scene(scene: dict, spp: int, seed: int = 0) -> np.ndarray:
     In wavefront mode (symbolic loops off, as the onnx backend needs) every path's state is held in
     memory, so the samples are taken in passes of at most :data:`WAVEFRONT_LANES` paths and averaged.
     """
-    loaded = mi.load_dict(scene)
+    loaded = mi.load_dict(scene, parallel=False)  # on this thread, where an onnx BSDF sets wavefront mode
     film = loaded.sensors()[0].film().crop_size()
     per_pass = spp
     if not dr.flag(dr.JitFlag.SymbolicLoops):
+        dr.eval()  # side effects left by loading, which a wavefront call into numpy could not flush
         per_pass = max(1, min(spp, WAVEFRONT_LANES // int(film[0] * film[1])))
     total, done = 0.0, 0
     while done < spp:
@@ -174,12 +175,15 @@ def write_outputs(linear: np.ndarray, out_path: str | os.PathLike, exposure: flo
 
 def source_artifact(source: str, spectral: bool | None = None) -> Artifact:
     """The artifact of ``source``: an artifact folder as it is, or the (cached) ABC fit of a material name or
-    measurement file, spectral when ``spectral`` (None: when the material has spectral data)."""
+    measurement file, per band when ``spectral`` and the data are spectral (None: for the simulated prints)."""
     if names_an_artifact(source):
         return open_artifact(source)[0]
-    if spectral is None:
-        spectral = source in SIMULATED
-    return material_artifact(source, spectral=spectral)
+    if spectral or (spectral is None and source in SIMULATED):
+        try:
+            return material_artifact(source, spectral=True)
+        except InputError:  # RGB data only: a spectral variant upsamples the RGB fit
+            pass
+    return material_artifact(source)
 
 
 def pick_variant(spectral: bool, variant: str | None = None) -> str:
@@ -215,8 +219,8 @@ def render(source: str, out_path: str | os.PathLike, *, spp: int = 64, size: int
     check_image_path(out_path)
     spectral = None if variant is None else "spectral" in variant
     artifact = source_artifact(source, spectral)
-    open_artifact(artifact.path, backend)  # refuses what the plugin cannot evaluate, before Mitsuba starts
-    spectral_artifact = artifact.wavelength_range_nm is not None
-    set_variant(pick_variant(spectral_artifact, variant))
+    chosen = pick_variant(artifact.wavelength_range_nm is not None, variant)
+    check_variant(artifact, open_artifact(artifact.path, backend)[1], chosen)  # refused before Mitsuba starts
+    set_variant(chosen)
     linear = render_scene(build_scene(scene, bsdf_dict(artifact.path, backend), size), spp)
     return write_outputs(linear, out_path, exposure(scene))
