@@ -115,7 +115,6 @@ def render_scene(scene: dict, spp: int, seed: int = 0) -> np.ndarray:
     film = loaded.sensors()[0].film().crop_size()
     per_pass = spp
     if not dr.flag(dr.JitFlag.SymbolicLoops):
-        dr.eval()  # side effects left by loading, which a wavefront call into numpy could not flush
         per_pass = max(1, min(spp, WAVEFRONT_LANES // int(film[0] * film[1])))
     total, done = 0.0, 0
     while done < spp:
@@ -164,10 +163,10 @@ def exr_bytes(linear: np.ndarray) -> bytes:
         return path.read_bytes()
 
 
-def write_outputs(linear: np.ndarray, out_path: str | os.PathLike, exposure: float) -> list[Path]:
-    """The tone-mapped image at ``out_path`` and the linear EXR beside it; returns both paths."""
+def write_outputs(linear: np.ndarray, out_path: str | os.PathLike, scale: float) -> list[Path]:
+    """The image at ``out_path`` (linear x ``scale``, filmic, sRGB) and the linear EXR beside it; returns both."""
     path = check_image_path(out_path)
-    pixels = encode_srgb(filmic(linear[..., :3] * exposure))
+    pixels = encode_srgb(filmic(linear[..., :3] * scale))
     exr = exr_bytes(linear)
     return [atomic_write_bytes(path, encode_image(pixels, IMAGE_FORMATS[path.suffix.lower()])),
             atomic_write_bytes(path.with_suffix(".exr"), exr)]
@@ -195,14 +194,17 @@ def pick_variant(spectral: bool, variant: str | None = None) -> str:
 
 
 def exposure(scene: str) -> float:
+    """The exposure of ``scene``'s linear image (see module doc)."""
     return WHITE_LEVEL / white_level_radiance() if scene == "preview" else 1.0
 
 
 def build_scene(scene: str, bsdf: dict, size: int) -> dict:
+    """The scene dict named ``scene`` (one of :data:`SCENES`) around ``bsdf``."""
     return preview_scene(bsdf, size) if scene == "preview" else sphere_scene(bsdf, size)
 
 
 def check_options(spp: int, size: int, scene: str = "preview") -> None:
+    """One-line errors for options out of range."""
     if scene not in SCENES:
         raise InputError(f"--scene {scene}: choose {' or '.join(SCENES)}")
     if not 1 <= spp <= 65536:
