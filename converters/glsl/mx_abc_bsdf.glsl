@@ -47,12 +47,62 @@ vec3 mx_abc_eval(vec3 N, vec3 L, vec3 V, vec3 kd, vec3 A, float B, float C, floa
     return kd * 0.31830988618379067 + A * lobe;
 }
 
-// GGX alpha with the same half-maximum width as the ABC lobe: (1 + B x^2)^C = 2 at
-// x^2 = 1 - cos(theta_h) ~ theta_h^2 / 2, and GGX falls to half at theta_h = alpha sqrt(sqrt(2) - 1).
-float mx_abc_equivalent_alpha(float B, float C)
+// The lobe's integral over half-vectors, I = int_0^1 (1 + B u)^-C du with u = 1 - cos(theta_h), in closed
+// form: I = log(1 + B) / B * (e^a - 1) / a, a = (1 - C) log(1 + B) (the log form at C = 1).
+float mx_abc_lobe_integral(float B, float C)
 {
-    float thetaHalf = sqrt(2.0 * (pow(2.0, 1.0 / max(C, 1e-6)) - 1.0) / max(B, 1e-6));
-    return clamp(thetaHalf / 0.6435942529, 0.001, 1.0);
+    float logB = log(1.0 + B);
+    float a = (1.0 - C) * logB;
+    float e = abs(a) < 1e-3 ? 1.0 + 0.5 * a * (1.0 + a / 3.0) : (exp(a) - 1.0) / a;
+    return logB / B * e;
+}
+
+// Inverse of the lobe's CDF in u: the u below which a fraction xi of I lies, from
+// log(1 + B u) = log(1 + xi (e^a - 1)) / (1 - C) (= xi log(1 + B) at C = 1).
+float mx_abc_sample_u(float xi, float B, float C)
+{
+    float logB = log(1.0 + B);
+    float a = (1.0 - C) * logB;
+    float q = abs(a) < 1e-3 ? xi * logB * (1.0 + 0.5 * a * (1.0 - xi)) : log(1.0 + xi * (exp(a) - 1.0)) / (1.0 - C);
+    return min((exp(q) - 1.0) / B, 1.0);
+}
+
+// Environment light reflected by the ABC lobe, by filtered importance sampling of the lobe itself: half-vectors
+// h drawn with density (1 + B u)^-C / (2 pi I) (u = 1 - n.h, azimuth uniform), l = reflect(-v, h). The lobe
+// cancels against the density, so each sample weighs k A 8 pi I F G (v.h) / (n.v) times the environment
+// radiance from l, looked up at the mip level of its solid angle (pdf(l) = D / (2 pi I 4 v.h)). Under a
+// uniform environment this is the lobe's directional albedo; it holds for any B (u is formed without 1 - n.h
+// cancellation, so B ~ 1e7 keeps its width in float).
+vec3 mx_abc_environment(vec3 N, vec3 V, vec3 A, float B, float C, float eta, float k)
+{
+    vec3 X = normalize(cross(abs(N.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0), N));
+    vec3 Y = cross(N, X);
+    vec3 Vt = vec3(dot(V, X), dot(V, Y), dot(V, N));
+    float NdotV = clamp(Vt.z, M_FLOAT_EPS, 1.0);
+    float I = mx_abc_lobe_integral(B, C);
+    int samples = $envRadianceSamples;
+    vec3 radiance = vec3(0.0);
+    for (int i = 0; i < samples; i++)
+    {
+        vec2 Xi = mx_spherical_fibonacci(i, samples);
+        float u = mx_abc_sample_u(Xi.x, B, C);
+        float sinTheta = sqrt(u * (2.0 - u));
+        float phi = 2.0 * M_PI * Xi.y;
+        vec3 H = vec3(sinTheta * cos(phi), sinTheta * sin(phi), 1.0 - u);
+        float VdotH = dot(Vt, H);
+        vec3 L = 2.0 * VdotH * H - Vt;
+        if (L.z <= 0.0 || VdotH <= 0.0)
+        {
+            continue;
+        }
+        float g2 = 2.0 * H.z / VdotH;
+        float G = min(1.0, min(g2 * NdotV, g2 * L.z));
+        vec3 Lw = X * L.x + Y * L.y + N * L.z;
+        float pdf = pow(1.0 + B * u, -C) / (8.0 * M_PI * I * VdotH);
+        float lod = mx_latlong_compute_lod(Lw, pdf, float($envRadianceMips - 1), samples);
+        radiance += mx_latlong_map_lookup(Lw, $envMatrix, lod, $envRadiance) * (mx_abc_fresnel(VdotH, eta) * G * VdotH);
+    }
+    return samples == 0 ? vec3(0.0) : A * (8.0 * M_PI * I * k / (NdotV * float(samples))) * radiance * $envLightIntensity;
 }
 
 void mx_abc_bsdf(ClosureData closureData, vec3 kd, vec3 A, float B, float C, float eta, float k, vec3 N, inout BSDF bsdf)
@@ -66,13 +116,7 @@ void mx_abc_bsdf(ClosureData closureData, vec3 kd, vec3 A, float B, float C, flo
     }
     else if (closureData.closureType == CLOSURE_TYPE_INDIRECT)
     {
-        // Image-based lighting: the diffuse term exactly (albedo kd) and the lobe through the
-        // prefiltered environment of the equivalent GGX lobe, scaled to the ABC peak height.
-        float alpha = mx_abc_equivalent_alpha(B, C);
-        FresnelData fd = mx_init_fresnel_dielectric(eta, 0.0, 1.0);
-        vec3 tint = A * (4.0 * M_PI * alpha * alpha * k);
-        vec3 X = normalize(cross(N, abs(N.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0)));
-        bsdf.response = kd * mx_environment_irradiance(N)
-                      + tint * mx_environment_radiance(N, V, X, vec2(alpha), 0, fd);
+        // Image-based lighting: the diffuse term exactly (albedo kd), the lobe sampled as itself.
+        bsdf.response = kd * mx_environment_irradiance(N) + mx_abc_environment(N, V, A, B, C, eta, k);
     }
 }

@@ -22,6 +22,7 @@ inline vec3 operator*(const vec3& a, const vec3& b) { return vec3(a.x * b.x, a.y
 inline vec3 operator*(const vec3& a, float s) { return vec3(a.x * s, a.y * s, a.z * s); }
 inline vec3 operator*(float s, const vec3& a) { return a * s; }
 inline vec3 operator/(const vec3& a, float s) { return vec3(a.x / s, a.y / s, a.z / s); }
+inline vec3& operator+=(vec3& a, const vec3& b) { return a = a + b; }
 
 inline float dot(const vec3& a, const vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 inline vec3 cross(const vec3& a, const vec3& b) {
@@ -35,5 +36,9 @@ inline float clamp(float x, float lo, float hi) { return min(max(x, lo), hi); }
 inline float sqrt(float x) { return __builtin_sqrtf(x); }
 inline float pow(float x, float y) { return __builtin_powf(x, y); }
 inline float abs(float x) { return __builtin_fabsf(x); }
+inline float log(float x) { return __builtin_logf(x); }
+inline float exp(float x) { return __builtin_expf(x); }
+inline float sin(float x) { return __builtin_sinf(x); }
+inline float cos(float x) { return __builtin_cosf(x); }
 
 #define inout

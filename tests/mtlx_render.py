@@ -1,0 +1,137 @@
+"""Render a .mtlx material on a sphere with MaterialX's reference GLSL renderer (PyMaterialXRenderGlsl).
+
+A unit sphere seen orthographically from +z (the eye far away, so V is constant to 1e-6) under a uniform
+white environment of radiance 1 (radiance and irradiance maps, filtered importance sampling): each pixel
+shows the material's directional albedo at cos(theta_v) = sqrt(1 - r^2), so the mean over the disk
+r < R_DISK is the albedo weighted by 2 mu on mu in [sqrt(1 - R_DISK^2), 1]. The renderer needs an OpenGL
+context: run it under ``xvfb-run -a`` on a headless machine.
+
+    xvfb-run -a python tests/mtlx_render.py out/gold/gold.mtlx [--size 128] [--samples 1024]
+
+prints one JSON object {material: [R, G, B] disk mean}; :func:`render_in_subprocess` does that from Python.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+R_DISK = 0.95
+"""Pixels with r < R_DISK (sphere radius 1) are averaged; the silhouette's partial pixels are left out."""
+EYE_DISTANCE = 1.0e6
+
+
+def sphere_obj(path: Path, n_theta: int = 256, n_phi: int = 512) -> Path:
+    """A smooth unit UV sphere with exact vertex normals, as Wavefront OBJ."""
+    t = np.linspace(0.0, np.pi, n_theta + 1)
+    p = np.linspace(0.0, 2.0 * np.pi, n_phi + 1)
+    tt, pp = np.meshgrid(t, p, indexing="ij")
+    xyz = np.stack([np.sin(tt) * np.cos(pp), np.sin(tt) * np.sin(pp), np.cos(tt)], axis=-1).reshape(-1, 3)
+    uv = np.stack([pp / (2 * np.pi), 1.0 - tt / np.pi], axis=-1).reshape(-1, 2)
+    idx = np.arange((n_theta + 1) * (n_phi + 1)).reshape(n_theta + 1, n_phi + 1) + 1
+    a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+    faces = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)])
+    lines = [f"v {x:.7f} {y:.7f} {z:.7f}" for x, y, z in xyz]
+    lines += [f"vt {u:.7f} {v:.7f}" for u, v in uv]
+    lines += [f"vn {x:.7f} {y:.7f} {z:.7f}" for x, y, z in xyz]
+    lines += [f"f {i}/{i}/{i} {j}/{j}/{j} {k}/{k}/{k}" for i, j, k in faces]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def render_document(mtlx: Path, size: int = 128, samples: int = 1024,
+                    implementations: bool = True) -> dict[str, list[float]]:
+    """Disk-mean RGB of every material in ``mtlx``. ``implementations=False`` drops the document's own
+    genglsl implementations, so custom nodes render through their nodegraphs (the non-GLSL fallback)."""
+    import MaterialX as mx
+    from MaterialX import PyMaterialXGenGlsl as mx_glsl
+    from MaterialX import PyMaterialXGenShader as mx_gen
+    from MaterialX import PyMaterialXRender as mx_render
+    from MaterialX import PyMaterialXRenderGlsl as mx_rglsl
+
+    doc = mx.createDocument()
+    mx.readFromXmlFile(doc, str(mtlx))
+    if not implementations:
+        for impl in doc.getImplementations():
+            doc.removeImplementation(impl.getName())
+    stdlib = mx.createDocument()
+    mx.loadLibraries(mx.getDefaultDataLibraryFolders(), mx.getDefaultDataSearchPath(), stdlib)
+    doc.importLibrary(stdlib)
+
+    gen = mx_glsl.GlslShaderGenerator.create()
+    ctx = mx_gen.GenContext(gen)
+    paths = mx.getDefaultDataSearchPath()
+    paths.append(mx.FilePath(str(Path(mtlx).resolve().parent)))
+    ctx.registerSourceCodeSearchPath(paths)
+    ctx.getOptions().hwSpecularEnvironmentMethod = mx_gen.HwSpecularEnvironmentMethod.SPECULAR_ENVIRONMENT_FIS
+    ctx.getOptions().hwSrgbEncodeOutput = False
+    ctx.getOptions().targetColorSpaceOverride = "lin_rec709"
+
+    renderer = mx_rglsl.GlslRenderer.create(size, size, mx_render.BaseType.FLOAT)
+    renderer.initialize()
+    renderer.setImageHandler(mx_rglsl.GLTextureHandler.create(mx_render.StbImageLoader.create()))
+    lights = mx_render.LightHandler.create()
+    white = mx.Color4(1.0, 1.0, 1.0, 1.0)
+    lights.setEnvRadianceMap(mx_render.createUniformImage(64, 32, 4, mx_render.BaseType.FLOAT, white))
+    lights.setEnvIrradianceMap(mx_render.createUniformImage(64, 32, 4, mx_render.BaseType.FLOAT, white))
+    lights.setEnvSampleCount(samples)
+    lights.setDirectLighting(False)
+    lights.setIndirectLighting(True)
+    renderer.setLightHandler(lights)
+
+    geometry = renderer.getGeometryHandler()
+    geometry.addLoader(mx_render.TinyObjLoader.create())
+    with tempfile.TemporaryDirectory() as tmp:
+        geometry.loadGeometry(mx.FilePath(str(sphere_obj(Path(tmp) / "sphere.obj"))), False)
+
+    camera = renderer.getCamera()
+    camera.setViewMatrix(mx_render.Camera.createViewMatrix(mx.Vector3(0, 0, EYE_DISTANCE), mx.Vector3(0, 0, 0),
+                                                           mx.Vector3(0, 1, 0)))
+    camera.setProjectionMatrix(mx_render.Camera.createOrthographicMatrix(
+        -1.0, 1.0, -1.0, 1.0, EYE_DISTANCE - 2.0, EYE_DISTANCE + 2.0))
+    camera.setWorldMatrix(mx.Matrix44.IDENTITY)
+
+    centre = (np.arange(size) + 0.5) / size * 2.0 - 1.0
+    x, y = np.meshgrid(centre, centre)
+    disk = x * x + y * y < R_DISK ** 2
+    out = {}
+    for el in mx_gen.findRenderableElements(doc):
+        shader = gen.generate(el.getName(), el, ctx)
+        renderer.createProgram(shader)
+        renderer.validateInputs()
+        renderer.render()
+        image = renderer.captureImage(None)
+        pixels = np.array([[image.getTexelColor(i, j).asTuple()[:3] for i in range(size)] for j in range(size)])
+        out[el.getName()] = [float(c) for c in pixels[disk].mean(axis=0)]
+    return out
+
+
+def render_in_subprocess(mtlx: Path, size: int = 128, samples: int = 1024, implementations: bool = True,
+                         timeout: float = 300.0) -> dict[str, list[float]]:
+    """:func:`render_document` in a child process under ``xvfb-run -a`` (an OpenGL context of its own)."""
+    cmd = ["xvfb-run", "-a", sys.executable, str(Path(__file__).resolve()), str(mtlx), "--size", str(size),
+           "--samples", str(samples)] + ([] if implementations else ["--nodegraphs"])
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    if r.returncode != 0:
+        raise RuntimeError(f"MaterialX render failed ({r.returncode}): {r.stderr[-3000:]}")
+    return json.loads(r.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("mtlx", type=Path)
+    ap.add_argument("--size", type=int, default=128)
+    ap.add_argument("--samples", type=int, default=1024, help="environment samples per pixel (FIS)")
+    ap.add_argument("--nodegraphs", action="store_true", help="render custom nodes through their nodegraphs")
+    a = ap.parse_args()
+    print(json.dumps(render_document(a.mtlx, a.size, a.samples, implementations=not a.nodegraphs)))
+
+
+if __name__ == "__main__":
+    main()
