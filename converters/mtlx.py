@@ -40,29 +40,53 @@ def glsl_source() -> str:
     return resources.files("brdfx.converters").joinpath(f"glsl/{GLSL_FILE}").read_text(encoding="utf-8")
 
 
-def nodegraph_lobe(params: ABCParameters) -> LobeFit:
-    """What ``NG_abc_bsdf`` (the fallback for non-GLSL targets) renders, as a preview lobe with its error.
+def _expm1_ratio(a: float) -> float:
+    """(e^a - 1) / a, by its series where the nodegraph switches to it (|a| <= 1e-3)."""
+    return 1.0 + 0.5 * a * (1.0 + a / 3.0) if abs(a) <= 1e-3 else float(np.expm1(a) / a)
 
-    alpha = sqrt(2 (2^(1/C) - 1) / B) / sqrt(sqrt(2) - 1) clamped to [0.001, 1] (the ABC lobe's
-    half-maximum width), tint = 4 pi alpha^2 k A (its peak height), a Fresnel of index eta and a
-    Lambertian kd: the ``open_pbr`` preview model with roughness sqrt(alpha).
+
+def nodegraph_lobes(params: ABCParameters) -> tuple[LobeFit, LobeFit]:
+    """The two GGX lobes (core, tail) of ``NG_abc_bsdf``, the fallback for non-GLSL targets, as ``open_pbr``
+    preview lobes (roughness sqrt(alpha), Fresnel of index eta); the core carries the Lambertian kd.
+
+    They share the ABC lobe's microfacet normalisation: D = 4 k A S (Eq. 3 against D F G / (4 (n.l)(n.v)))
+    has int D cos(theta_h) d omega_h = 8 pi k A I1, I1 = int_0^1 (1 + B u)^-C (1 - u) du (u = 1 - n.h), in
+    closed form through E(a) = (e^a - 1) / a. The core has the ABC half-maximum width, alpha_c^2 =
+    2 (2^(1/C) - 1) / (B (sqrt 2 - 1)), and at most the ABC peak height (its share alpha_c^2 / 2); the tail,
+    the GGX whose median u is the ABC lobe's (alpha_t^2 = 2 u_m / (1 - 2 u_m)), takes the rest, the heavier
+    tail of C < 2 lobes. The formulas are those of the nodegraph's nodes.
     """
+    log_b = np.log(1.0 + params.B)
+    a, a2 = (1.0 - params.C) * log_b, (2.0 - params.C) * log_b
+    e = _expm1_ratio(a)
+    i1 = log_b / params.B * e - log_b / params.B ** 2 * (_expm1_ratio(a2) - e)
+    u_half = (2.0 ** (1.0 / params.C) - 1.0) / params.B
+    alpha_core = float(np.clip(np.sqrt(u_half * 2.0 / (np.sqrt(2.0) - 1.0)), 0.001, 1.0))
+    q = 0.5 * log_b * (1.0 + a / 4.0) if abs(a) <= 1e-3 else np.log(1.0 + 0.5 * np.expm1(a)) / a * log_b
+    u_median = min(np.expm1(q) / params.B, 0.4999)
+    alpha_tail = float(np.clip(np.sqrt(2.0 * u_median / (1.0 - 2.0 * u_median)), alpha_core, 1.0))
+    core = min(alpha_core ** 2 / 2.0, i1)
+    scale = 8.0 * np.pi * CONVENTIONS[params.convention] * params.A
+    return (LobeFit("open_pbr", params.kd, scale * core, float(np.sqrt(alpha_core)), float(params.eta), 0.0, 0.0),
+            LobeFit("open_pbr", np.zeros_like(params.kd), scale * (i1 - core), float(np.sqrt(alpha_tail)),
+                    float(params.eta), 0.0, 0.0))
+
+
+def nodegraph_lobe(params: ABCParameters) -> LobeFit:
+    """What ``NG_abc_bsdf`` renders, summarised for the export report: its core roughness, the two lobes'
+    summed tint, and the relative RMSE (Eq. 5) of the two-lobe BRDF against the ABC lobe in-plane."""
+    from brdfx.model.abc import evaluate
     from brdfx.model.geometry import inplane_directions
     from brdfx.model.metrics import glossy_rrmse_by_incidence, relative_rmse
 
     from .lobe_fit import FIT_RANGE_DEG, FIT_STEP_DEG, evaluate_preview
 
-    theta_half = np.sqrt(2.0 * (2.0 ** (1.0 / params.C) - 1.0) / params.B)
-    alpha = float(np.clip(theta_half / np.sqrt(np.sqrt(2.0) - 1.0), 0.001, 1.0))
-    tint = 4.0 * np.pi * alpha ** 2 * CONVENTIONS[params.convention] * params.A
-    lobe = LobeFit("open_pbr", params.kd, tint, float(np.sqrt(alpha)), float(params.eta), 0.0, 0.0)
+    core, tail = nodegraph_lobes(params)
     a = np.arange(-FIT_RANGE_DEG, FIT_RANGE_DEG + FIT_STEP_DEG / 2, FIT_STEP_DEG)
     ti, tr = (x.reshape(-1) for x in np.meshgrid(a, a, indexing="ij"))
     l, v = inplane_directions(ti, tr)
-    from brdfx.model.abc import evaluate
-
-    ref, pred = evaluate(params, l, v), evaluate_preview(lobe, l, v)
-    return LobeFit("nodegraph", params.kd, tint, lobe.roughness, lobe.ior,
+    ref, pred = evaluate(params, l, v), evaluate_preview(core, l, v) + evaluate_preview(tail, l, v)
+    return LobeFit("nodegraph", params.kd, core.specular + tail.specular, core.roughness, core.ior,
                    float(glossy_rrmse_by_incidence(ti, tr, pred, ref)["overall"]), relative_rmse(pred, ref))
 
 

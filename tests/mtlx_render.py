@@ -6,9 +6,9 @@ shows the material's directional albedo at cos(theta_v) = sqrt(1 - r^2), so the 
 r < R_DISK is the albedo weighted by 2 mu on mu in [sqrt(1 - R_DISK^2), 1]. The renderer needs an OpenGL
 context: run it under ``xvfb-run -a`` on a headless machine.
 
-    xvfb-run -a python tests/mtlx_render.py out/gold/gold.mtlx [--size 128] [--samples 1024]
+    xvfb-run -a python tests/mtlx_render.py out/gold/gold.mtlx [more.mtlx ...] [--size 64] [--samples 256]
 
-prints one JSON object {material: [R, G, B] disk mean}; :func:`render_in_subprocess` does that from Python.
+prints one JSON object {file: {material: [R, G, B] disk mean}}; :func:`render_in_subprocess` runs it from Python.
 """
 
 from __future__ import annotations
@@ -45,33 +45,20 @@ def sphere_obj(path: Path, n_theta: int = 256, n_phi: int = 512) -> Path:
     return path
 
 
-def render_document(mtlx: Path, size: int = 128, samples: int = 1024,
-                    implementations: bool = True) -> dict[str, list[float]]:
-    """Disk-mean RGB of every material in ``mtlx``. ``implementations=False`` drops the document's own
-    genglsl implementations, so custom nodes render through their nodegraphs (the non-GLSL fallback)."""
+def render_documents(paths: list[Path], size: int = 64, samples: int = 256,
+                     implementations: bool = True) -> dict[str, dict[str, list[float]]]:
+    """Disk-mean RGB of every material of each document, {str(path): {material: rgb}}. ``implementations=False``
+    drops the documents' own genglsl implementations, so custom nodes render through their nodegraphs (what
+    targets without an implementation see)."""
     import MaterialX as mx
     from MaterialX import PyMaterialXGenGlsl as mx_glsl
     from MaterialX import PyMaterialXGenShader as mx_gen
     from MaterialX import PyMaterialXRender as mx_render
     from MaterialX import PyMaterialXRenderGlsl as mx_rglsl
 
-    doc = mx.createDocument()
-    mx.readFromXmlFile(doc, str(mtlx))
-    if not implementations:
-        for impl in doc.getImplementations():
-            doc.removeImplementation(impl.getName())
     stdlib = mx.createDocument()
     mx.loadLibraries(mx.getDefaultDataLibraryFolders(), mx.getDefaultDataSearchPath(), stdlib)
-    doc.importLibrary(stdlib)
-
     gen = mx_glsl.GlslShaderGenerator.create()
-    ctx = mx_gen.GenContext(gen)
-    paths = mx.getDefaultDataSearchPath()
-    paths.append(mx.FilePath(str(Path(mtlx).resolve().parent)))
-    ctx.registerSourceCodeSearchPath(paths)
-    ctx.getOptions().hwSpecularEnvironmentMethod = mx_gen.HwSpecularEnvironmentMethod.SPECULAR_ENVIRONMENT_FIS
-    ctx.getOptions().hwSrgbEncodeOutput = False
-    ctx.getOptions().targetColorSpaceOverride = "lin_rec709"
 
     renderer = mx_rglsl.GlslRenderer.create(size, size, mx_render.BaseType.FLOAT)
     renderer.initialize()
@@ -89,7 +76,6 @@ def render_document(mtlx: Path, size: int = 128, samples: int = 1024,
     geometry.addLoader(mx_render.TinyObjLoader.create())
     with tempfile.TemporaryDirectory() as tmp:
         geometry.loadGeometry(mx.FilePath(str(sphere_obj(Path(tmp) / "sphere.obj"))), False)
-
     camera = renderer.getCamera()
     camera.setViewMatrix(mx_render.Camera.createViewMatrix(mx.Vector3(0, 0, EYE_DISTANCE), mx.Vector3(0, 0, 0),
                                                            mx.Vector3(0, 1, 0)))
@@ -100,22 +86,36 @@ def render_document(mtlx: Path, size: int = 128, samples: int = 1024,
     centre = (np.arange(size) + 0.5) / size * 2.0 - 1.0
     x, y = np.meshgrid(centre, centre)
     disk = x * x + y * y < R_DISK ** 2
-    out = {}
-    for el in mx_gen.findRenderableElements(doc):
-        shader = gen.generate(el.getName(), el, ctx)
-        renderer.createProgram(shader)
-        renderer.validateInputs()
-        renderer.render()
-        image = renderer.captureImage(None)
-        pixels = np.array([[image.getTexelColor(i, j).asTuple()[:3] for i in range(size)] for j in range(size)])
-        out[el.getName()] = [float(c) for c in pixels[disk].mean(axis=0)]
+    out: dict[str, dict[str, list[float]]] = {}
+    for path in paths:
+        doc = mx.createDocument()
+        mx.readFromXmlFile(doc, str(path))
+        if not implementations:
+            for impl in doc.getImplementations():
+                doc.removeImplementation(impl.getName())
+        doc.importLibrary(stdlib)
+        ctx = mx_gen.GenContext(gen)
+        search = mx.getDefaultDataSearchPath()
+        search.append(mx.FilePath(str(Path(path).resolve().parent)))
+        ctx.registerSourceCodeSearchPath(search)
+        options = ctx.getOptions()
+        options.hwSpecularEnvironmentMethod = mx_gen.HwSpecularEnvironmentMethod.SPECULAR_ENVIRONMENT_FIS
+        options.hwSrgbEncodeOutput = False
+        means = out.setdefault(str(path), {})
+        for el in mx_gen.findRenderableElements(doc):
+            renderer.createProgram(gen.generate(el.getName(), el, ctx))
+            renderer.validateInputs()
+            renderer.render()
+            image = renderer.captureImage(None)
+            pixels = np.array([[image.getTexelColor(i, j).asTuple()[:3] for i in range(size)] for j in range(size)])
+            means[el.getName()] = [float(c) for c in pixels[disk].mean(axis=0)]
     return out
 
 
-def render_in_subprocess(mtlx: Path, size: int = 128, samples: int = 1024, implementations: bool = True,
-                         timeout: float = 300.0) -> dict[str, list[float]]:
-    """:func:`render_document` in a child process under ``xvfb-run -a`` (an OpenGL context of its own)."""
-    cmd = ["xvfb-run", "-a", sys.executable, str(Path(__file__).resolve()), str(mtlx), "--size", str(size),
+def render_in_subprocess(paths: list[Path], size: int = 64, samples: int = 256, implementations: bool = True,
+                         timeout: float = 300.0) -> dict[str, dict[str, list[float]]]:
+    """:func:`render_documents` in a child process under ``xvfb-run -a`` (an OpenGL context of its own)."""
+    cmd = ["xvfb-run", "-a", sys.executable, str(Path(__file__).resolve()), *map(str, paths), "--size", str(size),
            "--samples", str(samples)] + ([] if implementations else ["--nodegraphs"])
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     if r.returncode != 0:
@@ -125,12 +125,12 @@ def render_in_subprocess(mtlx: Path, size: int = 128, samples: int = 1024, imple
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("mtlx", type=Path)
-    ap.add_argument("--size", type=int, default=128)
-    ap.add_argument("--samples", type=int, default=1024, help="environment samples per pixel (FIS)")
+    ap.add_argument("mtlx", type=Path, nargs="+")
+    ap.add_argument("--size", type=int, default=64)
+    ap.add_argument("--samples", type=int, default=256, help="environment samples per pixel (FIS)")
     ap.add_argument("--nodegraphs", action="store_true", help="render custom nodes through their nodegraphs")
     a = ap.parse_args()
-    print(json.dumps(render_document(a.mtlx, a.size, a.samples, implementations=not a.nodegraphs)))
+    print(json.dumps(render_documents(a.mtlx, a.size, a.samples, implementations=not a.nodegraphs)))
 
 
 if __name__ == "__main__":

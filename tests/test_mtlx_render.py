@@ -1,0 +1,90 @@
+"""MaterialX exports rendered by MaterialX's own GLSL renderer (PyMaterialXRenderGlsl under xvfb-run): a sphere
+under a uniform white environment, whose disk mean must match the ABC model's albedo integral (numpy,
+tests/abc_albedo.py) for gold, a MERL near-mirror coat (blue-acrylic, B ~ 1e6) and a MERL metal (chrome-steel)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from abc_albedo import disk_mean_albedo
+from brdfx.converters import export
+from brdfx.converters.mtlx import GLSL_FILE, glsl_source, material_document
+from brdfx.model.abc import ABCParameters
+from mtlx_render import R_DISK, render_in_subprocess
+
+MATERIALS = {"gold": "gold", "merl/blue-acrylic": "blue_acrylic", "merl/chrome-steel": "chrome_steel"}
+OPENPBR_XFAIL = pytest.mark.xfail(strict=False, reason="today's OpenPBR mapping (lobe_fit.py) is re-derived on the "
+                                                       "`blender` branch by the albedo-and-lobe match")
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory) -> dict[str, tuple[Path, ABCParameters]]:
+    """Each material exported as .mtlx (+ its artifact, whose parameters the reference uses), and a white
+    Lambertian through the ABC node."""
+    root = tmp_path_factory.mktemp("mtlx-render")
+    out = {}
+    for name in MATERIALS:
+        folder = root / name.replace("/", "_")
+        files = export(name, ["mtlx"], folder)
+        mtlx = next(f for f in files if f.suffix == ".mtlx")
+        artifact = next(f for f in files if f.name == "artifact.json" and "spectral" not in f.parent.name)
+        out[name] = mtlx, ABCParameters.from_dict(json.loads(artifact.read_text())["model"]["parameters"])
+    white = ABCParameters(kd=[1.0, 1.0, 1.0], A=[0.0, 0.0, 0.0], B=1e6, C=0.5, eta=1.5)
+    import MaterialX as mx
+
+    doc, _ = material_document(white, "white")
+    (root / "white").mkdir()
+    mx.writeToXmlFile(doc, str(root / "white" / "white.mtlx"))
+    (root / "white" / GLSL_FILE).write_text(glsl_source())
+    out["white"] = root / "white" / "white.mtlx", white
+    return out
+
+
+@pytest.fixture(scope="module")
+def rendered(exported) -> dict[str, dict[str, np.ndarray]]:
+    """{material: {"abc" | "openpbr" | "nodegraph": disk-mean RGB}}, two renderer processes in all."""
+    paths = [p for p, _ in exported.values()]
+    full, graphs = render_in_subprocess(paths), render_in_subprocess(paths[:-1], implementations=False)
+    out = {}
+    for name, (path, _) in exported.items():
+        stem = MATERIALS.get(name, name)
+        means = {"abc": full[str(path)][f"M_{stem}_abc"], "openpbr": full[str(path)][f"M_{stem}_openpbr"]}
+        if name in MATERIALS:
+            means["nodegraph"] = graphs[str(path)][f"M_{stem}_abc"]
+        out[name] = {k: np.asarray(v) for k, v in means.items()}
+    print({n: {k: v.round(4).tolist() for k, v in m.items()} for n, m in out.items()})  # the README's numbers
+    return out
+
+
+def _relative(got: np.ndarray, params: ABCParameters) -> np.ndarray:
+    return got / disk_mean_albedo(params, R_DISK) - 1.0
+
+
+def test_a_white_lambertian_renders_one(rendered):
+    """The pipeline is exact: kd = 1, A = 0 through the ABC node is the irradiance of radiance 1."""
+    np.testing.assert_allclose(rendered["white"]["abc"], 1.0, atol=2e-3)
+
+
+@pytest.mark.parametrize("name", list(MATERIALS))
+def test_abc_node_matches_the_albedo_integral(rendered, exported, name):
+    err = _relative(rendered[name]["abc"], exported[name][1])
+    assert np.all(np.abs(err) < 0.10), f"{name}: ABC node off by {err}"
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=OPENPBR_XFAIL) if n != "gold" else n for n in MATERIALS])
+def test_openpbr_fallback_matches_the_albedo_integral(rendered, exported, name):
+    err = _relative(rendered[name]["openpbr"], exported[name][1])
+    assert np.all(np.abs(err) < 0.10), f"{name}: OpenPBR fallback off by {err}"
+
+
+@pytest.mark.parametrize("name", list(MATERIALS))
+def test_nodegraph_fallback_keeps_the_albedo(rendered, exported, name):
+    """NG_abc_bsdf (what OSL, MDL, ... render), drawn here through GLSL without the custom implementation: two
+    GGX lobes carrying the ABC lobe's microfacet normalisation (measured: gold +4 %, blue-acrylic -14 % in red,
+    chrome-steel 0 %; the peak-matched single lobe it replaces lost blue-acrylic's whole lobe)."""
+    err = _relative(rendered[name]["nodegraph"], exported[name][1])
+    assert np.all(np.abs(err) < 0.20), f"{name}: nodegraph off by {err}"
