@@ -22,6 +22,10 @@ fi
 if ! ls /usr/lib/*/libLLVM-19.so* >/dev/null 2>&1; then
   apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libllvm19 >/dev/null
 fi
+# xvfb-run gives MaterialX's GLSL renderer (tests/mtlx_render.py) an OpenGL context on Mesa's llvmpipe.
+if ! command -v xvfb-run >/dev/null 2>&1; then
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq xvfb xauth libgl1-mesa-dri >/dev/null
+fi
 # onnxruntime-node for the Node.js example that replays artifacts in another runtime.
 if [ -f examples/node/package.json ] && [ ! -d examples/node/node_modules ]; then
   (cd examples/node && npm install --no-audit --no-fund --silent)

@@ -14,7 +14,7 @@ import numpy as np
 from brdfx.model.abc import ABCParameters, evaluate
 
 
-def directional_albedo(params: ABCParameters, mu: np.ndarray, n_s: int = 256, n_phi: int = 128) -> np.ndarray:
+def directional_albedo(params: ABCParameters, mu: np.ndarray, n_s: int = 160, n_phi: int = 64) -> np.ndarray:
     """a(mu) [M, C] for views at cos(theta_v) = mu [M]."""
     x, ws = np.polynomial.legendre.leggauss(n_s)
     lo = np.log(1e-4 / params.B)  # the lobe is flat below u = 1e-4 / B: that part is < 1e-4 / B of it
@@ -40,7 +40,7 @@ def directional_albedo(params: ABCParameters, mu: np.ndarray, n_s: int = 256, n_
 def disk_mean_albedo(params: ABCParameters, radius: float) -> np.ndarray:
     """Mean of a(mu) over the disk r < radius of a unit sphere seen orthographically [C]."""
     mu_c = np.sqrt(1.0 - radius ** 2)
-    x, w = np.polynomial.legendre.leggauss(48)
+    x, w = np.polynomial.legendre.leggauss(32)
     mu = mu_c + (1.0 - mu_c) * (x + 1.0) / 2.0
     w = w * (1.0 - mu_c) / 2.0
     return np.sum((w * 2.0 * mu)[:, None] * directional_albedo(params, mu), axis=0) / radius ** 2

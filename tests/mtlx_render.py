@@ -6,7 +6,7 @@ shows the material's directional albedo at cos(theta_v) = sqrt(1 - r^2), so the 
 r < R_DISK is the albedo weighted by 2 mu on mu in [sqrt(1 - R_DISK^2), 1]. The renderer needs an OpenGL
 context: run it under ``xvfb-run -a`` on a headless machine.
 
-    xvfb-run -a python tests/mtlx_render.py out/gold/gold.mtlx [more.mtlx ...] [--size 64] [--samples 256]
+    xvfb-run -a python tests/mtlx_render.py out/gold/gold.mtlx [more.mtlx ...] [--size 48] [--samples 64] [--nodegraphs]
 
 prints one JSON object {file: {material: [R, G, B] disk mean}}; :func:`render_in_subprocess` runs it from Python.
 """
@@ -45,11 +45,11 @@ def sphere_obj(path: Path, n_theta: int = 256, n_phi: int = 512) -> Path:
     return path
 
 
-def render_documents(paths: list[Path], size: int = 64, samples: int = 256,
-                     implementations: bool = True) -> dict[str, dict[str, list[float]]]:
-    """Disk-mean RGB of every material of each document, {str(path): {material: rgb}}. ``implementations=False``
-    drops the documents' own genglsl implementations, so custom nodes render through their nodegraphs (what
-    targets without an implementation see)."""
+def render_documents(paths: list[Path], size: int = 48, samples: int = 64,
+                     nodegraphs: bool = False) -> dict[str, dict[str, list[float]]]:
+    """Disk-mean RGB of every material of each document, {str(path): {material: rgb}}. ``nodegraphs`` also
+    renders each document without its own genglsl implementations, so that custom nodes render through their
+    nodegraphs (what targets without an implementation see), as ``<material>@nodegraph``."""
     import MaterialX as mx
     from MaterialX import PyMaterialXGenGlsl as mx_glsl
     from MaterialX import PyMaterialXGenShader as mx_gen
@@ -87,12 +87,11 @@ def render_documents(paths: list[Path], size: int = 64, samples: int = 256,
     x, y = np.meshgrid(centre, centre)
     disk = x * x + y * y < R_DISK ** 2
     out: dict[str, dict[str, list[float]]] = {}
-    for path in paths:
+    for path, graph in [(p, False) for p in paths] + [(p, True) for p in paths if nodegraphs]:
         doc = mx.createDocument()
         mx.readFromXmlFile(doc, str(path))
-        if not implementations:
-            for impl in doc.getImplementations():
-                doc.removeImplementation(impl.getName())
+        for impl in doc.getImplementations() if graph else []:
+            doc.removeImplementation(impl.getName())
         doc.importLibrary(stdlib)
         ctx = mx_gen.GenContext(gen)
         search = mx.getDefaultDataSearchPath()
@@ -108,15 +107,15 @@ def render_documents(paths: list[Path], size: int = 64, samples: int = 256,
             renderer.render()
             image = renderer.captureImage(None)
             pixels = np.array([[image.getTexelColor(i, j).asTuple()[:3] for i in range(size)] for j in range(size)])
-            means[el.getName()] = [float(c) for c in pixels[disk].mean(axis=0)]
+            means[el.getName() + ("@nodegraph" if graph else "")] = [float(c) for c in pixels[disk].mean(axis=0)]
     return out
 
 
-def render_in_subprocess(paths: list[Path], size: int = 64, samples: int = 256, implementations: bool = True,
+def render_in_subprocess(paths: list[Path], size: int = 48, samples: int = 64, nodegraphs: bool = False,
                          timeout: float = 300.0) -> dict[str, dict[str, list[float]]]:
     """:func:`render_documents` in a child process under ``xvfb-run -a`` (an OpenGL context of its own)."""
     cmd = ["xvfb-run", "-a", sys.executable, str(Path(__file__).resolve()), *map(str, paths), "--size", str(size),
-           "--samples", str(samples)] + ([] if implementations else ["--nodegraphs"])
+           "--samples", str(samples)] + (["--nodegraphs"] if nodegraphs else [])
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     if r.returncode != 0:
         raise RuntimeError(f"MaterialX render failed ({r.returncode}): {r.stderr[-3000:]}")
@@ -126,11 +125,11 @@ def render_in_subprocess(paths: list[Path], size: int = 64, samples: int = 256, 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("mtlx", type=Path, nargs="+")
-    ap.add_argument("--size", type=int, default=64)
-    ap.add_argument("--samples", type=int, default=256, help="environment samples per pixel (FIS)")
-    ap.add_argument("--nodegraphs", action="store_true", help="render custom nodes through their nodegraphs")
+    ap.add_argument("--size", type=int, default=48)
+    ap.add_argument("--samples", type=int, default=64, help="environment samples per pixel (FIS)")
+    ap.add_argument("--nodegraphs", action="store_true", help="also render custom nodes through their nodegraphs")
     a = ap.parse_args()
-    print(json.dumps(render_documents(a.mtlx, a.size, a.samples, implementations=not a.nodegraphs)))
+    print(json.dumps(render_documents(a.mtlx, a.size, a.samples, nodegraphs=a.nodegraphs)))
 
 
 if __name__ == "__main__":

@@ -111,14 +111,17 @@ def harness(tmp_path_factory) -> Path:
     return exe
 
 
-def _run_harness(exe: Path, p: ABCParameters, l: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _run_harness(exe: Path, p: ABCParameters, l: np.ndarray, v: np.ndarray,
+                 samples: int = 1024) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(f, reflection response, indirect response under a uniform white environment) per direction pair."""
     from brdfx.model.abc import CONVENTIONS
 
     head = " ".join(f"{x:.9g}" for x in [*p.kd, *p.A, p.B, p.C, p.eta, CONVENTIONS[p.convention]])
     rows = "\n".join(" ".join(f"{x:.9g}" for x in row) for row in np.concatenate([l, v], axis=1))
-    r = subprocess.run([str(exe)], input=head + "\n" + rows + "\n", capture_output=True, text=True, check=True)
+    r = subprocess.run([str(exe), str(samples)], input=head + "\n" + rows + "\n", capture_output=True, text=True,
+                       check=True)
     out = np.loadtxt(r.stdout.splitlines(), ndmin=2)
-    return out[:, :3], out[:, 3:]
+    return out[:, :3], out[:, 3:6], out[:, 6:]
 
 
 def _directions(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -142,7 +145,7 @@ def _directions(n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
                          ids=["chitnis2024", "loew-gold", "loew-acrylic", "loew-chrome"])
 def test_glsl_abc_agrees_with_numpy_model(harness, params):
     l, v = _directions(3000, seed=7)
-    f_glsl, response = _run_harness(harness, params, l, v)
+    f_glsl, response, _ = _run_harness(harness, params, l, v, samples=1)
     l32, v32 = l.astype(np.float32).astype(np.float64), v.astype(np.float32).astype(np.float64)
     f_ref = evaluate(params, l32 / np.linalg.norm(l32, axis=1, keepdims=True),
                      v32 / np.linalg.norm(v32, axis=1, keepdims=True))
@@ -151,11 +154,31 @@ def test_glsl_abc_agrees_with_numpy_model(harness, params):
     np.testing.assert_allclose(response, f_ref * np.maximum(l32[:, 2:3], 0.0), rtol=2e-3, atol=1e-6)
 
 
+SHARP = [ABCParameters(kd=[0.1, 0.05, 0.0], A=[1.0, 2.0, 4.0], B=1e7, C=0.3, eta=1.5),
+         ABCParameters(kd=[0.0, 0.0, 0.0], A=[100.0, 80.0, 60.0], B=1e7, C=1.0, eta=8.0, convention="loew2012"),
+         ABCParameters(kd=[0.2, 0.2, 0.2], A=[3e4, 2e4, 1e4], B=1e6, C=2.5, eta=1.4),
+         ABCParameters(kd=[0.0, 0.1, 0.0], A=[0.3, 0.3, 0.3], B=1.0, C=3.0, eta=1.5)]
+
+
+@pytest.mark.parametrize("params", SHARP + [GOLD_LIKE, loew2012_parameters("blue-acrylic")],
+                         ids=["B1e7-C0.3", "B1e7-C1-loew", "B1e6-C2.5", "B1-C3", "gold-like", "loew-acrylic"])
+def test_glsl_environment_response_is_the_abc_albedo(harness, params):
+    """The indirect closure, compiled unchanged, under the shim's uniform white environment returns the ABC
+    model's directional albedo (numpy quadrature of brdfx.model.abc.evaluate) for lobes up to B = 1e7, by
+    sampling the lobe itself: 256 samples per view, as a MaterialX viewer would set them."""
+    from abc_albedo import directional_albedo
+
+    mu = np.array([1.0, 0.9, 0.7, 0.5, 0.3, 0.15])
+    v = np.stack([np.sqrt(1.0 - mu ** 2), np.zeros_like(mu), mu], axis=1)
+    _, _, env = _run_harness(harness, params, v, v, samples=256)
+    np.testing.assert_allclose(env, directional_albedo(params, mu), rtol=0.02, atol=1e-5)
+
+
 def test_harness_detects_a_wrong_convention(harness):
     """The comparison can fail: the same parameters under the other convention differ by pi on the lobe."""
     p = loew2012_parameters("chrome")
     l, v = _directions(200, seed=3)
-    f_glsl, _ = _run_harness(harness, p, l, v)
+    f_glsl, _, _ = _run_harness(harness, p, l, v, samples=1)
     wrong = evaluate(ABCParameters(p.kd, p.A, p.B, p.C, p.eta, convention="chitnis2024"), l, v)
     assert not np.allclose(f_glsl, wrong, rtol=1e-2)
 
@@ -176,9 +199,11 @@ def test_openpbr_fallback_is_the_fitted_surface_and_its_error_is_reported(loaded
 def _evaluate_nodegraph(doc, interface: dict) -> dict:
     """Evaluate the float/colour arithmetic of NG_abc_bsdf for given interface values (a tiny interpreter)."""
     ng = doc.getNodeGraph("NG_abc_bsdf")
-    ops = {"divide": lambda a, b: a / b, "power": lambda a, b: a ** b, "subtract": lambda a, b: a - b,
-           "multiply": lambda a, b: a * b, "sqrt": np.sqrt, "clamp": np.clip, "combine2": lambda a, b: np.array([a, b])}
-    order = {"sqrt": ["in"], "clamp": ["in", "low", "high"]}
+    ops = {"add": np.add, "divide": np.divide, "power": np.power, "subtract": np.subtract, "multiply": np.multiply,
+           "min": np.minimum, "max": np.maximum, "sqrt": np.sqrt, "ln": np.log, "exp": np.exp, "absval": np.abs,
+           "clamp": np.clip, "ifgreater": lambda a, b, x, y: x if a > b else y,
+           "combine2": lambda a, b: np.array([a, b])}
+    order = {"clamp": ["in", "low", "high"], "ifgreater": ["value1", "value2", "in1", "in2"]}
     cache: dict = {}
 
     def value(node, name):
@@ -192,42 +217,56 @@ def _evaluate_nodegraph(doc, interface: dict) -> dict:
 
     def evaluate_node(node):
         if node.getName() not in cache:
-            names = order.get(node.getCategory(), ["in1", "in2"])
-            cache[node.getName()] = ops[node.getCategory()](*(value(node, n) for n in names))
+            names = order.get(node.getCategory(), ["in"] if node.getInput("in") else ["in1", "in2"])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                cache[node.getName()] = ops[node.getCategory()](*(value(node, n) for n in names))
         return cache[node.getName()]
 
     for node in ng.getNodes():
-        if node.getCategory() in ops:
+        if node.getType() != "BSDF":
             evaluate_node(node)
     return cache
 
 
 @pytest.mark.parametrize("params", [GOLD_LIKE, loew2012_parameters("gold-metallic-paint"),
-                                    loew2012_parameters("nylon")], ids=["chitnis2024", "loew-gold", "loew-nylon"])
-def test_nodegraph_fallback_computes_the_documented_lobe(loaded, params):
-    from brdfx.model.abc import CONVENTIONS
-    from brdfx.converters.mtlx import nodegraph_lobe
+                                    loew2012_parameters("nylon"), *SHARP],
+                         ids=["chitnis2024", "loew-gold", "loew-nylon", "B1e7-C0.3", "B1e7-C1-loew", "B1e6-C2.5",
+                              "B1-C3"])
+def test_nodegraph_fallback_computes_the_documented_lobes(loaded, params):
+    from scipy.integrate import quad
 
-    values = _evaluate_nodegraph(loaded, {"A": np.asarray(params.A), "B": params.B, "C": params.C,
-                                          "k": CONVENTIONS[params.convention]})
-    lobe = nodegraph_lobe(params)
-    assert values["alpha"] == pytest.approx(lobe.roughness ** 2, rel=1e-7)  # constants written to 10 digits
-    np.testing.assert_allclose(values["tint"], lobe.specular, rtol=1e-7)
-    np.testing.assert_allclose(values["roughness"], [lobe.roughness ** 2] * 2, rtol=1e-7)
-    ng = loaded.getNodeGraph("NG_abc_bsdf")
-    lobe_node, diffuse = ng.getNode("lobe"), ng.getNode("diffuse")
-    assert lobe_node.getInput("tint").getNodeName() == "tint" and lobe_node.getInput("ior").getInterfaceName() == "eta"
-    assert lobe_node.getInput("roughness").getNodeName() == "roughness"
-    assert diffuse.getInput("color").getInterfaceName() == "kd"
-    # the closed form matches the ABC lobe's peak height at normal incidence
+    from brdfx.converters.mtlx import nodegraph_lobes
+    from brdfx.model.abc import CONVENTIONS
+
+    k = CONVENTIONS[params.convention]
+    values = _evaluate_nodegraph(loaded, {"A": np.asarray(params.A), "B": params.B, "C": params.C, "k": k})
+    core, tail = nodegraph_lobes(params)
+    total = core.specular + tail.specular
+    for name, lobe in (("core", core), ("tail", tail)):
+        assert values[f"alpha_{name}"] == pytest.approx(lobe.roughness ** 2, rel=1e-7)  # constants to 10 digits
+        np.testing.assert_allclose(values[f"roughness_{name}"], [lobe.roughness ** 2] * 2, rtol=1e-7)
+        # the tail is I1 - alpha_c^2 / 2: its rounding is relative to the total
+        np.testing.assert_allclose(values[f"tint_{name}"], lobe.specular, rtol=1e-7, atol=1e-6 * total.max())
+    # the two tints carry the lobe's microfacet normalisation 8 pi k A I1, I1 = int (1 + B u)^-C (1 - u) du,
+    # here by quadrature in ln u
+    i1 = quad(lambda s: np.exp(s) * (1.0 - np.exp(s)) * (1.0 + params.B * np.exp(s)) ** -params.C,
+              np.log(1e-6 / params.B), 0.0, limit=200, epsrel=1e-10)[0]
+    np.testing.assert_allclose(total, 8.0 * np.pi * k * params.A * i1, rtol=1e-4)
+    # where the core is not all of it, it has the ABC lobe's peak height at normal incidence
     from brdfx.converters.lobe_fit import evaluate_preview
     from brdfx.model.geometry import inplane_directions
 
     l, v = inplane_directions([0.0], [0.0])
-    spec_abc = evaluate(params, l, v) - params.kd / np.pi
-    spec_ng = evaluate_preview(lobe, l, v) - params.kd / np.pi
-    if lobe.roughness ** 2 > 0.001:
-        np.testing.assert_allclose(spec_ng, spec_abc, rtol=0.02)
+    if np.any(tail.specular > 0) and core.roughness ** 2 > 0.001:
+        np.testing.assert_allclose(evaluate_preview(core, l, v) - params.kd / np.pi,
+                                   evaluate(params, l, v) - params.kd / np.pi, rtol=0.02)
+    ng = loaded.getNodeGraph("NG_abc_bsdf")
+    for name in ("core", "tail"):
+        node = ng.getNode(name)
+        assert node.getInput("tint").getNodeName() == f"tint_{name}"
+        assert node.getInput("ior").getInterfaceName() == "eta"
+        assert node.getInput("roughness").getNodeName() == f"roughness_{name}"
+    assert ng.getNode("diffuse").getInput("color").getInterfaceName() == "kd"
 
 
 def test_parameters_are_written_with_full_precision(loaded):

@@ -22,8 +22,8 @@ OPENPBR_XFAIL = pytest.mark.xfail(strict=False, reason="today's OpenPBR mapping 
 
 
 @pytest.fixture(scope="module")
-def exported(tmp_path_factory) -> dict[str, tuple[Path, ABCParameters]]:
-    """Each material exported as .mtlx (+ its artifact, whose parameters the reference uses), and a white
+def exported(tmp_path_factory) -> dict[str, tuple[Path, np.ndarray]]:
+    """Each material exported as .mtlx, with the albedo integral of its artifact's parameters; and a white
     Lambertian through the ABC node."""
     root = tmp_path_factory.mktemp("mtlx-render")
     out = {}
@@ -32,7 +32,8 @@ def exported(tmp_path_factory) -> dict[str, tuple[Path, ABCParameters]]:
         files = export(name, ["mtlx"], folder)
         mtlx = next(f for f in files if f.suffix == ".mtlx")
         artifact = next(f for f in files if f.name == "artifact.json" and "spectral" not in f.parent.name)
-        out[name] = mtlx, ABCParameters.from_dict(json.loads(artifact.read_text())["model"]["parameters"])
+        params = ABCParameters.from_dict(json.loads(artifact.read_text())["model"]["parameters"])
+        out[name] = mtlx, disk_mean_albedo(params, R_DISK)
     white = ABCParameters(kd=[1.0, 1.0, 1.0], A=[0.0, 0.0, 0.0], B=1e6, C=0.5, eta=1.5)
     import MaterialX as mx
 
@@ -40,44 +41,38 @@ def exported(tmp_path_factory) -> dict[str, tuple[Path, ABCParameters]]:
     (root / "white").mkdir()
     mx.writeToXmlFile(doc, str(root / "white" / "white.mtlx"))
     (root / "white" / GLSL_FILE).write_text(glsl_source())
-    out["white"] = root / "white" / "white.mtlx", white
+    out["white"] = root / "white" / "white.mtlx", np.ones(3)
     return out
 
 
 @pytest.fixture(scope="module")
 def rendered(exported) -> dict[str, dict[str, np.ndarray]]:
-    """{material: {"abc" | "openpbr" | "nodegraph": disk-mean RGB}}, two renderer processes in all."""
-    paths = [p for p, _ in exported.values()]
-    full, graphs = render_in_subprocess(paths), render_in_subprocess(paths[:-1], implementations=False)
+    """{material: {"abc" | "openpbr" | "nodegraph": disk-mean RGB}}, from one renderer process."""
+    means = render_in_subprocess([p for p, _ in exported.values()], nodegraphs=True)
     out = {}
     for name, (path, _) in exported.items():
-        stem = MATERIALS.get(name, name)
-        means = {"abc": full[str(path)][f"M_{stem}_abc"], "openpbr": full[str(path)][f"M_{stem}_openpbr"]}
-        if name in MATERIALS:
-            means["nodegraph"] = graphs[str(path)][f"M_{stem}_abc"]
-        out[name] = {k: np.asarray(v) for k, v in means.items()}
+        m, stem = means[str(path)], MATERIALS.get(name, name)
+        out[name] = {"abc": np.asarray(m[f"M_{stem}_abc"]), "openpbr": np.asarray(m[f"M_{stem}_openpbr"]),
+                     "nodegraph": np.asarray(m[f"M_{stem}_abc@nodegraph"])}
     print({n: {k: v.round(4).tolist() for k, v in m.items()} for n, m in out.items()})  # the README's numbers
     return out
-
-
-def _relative(got: np.ndarray, params: ABCParameters) -> np.ndarray:
-    return got / disk_mean_albedo(params, R_DISK) - 1.0
 
 
 def test_a_white_lambertian_renders_one(rendered):
     """The pipeline is exact: kd = 1, A = 0 through the ABC node is the irradiance of radiance 1."""
     np.testing.assert_allclose(rendered["white"]["abc"], 1.0, atol=2e-3)
+    np.testing.assert_allclose(rendered["white"]["nodegraph"], 1.0, atol=2e-3)
 
 
 @pytest.mark.parametrize("name", list(MATERIALS))
 def test_abc_node_matches_the_albedo_integral(rendered, exported, name):
-    err = _relative(rendered[name]["abc"], exported[name][1])
+    err = rendered[name]["abc"] / exported[name][1] - 1.0
     assert np.all(np.abs(err) < 0.10), f"{name}: ABC node off by {err}"
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=OPENPBR_XFAIL) if n != "gold" else n for n in MATERIALS])
 def test_openpbr_fallback_matches_the_albedo_integral(rendered, exported, name):
-    err = _relative(rendered[name]["openpbr"], exported[name][1])
+    err = rendered[name]["openpbr"] / exported[name][1] - 1.0
     assert np.all(np.abs(err) < 0.10), f"{name}: OpenPBR fallback off by {err}"
 
 
@@ -86,5 +81,5 @@ def test_nodegraph_fallback_keeps_the_albedo(rendered, exported, name):
     """NG_abc_bsdf (what OSL, MDL, ... render), drawn here through GLSL without the custom implementation: two
     GGX lobes carrying the ABC lobe's microfacet normalisation (measured: gold +4 %, blue-acrylic -14 % in red,
     chrome-steel 0 %; the peak-matched single lobe it replaces lost blue-acrylic's whole lobe)."""
-    err = _relative(rendered[name]["nodegraph"], exported[name][1])
+    err = rendered[name]["nodegraph"] / exported[name][1] - 1.0
     assert np.all(np.abs(err) < 0.20), f"{name}: nodegraph off by {err}"
