@@ -64,9 +64,11 @@ def test_document_validates_and_holds_both_materials(loaded):
     assert json.loads(mat.getAttribute("brdfx_provenance")) == PROVENANCE  # survives XML escaping
 
 
-def _generate(doc, generator, search_dir: Path) -> dict[str, tuple[str, str]]:
+def _generate(doc, generator, search_dir: Path, environment=None) -> dict[str, tuple[str, str]]:
     gen = generator.create()
     ctx = mx_gen.GenContext(gen)
+    if environment is not None:
+        ctx.getOptions().hwSpecularEnvironmentMethod = environment
     paths = mx.getDefaultDataSearchPath()
     paths.append(mx.FilePath(str(search_dir)))
     ctx.registerSourceCodeSearchPath(paths)
@@ -89,8 +91,12 @@ def test_osl_and_mdl_generate_through_the_nodegraph_fallback(loaded, written, ge
 
 
 @pytest.mark.skipif(shutil.which("glslangValidator") is None, reason="glslangValidator (glslang-tools) not installed")
-def test_generated_glsl_compiles_with_glslang(loaded, written, tmp_path):
-    code = _generate(loaded, mx_glsl.GlslShaderGenerator, written.parent)
+@pytest.mark.parametrize("environment", ["SPECULAR_ENVIRONMENT_FIS", "SPECULAR_ENVIRONMENT_PREFILTER"])
+def test_generated_glsl_compiles_with_glslang(loaded, written, tmp_path, environment):
+    """Both environment methods whose uniforms the ABC node's image-based lighting samples compile. (The third,
+    NONE, does not compile MaterialX 1.39's own mx_surface_transmission either: no u_refractionTwoSided.)"""
+    code = _generate(loaded, mx_glsl.GlslShaderGenerator, written.parent,
+                     getattr(mx_gen.HwSpecularEnvironmentMethod, environment))
     assert "mx_abc_eval(" in code["M_gold_metallic_paint_abc"][1]
     for name, (vertex, pixel) in code.items():
         for stage, src in (("vert", vertex), ("frag", pixel)):

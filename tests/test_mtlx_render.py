@@ -23,8 +23,8 @@ OPENPBR_XFAIL = pytest.mark.xfail(strict=False, reason="today's OpenPBR mapping 
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory) -> dict[str, tuple[Path, np.ndarray]]:
-    """Each material exported as .mtlx, with the albedo integral of its artifact's parameters; and a white
-    Lambertian through the ABC node."""
+    """Each material exported as .mtlx, with the albedo integral of its artifact's parameters; a white
+    Lambertian through the ABC node; and a B = 1e7 lobe with a heavy tail (C = 0.3)."""
     root = tmp_path_factory.mktemp("mtlx-render")
     out = {}
     for name in MATERIALS:
@@ -34,14 +34,15 @@ def exported(tmp_path_factory) -> dict[str, tuple[Path, np.ndarray]]:
         artifact = next(f for f in files if f.name == "artifact.json" and "spectral" not in f.parent.name)
         params = ABCParameters.from_dict(json.loads(artifact.read_text())["model"]["parameters"])
         out[name] = mtlx, disk_mean_albedo(params, R_DISK)
-    white = ABCParameters(kd=[1.0, 1.0, 1.0], A=[0.0, 0.0, 0.0], B=1e6, C=0.5, eta=1.5)
     import MaterialX as mx
 
-    doc, _ = material_document(white, "white")
-    (root / "white").mkdir()
-    mx.writeToXmlFile(doc, str(root / "white" / "white.mtlx"))
-    (root / "white" / GLSL_FILE).write_text(glsl_source())
-    out["white"] = root / "white" / "white.mtlx", np.ones(3)
+    for name, params in (("white", ABCParameters(kd=[1.0, 1.0, 1.0], A=[0.0, 0.0, 0.0], B=1e6, C=0.5, eta=1.5)),
+                         ("sharp", ABCParameters(kd=[0.1, 0.05, 0.0], A=[1.0, 2.0, 4.0], B=1e7, C=0.3, eta=1.5))):
+        doc, _ = material_document(params, name)
+        (root / name).mkdir()
+        mx.writeToXmlFile(doc, str(root / name / f"{name}.mtlx"))
+        (root / name / GLSL_FILE).write_text(glsl_source())
+        out[name] = root / name / f"{name}.mtlx", disk_mean_albedo(params, R_DISK)
     return out
 
 
@@ -58,13 +59,14 @@ def rendered(exported) -> dict[str, dict[str, np.ndarray]]:
     return out
 
 
-def test_a_white_lambertian_renders_one(rendered):
+def test_a_white_lambertian_renders_one(rendered, exported):
     """The pipeline is exact: kd = 1, A = 0 through the ABC node is the irradiance of radiance 1."""
+    np.testing.assert_allclose(exported["white"][1], 1.0, atol=1e-12)
     np.testing.assert_allclose(rendered["white"]["abc"], 1.0, atol=2e-3)
     np.testing.assert_allclose(rendered["white"]["nodegraph"], 1.0, atol=2e-3)
 
 
-@pytest.mark.parametrize("name", list(MATERIALS))
+@pytest.mark.parametrize("name", [*MATERIALS, "sharp"])
 def test_abc_node_matches_the_albedo_integral(rendered, exported, name):
     err = rendered[name]["abc"] / exported[name][1] - 1.0
     assert np.all(np.abs(err) < 0.10), f"{name}: ABC node off by {err}"
