@@ -17,8 +17,6 @@ from brdfx.model.abc import ABCParameters
 from mtlx_render import R_DISK, render_in_subprocess
 
 MATERIALS = {"gold": "gold", "merl/blue-acrylic": "blue_acrylic", "merl/chrome-steel": "chrome_steel"}
-OPENPBR_XFAIL = pytest.mark.xfail(strict=False, reason="today's OpenPBR mapping (lobe_fit.py) is re-derived on the "
-                                                       "`blender` branch by the albedo-and-lobe match")
 
 
 @pytest.fixture(scope="module")
@@ -72,8 +70,9 @@ def test_abc_node_matches_the_albedo_integral(rendered, exported, name):
     assert np.all(np.abs(err) < 0.10), f"{name}: ABC node off by {err}"
 
 
-@pytest.mark.parametrize("name", [pytest.param(n, marks=OPENPBR_XFAIL) if n != "gold" else n for n in MATERIALS])
+@pytest.mark.parametrize("name", list(MATERIALS))
 def test_openpbr_fallback_matches_the_albedo_integral(rendered, exported, name):
+    """The fallback surface of converters/lobe_fit.py (fitted to the ABC albedo over view angles and the lobe)."""
     err = rendered[name]["openpbr"] / exported[name][1] - 1.0
     assert np.all(np.abs(err) < 0.10), f"{name}: OpenPBR fallback off by {err}"
 

@@ -6,8 +6,10 @@
 // k is the convention constant (1 for chitnis2024, 1/pi for loew2012); F is the Cook-Torrance Fresnel
 // with g = sqrt(eta^2 + c^2 - 1) (Eq. 8), G the Cook-Torrance shadowing-masking (Eq. 9). 1 - n.h is formed
 // as |n x H|^2 / (|H| (|H| + n.H)) with H = l + v, so fits with B ~ 1e6 stay accurate at the peak in
-// float. mx_abc_eval is the pure evaluation (1/sr); the tests compile this file unchanged with a C++
-// harness and compare it with brdfx.abc_model.evaluate.
+// float. mx_abc_eval is the pure evaluation (1/sr), used as is for direct light; the environment is
+// integrated by importance sampling the lobe itself (mx_abc_environment; it reads the environment
+// uniforms of MaterialX's FIS and prefiltered methods). The tests compile this file unchanged with a C++
+// harness and compare it with brdfx.model.abc.evaluate and the model's directional albedo.
 
 #include "libraries/pbrlib/genglsl/lib/mx_closure_type.glsl"
 #include "libraries/pbrlib/genglsl/lib/mx_microfacet_specular.glsl"
