@@ -1,8 +1,10 @@
 """Converters: a brdfx artifact -> the files a renderer reads, one module per format behind one dispatcher.
 
 ``FORMATS`` maps a format name to its module; a module exposes ``REQUIRES`` (formats it points at, which
-are written too, so every reference resolves) and ``write(job, staging) -> list[str]`` (the relative
-names it wrote). A new format is one new module and one line here.
+are written first, so every reference resolves) and ``write(job, staging, refs) -> Written``: it reads the
+names earlier formats published in ``refs`` (read-only) and returns the files it wrote and the names it
+publishes. No converter changes the job or another's output. A new format is one new module and one line
+here.
 
 * ``artifact``: the ABC artifact directory (JSON + ONNX, :mod:`brdfx.artifact.document`) and, when there is one,
   the spectral artifact.
@@ -23,6 +25,8 @@ import logging
 import shutil
 import tempfile
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from types import MappingProxyType
 from pathlib import Path
 
 from brdfx.artifact.document import Artifact
@@ -35,9 +39,20 @@ FORMATS: dict[str, str] = {
     "exr": "brdfx.converters.exr",
     "usd": "brdfx.converters.usd",
 }
-"""Format name -> converter module, in writing order (a format comes after those it points at)."""
+"""Format name -> converter module (the order of ``all`` in listings; writing order follows REQUIRES)."""
 
 log = logging.getLogger(__name__)
+
+
+
+@dataclass(frozen=True)
+class Written:
+    """What one converter wrote: every file (relative to the staging folder) and the names it publishes
+    for later formats to point at (e.g. ``onnx`` -> ``gold.brdfx/model.onnx``)."""
+
+    files: list[str]
+    refs: dict[str, str] = field(default_factory=dict)
+
 
 ALL = "all"
 NEEDS_ABC = ("mtlx", "usd")
@@ -63,7 +78,7 @@ def parse_formats(values: Iterable[str]) -> list[str]:
 
 
 def plan_formats(requested: list[str], job) -> list[str]:
-    """The formats to write, requirements included, in :data:`FORMATS` order.
+    """The formats to write, requirements included, each after the formats it requires.
 
     ``all`` means every format the source supports (EXR only with a spectral model, MaterialX and USD only
     with an ABC model; skips are logged as warnings); a format asked for by name that the source cannot
@@ -89,7 +104,22 @@ def plan_formats(requested: list[str], job) -> list[str]:
             if req not in wanted and (req != "exr" or job.spectral is not None):
                 wanted.add(req)
                 todo.append(req)
-    return [n for n in FORMATS if n in wanted]
+    return _in_dependency_order([n for n in FORMATS if n in wanted])
+
+
+def _in_dependency_order(names: list[str]) -> list[str]:
+    """``names`` with every format after the ones it requires (depth-first; REQUIRES has no cycles)."""
+    ordered: list[str] = []
+
+    def place(n: str) -> None:
+        if n in ordered or n not in names:
+            return
+        for req in converter(n).REQUIRES:
+            place(req)
+        ordered.append(n)
+    for n in names:
+        place(n)
+    return ordered
 
 
 def _listing(root: Path, name: str) -> list[str]:
@@ -168,8 +198,11 @@ def export(source: Artifact | str | os.PathLike, formats: Iterable[str], out_dir
     staging = staging_folder(out_dir)
     try:
         entries: list[str] = []
+        refs: dict[str, str] = {}
         for name in todo:
-            entries += [e for e in converter(name).write(job, staging) if e not in entries]
+            written = converter(name).write(job, staging, MappingProxyType(dict(refs)))
+            entries += [e for e in written.files if e not in entries]
+            refs.update(written.refs)
         top = list(dict.fromkeys(e.split("/", 1)[0] for e in entries))
         written = [f for e in top for f in _listing(staging, e)]
         _install(staging, out_dir, top, force)

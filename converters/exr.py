@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import logging
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,7 @@ from brdfx.pipeline import srgb_matrix
 from brdfx.model.geometry import directions_from_half_diff
 from brdfx.errors import InputError
 from brdfx.artifact.runtime import Model
+from brdfx.converters import Written
 
 log = logging.getLogger(__name__)
 
@@ -115,30 +117,28 @@ def _common_attributes(artifact, table: str) -> dict:
             "brdfx.artifactKind": artifact.kind, "brdfx.provenance": json.dumps(artifact.provenance, sort_keys=True)}
 
 
-def write(job, staging: Path) -> list[str]:
-    """Write the in-plane table and (direction-signature models) the isotropic table into ``staging``."""
+def write(job, staging: Path, refs: Mapping[str, str]) -> Written:
+    """Write the in-plane table and (direction-signature models) the isotropic table into ``staging``;
+    publishes ``exr_inplane`` and ``exr_isotropic``."""
     job.require_spectral()
     artifact = job.spectral
     model = Model(artifact)
     wl = artifact.band_wavelengths_nm
     a = inplane_axes()
-    names = []
     name = f"{job.stem}_inplane.exr"
     attrs = _common_attributes(artifact, "inplane")
     attrs.update(_axis_attributes("x", "theta_r", a[0], 1.0, len(a), "linear"))
     attrs.update(_axis_attributes("y", "theta_i", a[0], 1.0, len(a), "linear"))
     write_table(staging / name, bake_inplane(model, wl), wl, attrs)
-    job.files["exr_inplane"] = name
-    names.append(name)
+    published = {"exr_inplane": name}
     if artifact.signature != "direction":
         log.warning("%s has the in-plane signature; no isotropic table", artifact.name)
-        return names
+        return Written(list(published.values()), published)
     name = f"{job.stem}_isotropic.exr"
     attrs = _common_attributes(artifact, "isotropic")
     attrs.update(_axis_attributes("x", "theta_d", 0.0, 90.0 / ISO_COUNT, ISO_COUNT, "linear"))
     attrs.update(_axis_attributes("y", "theta_h", 0.0, None, ISO_COUNT, "merl: theta_h = 90 deg (j/90)^2"))
     attrs["brdfx.phiD"] = PHI_D_DEG
     write_table(staging / name, bake_isotropic(model, wl), wl, attrs)
-    job.files["exr_isotropic"] = name
-    names.append(name)
-    return names
+    published["exr_isotropic"] = name
+    return Written(list(published.values()), published)

@@ -17,11 +17,13 @@ relative path, and ``brdfx_provenance``: the measurement's provenance (JSON), un
 from __future__ import annotations
 
 from importlib import resources
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from brdfx.model.abc import CONVENTIONS, ABCParameters
+from brdfx.converters import Written
 
 from .lobe_fit import LobeFit, SurfaceFit, fit_surface, openpbr_inputs
 
@@ -138,17 +140,16 @@ def material_document(params: ABCParameters, name: str, *, artifact_ref: str | N
     return doc, fit
 
 
-def write(job, staging: Path) -> list[str]:
-    """Write ``<stem>.mtlx`` and ``mx_abc_bsdf.glsl`` into ``staging``; returns their relative names."""
+def write(job, staging: Path, refs: Mapping[str, str]) -> Written:
+    """Write ``<stem>.mtlx`` and ``mx_abc_bsdf.glsl`` into ``staging``; publishes ``mtlx``."""
     import MaterialX as mx
 
     params = job.rgb_parameters("MaterialX")
-    artifact_ref = job.files.get("onnx") or job.files.get("spectral_onnx")
+    artifact_ref = refs.get("onnx") or refs.get("spectral_onnx")
     doc, _ = material_document(params, job.stem, artifact_ref=artifact_ref, artifact_id=job.artifact_id,
                                provenance=job.provenance, surface_fit=job.surface_fit())
     job.fits["nodegraph"] = nodegraph_lobe(params)
     mtlx_name = f"{job.stem}.mtlx"
     (staging / mtlx_name).write_text(mx.writeToXmlString(doc), encoding="utf-8")
     (staging / GLSL_FILE).write_text(glsl_source(), encoding="utf-8")
-    job.files["mtlx"] = mtlx_name
-    return [mtlx_name, GLSL_FILE]
+    return Written([mtlx_name, GLSL_FILE], {"mtlx": mtlx_name})

@@ -1,8 +1,8 @@
 """What an export converts: the artifacts behind a material name, measurement file or artifact folder.
 
-An :class:`ExportJob` holds the RGB ABC artifact (for USD, MaterialX, the preview lobes) and the
-spectral one (for EXR), the relative names of the files written so far (so the USD stage can point
-at its sidecars), and the fitted fallback surfaces (reported by ``brdfx export``).
+An :class:`ExportJob` holds the RGB ABC artifact (for USD, MaterialX, the preview lobes), the spectral
+one (for EXR) and the fitted fallback surfaces (computed once, reported by ``brdfx export``). Converters
+read it; none writes to it except through those cached fits.
 
 A spectral ABC converts to RGB exactly: with the lobe shape (B, C, eta) shared by all bands, f is
 linear in kd_lambda and A_lambda, so Eq. 2 applied to kd and A gives the RGB ABC of the Eq. 2 RGB of f.
@@ -32,7 +32,6 @@ class ExportJob:
     rgb: object | None  # brdfx.artifact.document.Artifact of kind "abc"
     spectral: object | None  # brdfx.artifact.document.Artifact of kind "spectral-abc", "hybrid" or "mlp"
     options: dict = field(default_factory=dict)
-    files: dict[str, str] = field(default_factory=dict)
     fits: dict = field(default_factory=dict)
 
     @property

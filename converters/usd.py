@@ -22,11 +22,13 @@ bind materials on Mesh prims only) bound to the material, a distant and a dome l
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from brdfx.model.abc import CONVENTIONS
+from brdfx.converters import Written
 
 from .lobe_fit import SurfaceFit, openpbr_inputs
 
@@ -159,8 +161,8 @@ def _preview_scene(stage, root, material) -> None:
     UsdGeom.XformCommonAPI(camera.GetPrim()).SetTranslate(Gf.Vec3d(0.0, 0.0, 6.0))
 
 
-def build_stage(job, path: Path):
-    """The stage for ``job`` (not saved); sidecar names come from ``job.files``."""
+def build_stage(job, path: Path, refs: Mapping[str, str]):
+    """The stage for ``job`` (not saved); sidecar names are the ones earlier formats published in ``refs``."""
     from pxr import Kind, Sdf, Tf, Usd, UsdGeom, UsdShade
 
     from brdfx import __version__
@@ -189,8 +191,8 @@ def build_stage(job, path: Path):
 
     prim = material.GetPrim()
     for role, attr in ASSET_ATTRIBUTES.items():
-        if role in job.files:
-            prim.CreateAttribute(attr, Sdf.ValueTypeNames.Asset, custom=True).Set(Sdf.AssetPath("./" + job.files[role]))
+        if role in refs:
+            prim.CreateAttribute(attr, Sdf.ValueTypeNames.Asset, custom=True).Set(Sdf.AssetPath("./" + refs[role]))
     record = {"artifact_id": job.artifact_id, "artifact_kind": job.primary.kind, "abc_convention": params.convention,
               "provenance": _vt(job.provenance), "provenance_json": json.dumps(job.provenance, sort_keys=True),
               "surface_fit": _vt(fit.to_dict()),
@@ -204,18 +206,17 @@ def build_stage(job, path: Path):
     return stage
 
 
-def write(job, staging: Path) -> list[str]:
-    """Write ``<stem>.usda`` (and ``<stem>.usdz`` with the ``usdz`` option) into ``staging``."""
+def write(job, staging: Path, refs: Mapping[str, str]) -> Written:
+    """Write ``<stem>.usda`` (and ``<stem>.usdz`` with the ``usdz`` option) into ``staging``; publishes ``usd``."""
     name = f"{job.stem}.usda"
-    stage = build_stage(job, staging / name)
+    stage = build_stage(job, staging / name, refs)
     stage.GetRootLayer().Save()
-    job.files["usd"] = name
     written = [name]
     if job.options.get("usdz"):
         usdz = f"{job.stem}.usdz"
         _package(staging, name, usdz)
         written.append(usdz)
-    return written
+    return Written(written, {"usd": name})
 
 
 def _package(staging: Path, layer: str, usdz: str) -> None:

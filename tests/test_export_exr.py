@@ -112,7 +112,7 @@ def test_isotropic_table_matches_the_model_at_its_axes(exported):
         assert ch[channel_name(w)][j, i] == pytest.approx(evaluate(SPECTRAL, wi, wo)[0, band], rel=2e-4, abs=1e-7)
 
 
-def test_an_mlp_artifact_gives_the_inplane_table_only(tmp_path, capsys):
+def test_an_mlp_artifact_gives_the_inplane_table_only(tmp_path, caplog):
     """An in-plane-signature model (the spectral MLP) bakes the in-plane table; `all` skips what needs ABC."""
     import brdfx.fitting.mlp as mlp
     from brdfx.artifact.document import write_artifact
@@ -128,7 +128,7 @@ def test_an_mlp_artifact_gives_the_inplane_table_only(tmp_path, capsys):
                          signature="in-plane", model=trained.model_dict(), metrics={}, provenance=PROVENANCE)
     files = export(art, ["all"], tmp_path / "out")
     assert sorted(f.name for f in files) == ["artifact.json", "model.onnx", "s-mlp_inplane.exr"]
-    assert "supports no mtlx, usd export" in capsys.readouterr().err
+    assert "supports no mtlx, usd export" in caplog.text
     _, ch = _read(tmp_path / "out" / "s-mlp_inplane.exr")
     model = load(art)
     ti, tr, lam = np.array([-40.0, 0.0, 25.0]), np.array([-40.0, 10.0, -5.0]), np.array([430.0, 550.0, 690.0])

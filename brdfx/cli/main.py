@@ -12,6 +12,8 @@ import argparse
 import importlib
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 COMMANDS: dict[str, str] = {
     "materials": "list the built-in materials (simulated prints, merl/*, loew2012/*)",
@@ -50,9 +52,10 @@ def _top_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _log_to_stderr(command: str) -> None:
-    """The library's log records (``brdfx.*`` loggers: fits run, formats skipped) as ``brdfx CMD: message``
-    lines on stderr; warnings get ``warning:``."""
+@contextmanager
+def _log_to_stderr(command: str) -> Iterator[None]:
+    """While a command runs, the library's log records (``brdfx.*`` loggers: fits run, formats skipped)
+    are ``brdfx CMD: message`` lines on stderr (warnings get ``warning:``); the logger is restored after."""
     import logging
 
     class Line(logging.Formatter):
@@ -66,9 +69,14 @@ def _log_to_stderr(command: str) -> None:
     handler = Stderr()
     handler.setFormatter(Line())
     logger = logging.getLogger("brdfx")
-    logger.handlers[:] = [handler]
-    logger.setLevel(logging.INFO)
-    logger.propagate = False
+    saved = logger.handlers[:], logger.level, logger.propagate
+    logger.handlers[:], logger.propagate = [handler], False
+    logger.setLevel(logging.INFO)  # setLevel, not .level =: it clears the loggers' cached levels
+    try:
+        yield
+    finally:
+        logger.handlers[:], logger.propagate = saved[0], saved[2]
+        logger.setLevel(saved[1])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -85,13 +93,13 @@ def main(argv: list[str] | None = None) -> int:
     from brdfx.cli.exit_codes import INTERRUPTED, exit_code
     from brdfx.errors import BrdfxError
 
-    _log_to_stderr(name)
     try:
         module = importlib.import_module(f"brdfx.cli.commands.{name}")
         parser = argparse.ArgumentParser(prog=f"brdfx {name}", description=COMMANDS[name])
         module.configure(parser)
         args = parser.parse_args(argv[1:])
-        return int(module.run(args) or 0)
+        with _log_to_stderr(name):
+            return int(module.run(args) or 0)
     except BrdfxError as exc:
         print(f"brdfx {name}: {'' if exit_code(exc) == INTERRUPTED else 'error: '}{exc}", file=sys.stderr)
         return exit_code(exc)
