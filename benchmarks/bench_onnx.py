@@ -1,15 +1,21 @@
-"""Throughput of the ABC ONNX graph in onnxruntime against the numpy model, plus load/validate times.
+"""Throughput of the ABC ONNX graph in onnxruntime: this graph against the previous one and a fused loop.
 
-    .venv/bin/python benchmarks/bench_onnx.py [--batch 1000000] [--repeats 5]
+    .venv/bin/python benchmarks/bench_onnx.py [--batches 10000 1000000] [--repeats 5]
 
-Targets (issue 3): >= 25 M evaluations/s at batch 1M on this machine's 2 cores and >= 10x the numpy
-model (:func:`brdfx.model.abc.evaluate`) measured in the same run; session load and ``brdfx validate``
-<= 0.5 s per artifact. Variants: ``brdfx.load(...).evaluate_directions`` (the brdfx graph run in
-chunks of 64K rows on 2 worker threads, :mod:`brdfx.artifact.runtime`), one ``session.run`` of the brdfx graph
-(:mod:`brdfx.artifact.onnx_abc`) over the whole batch with 1 and 2 intra-op threads, and a straightforward graph built the obvious way with ``onnx.helper`` (``naive_graph``:
-[N, 1] columns, 1 - n.h formed as 1 - Hz/|H|, Pow, textbook Fresnel), which the precision test of
-``tests/test_onnx_abc.py`` also uses to prove it can fail. Times are the best of ``--repeats`` runs;
-the machine may be shared, so figures vary between runs.
+Targets. Issue 15: ``brdfx.load(path, threads=2).evaluate_directions`` >= 2x the previous graph and
+runtime ("today", measured in the same run) at batch 1e4 and 1e6, reported as a fraction of a fused
+float32 loop (the same formula in C++, compiled here with ``g++ -O3 -march=native -ffast-math
+-fopenmp``, best of 1 and 2 OpenMP threads), the bound any graph of element-wise operators can
+approach. Issue 3: >= 25 M evaluations/s at batch 1M and >= 10x the numpy model
+(:func:`brdfx.model.abc.evaluate`); session load and ``brdfx validate`` <= 0.5 s per artifact.
+
+"Today" is the frozen artifact ``tests/fixtures/artifacts/v1.0.0/alum-bronze.brdfx`` (the previous
+builder's graph: two 8x3 selection Gemms; one Max fewer than its last version, which clamped v.H) run
+the way the previous :mod:`brdfx.artifact.runtime` did: one single-threaded ``session.run`` up to 65,536 rows,
+above that 64K-row chunks on 2 threads. ``naive_graph`` is a straightforward graph built the obvious
+way with ``onnx.helper`` ([N, 1] columns, 1 - n.h formed as 1 - Hz/|H|, Pow, textbook Fresnel), which
+the precision test of ``tests/test_onnx_abc.py`` also uses to prove it can fail. Times are the best of
+``--repeats`` runs; the machine may be shared, so figures vary between runs, ratios less.
 """
 
 from __future__ import annotations
@@ -95,50 +101,145 @@ def best_of(fn, repeats: int) -> float:
     return best
 
 
+FUSED_LOOP = r"""
+#include <cmath>
+// f [N, 3] of the ABC model (Eq. 3), the graph's formula in one float32 loop
+extern "C" void abc_rgb(const float* wi, const float* wo, float* f, long n, const float* kd_pi, const float* a,
+                        float B, float C, float e, int threads) {
+  #pragma omp parallel for num_threads(threads) schedule(static)
+  for (long i = 0; i < n; ++i) {
+    const float* l = wi + 3 * i; const float* v = wo + 3 * i;
+    float hx = l[0] + v[0], hy = l[1] + v[1], hz = l[2] + v[2];
+    float hxy2 = hx * hx + hy * hy, s = hxy2 + hz * hz, r = std::sqrt(s);
+    float vH = std::fmax(v[0] * hx + v[1] * hy + v[2] * hz, 0.0f);
+    float spec = std::exp(-C * std::log(1.0f + B * hxy2 / (r * (r + hz))));
+    float d = 2.0f * vH / r, d2 = d * d, q = std::sqrt(d2 + 4.0f * e), p = q + d, w = d * q + 4.0f - d2;
+    float poly = (d2 + 2.0f * (e - 2.0f)) * d2 + 8.0f, den = p * p * w;
+    float m = std::fmin(l[2], v[2]), M = std::fmax(l[2], v[2]);
+    float lobe = m > 0.0f ? poly * std::fmin(0.5f / m, hz / vH) * spec / (den * den * M) : 0.0f;
+    float mask = m > 0.0f ? 1.0f : 0.0f;
+    for (int c = 0; c < 3; ++c) f[3 * i + c] = mask * kd_pi[c] + lobe * a[c];
+  }
+}
+"""
+
+PREVIOUS_GRAPH = Path(__file__).resolve().parents[1] / "tests/fixtures/artifacts/v1.0.0/alum-bronze.brdfx/model.onnx"
+PREVIOUS_CHUNK_ROWS = 65536
+
+
+def fused_loop(params: ABCParameters, tmp: Path):
+    """f(wi, wo, threads) by the C++ loop (compiled into ``tmp``), or None without g++."""
+    import ctypes
+    import shutil
+    import subprocess
+
+    from brdfx.artifact.onnx_abc import _lobe_scale
+
+    if shutil.which("g++") is None:
+        return None
+    (tmp / "abc.cpp").write_text(FUSED_LOOP)
+    subprocess.run(["g++", "-O3", "-march=native", "-ffast-math", "-fopenmp", "-shared", "-fPIC", str(tmp / "abc.cpp"),
+                    "-o", str(tmp / "abc.so")], check=True)
+    lib = ctypes.CDLL(str(tmp / "abc.so"))
+    ptr = ctypes.POINTER(ctypes.c_float)
+    lib.abc_rgb.argtypes = [ptr, ptr, ptr, ctypes.c_long, ptr, ptr, ctypes.c_float, ctypes.c_float, ctypes.c_float,
+                            ctypes.c_int]
+    kd = (params.kd / np.pi).astype(np.float32)
+    a = (_lobe_scale(params) * params.A).astype(np.float32)
+
+    def run(wi, wo, threads):
+        f = np.empty((len(wi), 3), np.float32)
+        lib.abc_rgb(*(x.ctypes.data_as(ptr) for x in (wi, wo, f)), len(wi), kd.ctypes.data_as(ptr),
+                    a.ctypes.data_as(ptr), params.B, params.C, params.eta ** 2 - 1.0, threads)
+        return f
+
+    return run
+
+
+def previous_runtime(threads: int = 2):
+    """The previous graph evaluated the way the previous ``brdfx.load(...).evaluate`` did."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from brdfx.artifact.document import _session
+
+    session = _session(PREVIOUS_GRAPH.read_bytes(), 1)
+    pool = ThreadPoolExecutor(threads)
+
+    def run(wi, wo):
+        if len(wi) <= PREVIOUS_CHUNK_ROWS:
+            return session.run(["f"], {"wi": wi, "wo": wo})[0]
+        out = np.empty((len(wi), 3), np.float32)
+
+        def chunk(k):
+            out[k:k + PREVIOUS_CHUNK_ROWS] = session.run(["f"], {"wi": wi[k:k + PREVIOUS_CHUNK_ROWS],
+                                                                 "wo": wo[k:k + PREVIOUS_CHUNK_ROWS]})[0]
+
+        list(pool.map(chunk, range(0, len(wi), PREVIOUS_CHUNK_ROWS)))
+        return out
+
+    return run
+
+
+def race(variants: dict, repeats: int) -> dict[str, float]:
+    """Best time of each variant over ``repeats`` rounds that run every variant in turn (so a busy spell of
+    the shared machine slows all of them, not one)."""
+    best = {k: float("inf") for k in variants}
+    for fn in variants.values():
+        fn()
+    for _ in range(repeats):
+        for k, fn in variants.items():
+            start = time.perf_counter()
+            fn()
+            best[k] = min(best[k], time.perf_counter() - start)
+    return best
+
+
 def main() -> None:
     import onnxruntime as ort
 
     import brdfx.artifact.document as artifact
-
-    import brdfx.materials.loew2012 as published
-
     import brdfx.artifact.runtime as runtime
-    from brdfx.model.abc import evaluate
-    from brdfx.artifact.onnx_abc import build_abc_graph
+    import brdfx.materials.loew2012 as published
     from brdfx.artifact.validate import validate_path
+    from brdfx.model.abc import evaluate
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--batch", type=int, default=1_000_000)
+    parser.add_argument("--batches", type=int, nargs="+", default=[10_000, 1_000_000])
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
     params = published.loew2012_parameters("alum-bronze")
     rng = np.random.default_rng(0)
-    wi, wo = hemisphere(rng, args.batch), hemisphere(rng, args.batch)
-    n = args.batch
-
-    numpy_s = best_of(lambda: evaluate(params, wi, wo), max(1, args.repeats // 2))
-    rows = [("numpy float64 (abc_model.evaluate)", numpy_s)]
-    for label, model, threads in (("1 session.run, naive graph, 2 threads", naive_graph(params), 2),
-                                  ("1 session.run, brdfx graph, 1 thread", build_abc_graph(params), 1),
-                                  ("1 session.run, brdfx graph, 2 threads", build_abc_graph(params), 2)):
-        options = ort.SessionOptions()
-        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        options.intra_op_num_threads = threads
-        session = ort.InferenceSession(model.SerializeToString(), options, providers=["CPUExecutionProvider"])
-        feed = {"wi": wi, "wo": wo}
-        session.run(None, feed)
-        rows.append((label, best_of(lambda: session.run(None, feed), args.repeats)))
-
+    previous = previous_runtime(2)
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = 2
+    naive = ort.InferenceSession(naive_graph(params).SerializeToString(), options, providers=["CPUExecutionProvider"])
     with tempfile.TemporaryDirectory() as tmp:
-        model = runtime.load(artifact.write_abc_artifact(params, Path(tmp) / "a.brdfx", name="a"), threads=2)
-        model.evaluate_directions(wi, wo)
-        rows.insert(1, ("brdfx.load(...).evaluate_directions, 2 workers",
-                        best_of(lambda: model.evaluate_directions(wi, wo), args.repeats)))
-
-    print(f"ABC BRDF evaluation, batch {n}, best of {args.repeats} (target >= 25 M/s and >= 10x numpy)")
-    print(f"{'variant':46s} {'time ms':>9s} {'M eval/s':>9s} {'x numpy':>8s}")
-    for label, seconds in rows:
-        print(f"{label:46s} {seconds * 1e3:9.1f} {n / seconds / 1e6:9.2f} {numpy_s / seconds:8.1f}")
+        fused = fused_loop(params, Path(tmp))
+        path = artifact.write_abc_artifact(params, Path(tmp) / "a.brdfx", name="a")
+        model, single = runtime.load(path, threads=2), runtime.load(path, threads=1)
+        print("ABC BRDF evaluation (alum-bronze), M evaluations/s, best of", args.repeats,
+              "(targets: >= 2x today at 1e4 and 1e6; >= 25 M/s and >= 10x numpy at 1e6)")
+        print(f"{'batch':>9s} {'numpy':>7s} {'naive':>7s} {'today':>7s} {'brdfx':>7s} {'x today':>8s} {'brdfx 1t':>9s} "
+              f"{'x numpy':>8s} {'fused 1t':>9s} {'fused 2t':>9s} {'of bound':>9s}")
+        for n in args.batches:
+            wi, wo = hemisphere(rng, n), hemisphere(rng, n)
+            reps = args.repeats if n >= 100_000 else 20 * args.repeats
+            variants = {"numpy": lambda: evaluate(params, wi, wo),
+                        "naive": lambda: naive.run(None, {"wi": wi, "wo": wo}),
+                        "today": lambda: previous(wi, wo), "brdfx": lambda: model.evaluate_directions(wi, wo),
+                        "brdfx 1t": lambda: single.evaluate_directions(wi, wo)}
+            assert np.allclose(previous(wi, wo), model.evaluate_directions(wi, wo), rtol=1e-4, atol=0)
+            if fused is not None:
+                assert np.allclose(fused(wi, wo, 1), model.evaluate_directions(wi, wo), rtol=1e-3, atol=1e-6)
+                for threads in (1, 2):
+                    variants[f"fused {threads}t"] = lambda threads=threads: fused(wi, wo, threads)
+            times = race(variants, args.repeats if n >= 100_000 else 20 * args.repeats)
+            rate = {k: n / s / 1e6 for k, s in times.items()}
+            bound = max(rate.get("fused 1t", np.nan), rate.get("fused 2t", np.nan))
+            print(f"{n:9d} {rate['numpy']:7.1f} {rate['naive']:7.1f} {rate['today']:7.1f} {rate['brdfx']:7.1f} "
+                  f"{rate['brdfx'] / rate['today']:8.2f} {rate['brdfx 1t']:9.1f} {rate['brdfx'] / rate['numpy']:8.1f} "
+                  f"{rate.get('fused 1t', np.nan):9.1f} {rate.get('fused 2t', np.nan):9.1f} "
+                  f"{rate['brdfx'] / bound:9.1%}")
 
     with tempfile.TemporaryDirectory() as tmp:
         names = ["alum-bronze", "gold-metallic-paint", "white-acrylic", "black-obsidian", "chrome"]

@@ -107,17 +107,24 @@ def test_runtime_evaluates_like_the_float64_model(abc_dir):
         model.evaluate(wi=np.zeros((2, 2)), wo=np.zeros((2, 2)))
 
 
-def test_large_batches_run_in_chunks_on_worker_threads(abc_dir):
-    model = runtime.load(abc_dir, threads=2)
+@pytest.mark.parametrize("threads, n", [(2, 2 * runtime.CHUNK_ROWS + 123), (2, runtime.SPLIT_ROWS - 1),
+                                        (2, runtime.SPLIT_ROWS + 1), (3, 10_001), (1, runtime.CHUNK_ROWS + 1)])
+def test_batches_run_in_chunks_on_every_thread(abc_dir, threads, n, monkeypatch):
+    model = brdfx.load(abc_dir, threads=threads)
+    chunks = []
+    run = model._run
+    monkeypatch.setattr(model, "_run", lambda feed, rows: chunks.append(rows) or run(feed, rows))
     rng = np.random.default_rng(5)
-    n = 2 * runtime.CHUNK_ROWS + 123
     wi, wo = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
     wi /= np.linalg.norm(wi, axis=1, keepdims=True)
     wo /= np.linalg.norm(wo, axis=1, keepdims=True)
     f = model.evaluate_directions(wi, wo)
     assert f.shape == (n, 3) and f.dtype == np.float32
     whole = artifact.run_session(model.session, {"wi": wi, "wo": wo})  # one session.run over the batch
-    np.testing.assert_array_equal(f, whole)
+    np.testing.assert_allclose(f, whole, rtol=1e-6)  # a chunk's SIMD tail may round its last rows differently
+    # at least one chunk per thread from SPLIT_ROWS rows up, none larger than CHUNK_ROWS
+    assert sum(chunks) == n and max(chunks) <= runtime.CHUNK_ROWS
+    assert len(chunks) == (1 if n < runtime.SPLIT_ROWS else max(threads, -(-n // runtime.CHUNK_ROWS)))
 
 
 def test_spectral_artifact_refuses_wavelengths_outside_its_table(tmp_path):

@@ -9,12 +9,13 @@ One float32 graph per parameter set, dynamic batch ``N``, opset :data:`brdfx.art
   nearest tabulated wavelength (:mod:`brdfx.artifact.runtime` refuses such wavelengths before they get here).
 
 The graph evaluates the formula of :func:`brdfx.model.abc.evaluate` (same half-vector terms, v.h =
-v.H/|H|), rearranged so that float32 keeps 1e-4 relative accuracy up to B ~ 1e7 and few operators
-touch the batch (see ``benchmarks/bench_onnx.py``):
+v.H/|H|), rearranged so that float32 keeps 1e-4 relative accuracy up to B ~ 1e7 and each operator
+makes one cheap pass over the batch (see ``benchmarks/bench_onnx.py``):
 
-* the batch runs along the last axis: two Gemms give the rows Hx, Hy, Hz (H = l + v), vx, vy, vz,
-  n.l, n.v [1, N] (onnxruntime broadcasts a [1, N] row against a constant ~50x faster than [N, 1]);
-* 1 - n.h = (Hx^2 + Hy^2) / (|H|^2 + |H| Hz), free of the cancellation of 1 - Hz/|H| at the
+* the batch runs along the last axis: the inputs are transposed to [3, N] and split into the rows
+  Hx, Hy, Hz (H = l + v), vx, vy, n.v, n.l [1, N] (no selection Gemm; onnxruntime broadcasts a
+  [1, N] row against a constant ~50x faster than [N, 1]);
+* 1 - n.h = (Hx^2 + Hy^2) / (|H| (|H| + Hz)), free of the cancellation of 1 - Hz/|H| at the
   specular peak (as :func:`brdfx.model.geometry.half_vector_terms`); S = exp(-C log(1 + B (1 - n.h)));
 * Fresnel (Eq. 8) in d = 2 v.h and e = eta^2 - 1, with g - c = (eta^2 - 1)/(g + c) so nothing cancels:
   F = 32 e^2 (d^2 (d^2 + 2(e - 2)) + 8) / ((q + d)^2 (d q + 4 - d^2))^2, q = sqrt(4e + d^2);
@@ -65,32 +66,31 @@ def _lobe(g: _Graph, wi: str, wo: str, params: ABCParameters) -> tuple[str, str,
     bool); lobe = F G S / (A (n.l)(n.v)) / scale there, else 0 (``scale`` = :func:`_lobe_scale`).
 
     The batch runs along the last axis ([1, N] rows) so that every broadcast against a constant takes
-    onnxruntime's contiguous fast path (a [N, 1] layout is ~50x slower there).
+    onnxruntime's contiguous fast path (a [N, 1] column layout is ~50x slower there).
     """
     e = float(params.eta) ** 2 - 1.0
-    # rows [8, N] = Sl @ wi^T + Sv @ wo^T: Hx, Hy, Hz (H = l + v), vx, vy, vz, n.l, n.v (exact in float32)
-    sel_l, sel_v = np.zeros((8, 3)), np.zeros((8, 3))
-    sel_l[:3] = sel_v[:3] = sel_v[3:6] = np.eye(3)
-    sel_l[6, 2] = sel_v[7, 2] = 1.0
-    rows = g.op("Gemm", g.const(sel_l, "select_wi"), wi, g.op("Gemm", g.const(sel_v, "select_wo"), wo, transB=1),
-                transB=1)
-    hx, hy, hz, vx, vy, vz, nl, nv = g.op("Split", rows, outputs=8, axis=0, num_outputs=8)
+    # the rows Hx, Hy, Hz (H = l + v), vx, vy, n.v and n.l [1, N], built directly: transposed inputs [3, N] split
+    # into rows (exact in float32)
+    lt, vt = g.op("Transpose", wi, perm=[1, 0]), g.op("Transpose", wo, perm=[1, 0])
+    hx, hy, hz = g.op("Split", g.op("Add", lt, vt), outputs=3, axis=0, num_outputs=3)
+    vx, vy, nv = g.op("Split", vt, outputs=3, axis=0, num_outputs=3)
+    nl = g.op("Gather", lt, g.const([2], "z", dtype=np.int64), axis=0)
     hxy2 = g.op("Add", g.op("Mul", hx, hx), g.op("Mul", hy, hy))
     s = g.op("Add", hxy2, g.op("Mul", hz, hz))
-    # v.H (= 1 + l.v >= 0 for unit vectors); at grazing mirror pairs (l ~ -v, n.l, n.v ~ 1e-5) float32 inputs,
-    # unit only to ~6e-8, can make the sum negative, which gave f < 0; clamped at 0 (then F = 1, G = 1: the
-    # grazing-mirror limit of Eq. 3)
-    v_dot_H = g.op("Max", g.op("Add", g.op("Add", g.op("Mul", vx, hx), g.op("Mul", vy, hy)), g.op("Mul", vz, hz)),
-                   g.const(0.0, "zero"))
-    b_hxy2 = g.op("Mul", hxy2, g.const(params.B, "B"))
     r = g.op("Sqrt", s)
-    # S / A (Eq. 10) = (1 + B (1 - n.h))^-C with 1 - n.h = (Hx^2 + Hy^2) / (|H|^2 + |H| Hz); exp/log beats Pow
-    t = g.op("Add", g.op("Div", b_hxy2, g.op("Add", s, g.op("Mul", r, hz))), g.const(1.0, "one"))
+    # v.H (= 1 + l.v >= 0 for unit vectors, but not replaced by |H|^2 / 2, which is off by (|v|^2 - |l|^2) / 2 ~ 1e-8
+    # for float32 inputs: too much near l = -v); at grazing mirror pairs the sum can round below 0, which gave
+    # f < 0: clamped at 0 (then F = 1, G = 1: the grazing-mirror limit of Eq. 3)
+    v_dot_H = g.op("Max", g.op("Add", g.op("Add", g.op("Mul", vx, hx), g.op("Mul", vy, hy)), g.op("Mul", nv, hz)),
+                   g.const(0.0, "zero"))
+    # S / A (Eq. 10) = (1 + B (1 - n.h))^-C with 1 - n.h = (Hx^2 + Hy^2) / (|H| (|H| + Hz)); exp/log beats Pow
+    t = g.op("Add", g.op("Div", g.op("Mul", hxy2, g.const(params.B, "B")), g.op("Mul", r, g.op("Add", r, hz))),
+             g.const(1.0, "one"))
     spec = g.op("Exp", g.op("Mul", g.op("Log", t), g.const(-params.C, "minus_C")))
     # Fresnel (Eq. 8) in d = 2 v.h: with q = sqrt(4e + d^2) (= 2g), p = q + d (= 2p),
     # w = d q + 4 - d^2 (= 4 (c g - c^2 + 1)), poly = d^2 (d^2 + 2(e - 2)) + 8 (= 8 (2c^4 + (e-2)c^2 + 1)):
     # F = 32 e^2 poly / (p^2 w)^2
-    d = g.op("Div", g.op("Mul", v_dot_H, g.const(2.0, "two")), r)
+    d = g.op("Div", g.op("Add", v_dot_H, v_dot_H), r)
     d2 = g.op("Mul", d, d)
     q = g.op("Sqrt", g.op("Add", d2, g.const(4.0 * e, "four_e")))
     p = g.op("Add", q, d)

@@ -5,15 +5,16 @@ optimisation level ALL on the CPU provider. Inputs are converted to float32 and 
 signature; spectral models refuse wavelengths outside the range they are defined on (the graph itself
 would clamp to the nearest tabulated wavelength).
 
-Large batches run in chunks of :data:`CHUNK_ROWS` rows spread over ``threads`` worker threads, each
-``session.run`` single-threaded: a chunk's intermediate tensors stay in the core's cache, which on the
-project's 2-core machine doubles throughput per core compared with one 1M-row run, and the workers use
-both cores (see ``benchmarks/bench_onnx.py``).
+A batch runs in chunks spread over ``threads`` worker threads, each ``session.run`` single-threaded:
+at most :data:`CHUNK_ROWS` rows per chunk, so a chunk's intermediate tensors stay in the core's cache,
+and at least one chunk per thread from :data:`SPLIT_ROWS` rows up, so every thread joins at every batch
+size worth splitting (see ``benchmarks/bench_onnx.py``).
 """
 
 from __future__ import annotations
 
 import os
+import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -21,8 +22,10 @@ import numpy as np
 from brdfx.artifact.document import Artifact, _session, load_artifact, run_session
 from brdfx.errors import InputError, InvalidArtifactError, GraphRunError, as_invalid_artifact
 
-CHUNK_ROWS = 65536
-"""Rows per ``session.run`` for large batches (cache-sized intermediate tensors)."""
+CHUNK_ROWS = 32768
+"""Most rows per ``session.run`` (cache-sized intermediate tensors)."""
+SPLIT_ROWS = 2048
+"""Fewest rows a batch must have to be split over the threads (below it, thread hand-off costs more)."""
 
 
 class Model:
@@ -61,9 +64,10 @@ class Model:
         if "wavelength_nm" in feed:
             self._check_wavelengths(feed["wavelength_nm"])
         rows = n.pop()
-        if rows <= CHUNK_ROWS:
+        chunks = max(-(-rows // CHUNK_ROWS), self.threads if rows >= SPLIT_ROWS else 1)
+        if chunks == 1:
             return self._run(feed, rows)
-        return self._run_chunked(feed, rows)
+        return self._run_chunked(feed, rows, -(-rows // chunks))
 
     @property
     def channels(self) -> int:
@@ -77,17 +81,30 @@ class Model:
                                 f"{rows} rows (the signature says [N, {self.channels}])")
         return f
 
-    def _run_chunked(self, feed: dict[str, np.ndarray], rows: int) -> np.ndarray:
+    def _run_chunked(self, feed: dict[str, np.ndarray], rows: int, size: int) -> np.ndarray:
+        """Chunks of ``size`` rows taken in turn by the calling thread and ``threads - 1`` pool threads."""
         out = np.empty((rows, self.channels), dtype=np.float32)
+        starts = iter(range(0, rows, size))
+        lock = threading.Lock()
 
-        def run_chunk(start: int) -> None:
-            stop = min(start + CHUNK_ROWS, rows)
-            out[start:stop] = self._run({k: v[start:stop] for k, v in feed.items()}, stop - start)
+        def work() -> None:
+            while True:
+                with lock:
+                    start = next(starts, None)
+                if start is None:
+                    return
+                stop = min(start + size, rows)
+                out[start:stop] = self._run({k: v[start:stop] for k, v in feed.items()}, stop - start)
 
-        if self._pool is None:
-            self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="brdfx-eval")
-        for _ in self._pool.map(run_chunk, range(0, rows, CHUNK_ROWS)):
-            pass
+        helpers = min(self.threads, -(-rows // size)) - 1
+        if helpers and self._pool is None:
+            self._pool = ThreadPoolExecutor(self.threads - 1, thread_name_prefix="brdfx-eval")
+        running = [self._pool.submit(work) for _ in range(helpers)]
+        try:
+            work()
+        finally:
+            for future in running:
+                future.result()
         return out
 
     def _check_wavelengths(self, wavelength_nm: np.ndarray) -> None:
@@ -158,6 +175,7 @@ class Model:
 def load(path: str | os.PathLike, threads: int | None = None) -> Model:
     """Load and check the artifact at ``path`` and open an onnxruntime session on its graph.
 
-    ``threads``: worker threads for large batches (default: the number of CPUs).
+    ``threads``: worker threads a batch is spread over (default: the number of CPUs; 1 runs every batch
+    in the calling thread).
     """
     return Model(load_artifact(path), threads)
