@@ -1,0 +1,155 @@
+"""``brdfx.batch.run``: one task over many materials on a Dask cluster, resumable, one row per material.
+
+The cluster, in order of precedence: the ``client`` given (a ``dask.distributed.Client`` the caller
+owns and keeps); a ``scheduler`` address, or Dask's ``scheduler-address`` setting
+(``DASK_SCHEDULER_ADDRESS``), which runs the same batch on a real cluster; else an embedded
+``LocalCluster`` sized to the machine: one single-threaded worker process per core (the nannies set
+``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS`` to 1, and each task pins BLAS with threadpoolctl), so the
+fits do not fight over cores.
+
+Each material's outputs go to ``<output>/<stem>-<key>/``, ``key`` a hash of the task, its options and the
+material's content key (:mod:`brdfx.batch.sources`); the folder appears, with ``record.json``, only
+when the material is complete. So a rerun skips every material already done (status ``skipped``), and a
+batch killed at any point loses nothing finished. Materials with the same key (a renamed copy) run once;
+the others get status ``duplicate`` and the same outputs. Tasks lost with a dying worker are rerun
+elsewhere by Dask; a task whose workers keep dying becomes a failed row.
+
+The results table is a list of records (dicts, one per material in SOURCE order), the shape of
+``summary.json``: it needs no pandas, and ``pandas.DataFrame(rows)`` makes a frame of it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+from brdfx.batch.sources import Material, expand_sources
+from brdfx.batch.tasks import TASKS, read_record, run_material
+from brdfx.errors import BrdfxError
+
+
+def task_key(task: str, material: Material, options: dict) -> str:
+    """``<stem>-<16 hex>``: the output folder name of ``material`` under ``task`` with ``options``."""
+    text = json.dumps({"task": task, "options": options, "content": material.content}, sort_keys=True)
+    return f"{material.stem}-{hashlib.sha256(text.encode()).hexdigest()[:16]}"
+
+
+def local_cluster(n_workers: int | None = None, **kwargs):
+    """The embedded default: ``LocalCluster`` with one single-threaded worker process per core."""
+    import importlib.util
+
+    from distributed import LocalCluster
+
+    dashboard = ":0" if importlib.util.find_spec("bokeh") is not None else None
+    return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                        dashboard_address=dashboard, **kwargs)
+
+
+def _client(scheduler: str | None, n_workers: int | None):
+    """(client, owned resources to close) for a scheduler address, Dask's configured one, or a LocalCluster."""
+    import dask
+    from distributed import Client
+
+    address = scheduler or dask.config.get("scheduler-address", None)
+    try:
+        if address:
+            client = Client(address, timeout="10s")
+            return client, [client]
+        cluster = local_cluster(n_workers)
+        client = Client(cluster)
+        return client, [client, cluster]
+    except OSError as exc:
+        raise BrdfxError(f"cannot reach the Dask scheduler {address or ''}: {exc}".replace("  ", " ")) from None
+
+
+def _lost(row: dict, exc: BaseException) -> dict:
+    """The failed row of a task that Dask could not finish (its workers kept dying, or it was cancelled)."""
+    return {**row, "status": "failed", "error": f"{exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+            .rstrip(": ")}
+
+
+def run(sources: str | list[str], task: str, client=None, *, output: str | os.PathLike = "batch",
+        options: dict | None = None, scheduler: str | None = None, n_workers: int | None = None,
+        thumbnails: bool = True, summary: bool = True, on_start: Callable | None = None,
+        on_row: Callable[[dict], None] | None = None) -> list[dict]:
+    """Run ``task`` (fit, train, export or validate) on every material of ``sources``; the results table.
+
+    ``options`` go to the task (fit: ``plan``, ``convention``, ``spectral``; export: ``formats``; train:
+    ``epochs``, ``gamma``, ``gamma_unit``, ``seed``, ``batch_size``). ``on_start(client, total, pending)``
+    is called once the cluster is up, ``on_row(row)`` for every material as it finishes (done ones at
+    once). With ``summary``, ``summary.csv``, ``summary.json`` and ``report.html`` are written to
+    ``output`` (:mod:`brdfx.batch.report`).
+    """
+    if task not in TASKS:
+        raise BrdfxError(f"unknown batch task {task!r} (choose from {', '.join(TASKS)})")
+    options = dict(options or {})
+    materials = expand_sources(sources)
+    out = Path(output)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise BrdfxError(f"{out}: cannot create the output folder ({exc.strerror or exc})") from None
+    for stale in out.glob(".*.tmp"):  # staging folders of a killed batch
+        shutil.rmtree(stale, ignore_errors=True)
+    keys = [task_key(task, m, options) for m in materials]
+    rows: list[dict | None] = [None] * len(materials)
+    first: dict[str, int] = {}
+    pending: list[int] = []
+    for i, key in enumerate(keys):
+        if key in first:
+            continue
+        first[key] = i
+        done = read_record(out / key)
+        if done is not None:
+            rows[i] = {**done, "material": materials[i].source, "status": "skipped"}
+        else:
+            pending.append(i)
+    owned = []
+    try:
+        if pending:
+            if client is None:
+                client, owned = _client(scheduler, n_workers)
+            if on_start is not None:
+                on_start(client, len(first), len(pending))
+        for i in first.values():
+            if rows[i] is not None and on_row is not None:
+                on_row(rows[i])
+        if pending:
+            _compute(client, task, materials, keys, pending, rows, out, options, thumbnails, on_row)
+    finally:
+        for resource in owned:
+            resource.close()
+    for i, key in enumerate(keys):
+        if rows[i] is None:
+            rows[i] = {**rows[first[key]], "material": materials[i].source, "status": "duplicate",
+                       "duplicate_of": materials[first[key]].source}
+    if summary:
+        from brdfx.batch.report import write_summary
+
+        write_summary(out, rows)
+    return rows
+
+
+def _compute(client, task, materials, keys, pending, rows, out, options, thumbnails, on_row) -> None:
+    from distributed import as_completed
+
+    futures = {}
+    for i in pending:
+        future = client.submit(run_material, task, materials[i], str((out / keys[i]).resolve()), options, thumbnails,
+                               key=f"brdfx-{task}-{keys[i]}", pure=False)
+        futures[future] = i
+    for future in as_completed(futures):
+        i = futures[future]
+        try:
+            row = future.result()
+        except Exception as exc:  # KilledWorker, CancelledError, ...: the material fails, the batch goes on
+            row = _lost({"material": materials[i].source, "name": materials[i].stem, "task": task, "key": keys[i],
+                         "eq5": None, "seconds": None, "output": str(out / keys[i]), "files": [], "thumbnail": None,
+                         "worker": None}, exc)
+        rows[i] = row
+        if on_row is not None:
+            on_row(row)
