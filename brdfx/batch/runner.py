@@ -7,10 +7,10 @@ owns and keeps); a ``scheduler`` address, or Dask's ``scheduler-address`` settin
 ``OMP_NUM_THREADS``/``OPENBLAS_NUM_THREADS`` to 1, and each task pins BLAS with threadpoolctl), so the
 fits do not fight over cores.
 
-Each material's outputs go to ``<output>/<stem>-<key>/``, ``key`` a hash of the task, its options and the
+Each material's outputs go to ``<output>/<stem>-<digest>/``, ``digest`` a hash of the task, its options and the
 material's content key (:mod:`brdfx.batch.sources`); the folder appears, with ``record.json``, only
 when the material is complete. So a rerun skips every material already done (status ``skipped``), and a
-batch killed at any point loses nothing finished. Materials with the same key (a renamed copy) run once;
+batch killed at any point loses nothing finished. Materials with the same digest (a renamed copy) run once;
 the others get status ``duplicate`` and the same outputs. Tasks lost with a dying worker are rerun
 elsewhere by Dask; a task whose workers keep dying becomes a failed row.
 
@@ -32,10 +32,16 @@ from brdfx.batch.tasks import TASKS, read_record, run_material
 from brdfx.errors import BrdfxError
 
 
-def task_key(task: str, material: Material, options: dict) -> str:
-    """``<stem>-<16 hex>``: the output folder name of ``material`` under ``task`` with ``options``."""
+def task_digest(task: str, material: Material, options: dict) -> str:
+    """16 hex digits of the task, its options and the material's content key: what makes two runs the same."""
     text = json.dumps({"task": task, "options": options, "content": material.content}, sort_keys=True)
-    return f"{material.stem}-{hashlib.sha256(text.encode()).hexdigest()[:16]}"
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _folder_name(out: Path, material: Material, digest: str) -> str:
+    """``<stem>-<digest>``, or the existing folder of the same digest (a renamed copy done earlier)."""
+    existing = sorted(p.name for p in out.glob(f"*-{digest}") if p.is_dir())
+    return existing[0] if existing else f"{material.stem}-{digest}"
 
 
 def local_cluster(n_workers: int | None = None, **kwargs):
@@ -68,8 +74,8 @@ def _client(scheduler: str | None, n_workers: int | None):
 
 def _lost(row: dict, exc: BaseException) -> dict:
     """The failed row of a task that Dask could not finish (its workers kept dying, or it was cancelled)."""
-    return {**row, "status": "failed", "error": f"{exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-            .rstrip(": ")}
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    return {**row, "status": "failed", "error": f"{exc.__class__.__name__}: {first}" if first else exc.__class__.__name__}
 
 
 def run(sources: str | list[str], task: str, client=None, *, output: str | os.PathLike = "batch",
@@ -95,14 +101,18 @@ def run(sources: str | list[str], task: str, client=None, *, output: str | os.Pa
         raise BrdfxError(f"{out}: cannot create the output folder ({exc.strerror or exc})") from None
     for stale in out.glob(".*.tmp"):  # staging folders of a killed batch
         shutil.rmtree(stale, ignore_errors=True)
-    keys = [task_key(task, m, options) for m in materials]
+    digests = [task_digest(task, m, options) for m in materials]
     rows: list[dict | None] = [None] * len(materials)
     first: dict[str, int] = {}
+    keys: list[str] = []
     pending: list[int] = []
-    for i, key in enumerate(keys):
-        if key in first:
+    for i, digest in enumerate(digests):
+        if digest in first:
+            keys.append(keys[first[digest]])
             continue
-        first[key] = i
+        first[digest] = i
+        keys.append(_folder_name(out, materials[i], digest))
+        key = keys[i]
         done = read_record(out / key)
         if done is not None:
             rows[i] = {**done, "material": materials[i].source, "status": "skipped"}
@@ -123,10 +133,10 @@ def run(sources: str | list[str], task: str, client=None, *, output: str | os.Pa
     finally:
         for resource in owned:
             resource.close()
-    for i, key in enumerate(keys):
+    for i, digest in enumerate(digests):
         if rows[i] is None:
-            rows[i] = {**rows[first[key]], "material": materials[i].source, "status": "duplicate",
-                       "duplicate_of": materials[first[key]].source}
+            rows[i] = {**rows[first[digest]], "material": materials[i].source, "status": "duplicate",
+                       "duplicate_of": materials[first[digest]].source}
     if summary:
         from brdfx.batch.report import write_summary
 
@@ -142,14 +152,18 @@ def _compute(client, task, materials, keys, pending, rows, out, options, thumbna
         future = client.submit(run_material, task, materials[i], str((out / keys[i]).resolve()), options, thumbnails,
                                key=f"brdfx-{task}-{keys[i]}", pure=False)
         futures[future] = i
-    for future in as_completed(futures):
-        i = futures[future]
-        try:
-            row = future.result()
-        except Exception as exc:  # KilledWorker, CancelledError, ...: the material fails, the batch goes on
-            row = _lost({"material": materials[i].source, "name": materials[i].stem, "task": task, "key": keys[i],
-                         "eq5": None, "seconds": None, "output": str(out / keys[i]), "files": [], "thumbnail": None,
-                         "worker": None}, exc)
-        rows[i] = row
-        if on_row is not None:
-            on_row(row)
+    try:
+        for future in as_completed(futures):
+            i = futures[future]
+            try:
+                row = future.result()
+            except Exception as exc:  # KilledWorker, CancelledError, ...: the material fails, the batch goes on
+                row = _lost({"material": materials[i].source, "name": materials[i].stem, "task": task,
+                             "key": keys[i], "eq5": None, "seconds": None, "output": str(out / keys[i]), "files": [],
+                             "thumbnail": None, "worker": None}, exc)
+            rows[i] = row
+            if on_row is not None:
+                on_row(row)
+    except BaseException:  # interrupted: what finished is on disk; nothing more is started on the cluster
+        client.cancel(list(futures))
+        raise

@@ -1,8 +1,8 @@
 """The ``brdfx`` command: a thin shell over the library.
 
 Each subcommand lives in ``brdfx/cli/commands/<name>.py`` with ``configure(parser)`` and ``run(args) -> int``
-and is imported only when it runs, so ``brdfx --help`` stays fast (no numpy-heavy, torch, USD or
-OpenImageIO imports). A :class:`~brdfx.errors.BrdfxError` becomes one line on stderr and the exit code
+and is imported only when it runs, so ``brdfx --help`` stays fast (no numpy-heavy, torch, USD,
+OpenImageIO or dask imports). A :class:`~brdfx.errors.BrdfxError` becomes one line on stderr and the exit code
 that :mod:`brdfx.cli.exit_codes` assigns to its type.
 """
 
@@ -24,6 +24,7 @@ COMMANDS: dict[str, str] = {
     "measure": "write a software measurement from an artifact on a plan",
     "export": "export a material or artifact (artifact, usd, mtlx, exr, all)",
     "validate": "validate artifacts (schema, ONNX checks, hash, reference replay)",
+    "batch": "run fit, train, export or validate over a catalogue on Dask (local cores or a cluster)",
     "eval": "evaluate an artifact at given directions or angles",
     "migrate": "migrate an artifact written by an older schema version",
     "render": "render a material or artifact with Mitsuba 3 (or the quick sphere) to PNG/JPEG + EXR",

@@ -1,0 +1,117 @@
+"""``brdfx batch fit|train|export|validate SOURCE... [-o DIR]``: one step over a catalogue, on Dask.
+
+A SOURCE is a folder, a glob, a list file (one SOURCE per line) or built-in names (``merl/*``). The
+batch runs on an embedded local cluster (one worker process per core) unless ``--scheduler`` or
+``DASK_SCHEDULER_ADDRESS`` names a real one (:mod:`brdfx.batch`). Shows one progress bar over the
+materials (and Dask's dashboard link when one runs), writes ``DIR/summary.csv``, ``summary.json`` and
+``report.html``, and prints the worst materials. A rerun skips what is done. Exit code 1 when a
+material failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+TASKS = ("fit", "train", "export", "validate")
+WORST_SHOWN = 5
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("task", choices=TASKS, help="the step run on every material")
+    parser.add_argument("sources", nargs="+", metavar="SOURCE",
+                        help="a folder, glob, list file (.txt/.lst), measurement file, artifact folder or built-in "
+                             "names such as 'merl/*' (quote globs)")
+    parser.add_argument("-o", "--output", default="batch", metavar="DIR", help="output folder (default ./batch)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="a Dask scheduler, e.g. tcp://host:8786 (default: DASK_SCHEDULER_ADDRESS, else a local "
+                             "cluster)")
+    parser.add_argument("--workers", type=int, metavar="N", help="local cluster: worker processes (default: one per core)")
+    parser.add_argument("--format", "-f", action="append", metavar="FORMAT",
+                        help="export: usd, mtlx, exr, artifact or all (comma-separated or repeated; default artifact)")
+    parser.add_argument("--plan", help="fit: sampling plan DS1-DS4 or a plan CSV (default: every sample)")
+    parser.add_argument("--convention", choices=["chitnis2024", "loew2012"], help="fit: ABC convention")
+    parser.add_argument("--spectral", action="store_true", help="fit: one ABC per wavelength band")
+    parser.add_argument("--epochs", type=int, help="train: epochs (default 30)")
+    parser.add_argument("--seed", type=int, help="train: seed (default 0)")
+    parser.add_argument("--no-thumbnails", action="store_true", help="do not render the report's thumbnails")
+    parser.add_argument("--json", action="store_true", help="print the results table as JSON")
+
+
+def _options(args: argparse.Namespace) -> dict:
+    from ..errors import BrdfxError
+
+    given = {"formats": args.format, "plan": args.plan, "convention": args.convention,
+             "spectral": args.spectral or None, "epochs": args.epochs, "seed": args.seed}
+    flags = {"formats": "--format", "plan": "--plan", "convention": "--convention", "spectral": "--spectral",
+             "epochs": "--epochs", "seed": "--seed"}
+    allowed = {"fit": {"plan", "convention", "spectral"}, "export": {"formats"}, "train": {"epochs", "seed"},
+               "validate": set()}[args.task]
+    extra = sorted(k for k, v in given.items() if v is not None and k not in allowed)
+    if extra:
+        raise BrdfxError(f"'batch {args.task}' takes no {', '.join(flags[k] for k in extra)}")
+    options = {k: v for k, v in given.items() if v is not None}
+    if args.task == "export":
+        from ..converters import parse_formats
+
+        options["formats"] = sorted(parse_formats(args.format or ["artifact"]))
+    return options
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    from tqdm import tqdm
+
+    from ..batch import run as run_batch
+
+    if args.workers is not None and args.workers < 1:
+        from ..errors import BrdfxError
+
+        raise BrdfxError(f"--workers {args.workers}: need at least 1")
+    options = _options(args)
+    bar = None
+
+    def on_start(client, total: int, pending: int) -> None:
+        nonlocal bar
+        link = getattr(client, "dashboard_link", None) if "dashboard" in client.scheduler_info().get("services", {}) \
+            else None
+        workers = len(client.scheduler_info().get("workers", {}))
+        print(f"brdfx batch {args.task}: {total} materials ({total - pending} already done) on {workers} Dask "
+              f"workers at {client.scheduler.address}" + (f"; dashboard {link}" if link else ""), file=sys.stderr)
+        bar = tqdm(total=total, initial=total - pending, desc=f"batch {args.task}", unit="material", file=sys.stderr)
+
+    def on_row(row: dict) -> None:
+        if bar is not None and row["status"] != "skipped":
+            bar.update(1)
+            if row["status"] == "failed":
+                bar.write(f"failed  {row['material']}: {row['error']}", file=sys.stderr)
+
+    try:
+        rows = run_batch(args.sources, args.task, output=args.output, options=options, scheduler=args.scheduler,
+                         n_workers=args.workers, thumbnails=not args.no_thumbnails, on_start=on_start, on_row=on_row)
+    finally:
+        if bar is not None:
+            bar.close()
+    if args.json:
+        print(json.dumps(rows, indent=1))
+    else:
+        _print_summary(args, rows)
+    return 1 if any(r["status"] == "failed" for r in rows) else 0
+
+
+def _print_summary(args: argparse.Namespace, rows: list[dict]) -> None:
+    from pathlib import Path
+
+    from ..batch.report import worst_first
+
+    counts = {s: sum(r["status"] == s for r in rows) for s in ("done", "skipped", "duplicate", "failed")}
+    print(f"{len(rows)} materials: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
+    worst = [r for r in worst_first(rows) if r["status"] == "failed" or r.get("eq5") is not None][:WORST_SHOWN]
+    if worst:
+        print("worst first (Eq. 5 relative RMSE, glossy region):")
+        for r in worst:
+            what = f"failed: {r['error']}" if r["status"] == "failed" else f"{r['eq5']:.4f}"
+            print(f"  {r['material']:40s} {what}")
+    out = Path(args.output)
+    print(f"wrote {out / 'summary.csv'}, {out / 'summary.json'}, {out / 'report.html'}")
