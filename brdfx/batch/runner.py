@@ -147,11 +147,11 @@ def run(sources: str | list[str], task: str, client=None, *, output: str | os.Pa
 def _compute(client, task, materials, keys, pending, rows, out, options, thumbnails, on_row) -> None:
     from distributed import as_completed
 
-    futures = {}
-    for i in pending:
-        future = client.submit(run_material, task, materials[i], str((out / keys[i]).resolve()), options, thumbnails,
-                               key=f"brdfx-{task}-{keys[i]}", pure=False)
-        futures[future] = i
+    n = len(pending)
+    submitted = client.map(run_material, [task] * n, [materials[i] for i in pending],
+                           [str((out / keys[i]).resolve()) for i in pending], [options] * n, [thumbnails] * n,
+                           key=[f"brdfx-{task}-{keys[i]}" for i in pending], pure=False)
+    futures = dict(zip(submitted, pending))
     try:
         for future in as_completed(futures):
             i = futures[future]

@@ -14,12 +14,15 @@ or None).
 * ``validate``: :func:`brdfx.validate.validate_path` (``brdfx validate``); Eq. 5 of the artifact's fit.
 
 :func:`run_material` wraps a task for a Dask worker: BLAS and OpenMP pinned to one thread
-(threadpoolctl), a failure becomes a failed row with its one-line error, and the folder is renamed into
+(threadpoolctl), the steps' status lines on stderr are dropped (the batch has its own progress), a
+failure becomes a failed row with its one-line error, and the folder is renamed into
 place with ``record.json`` only when complete, so a killed worker leaves nothing that counts as done.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import shutil
@@ -142,7 +145,7 @@ def run_material(task: str, material: Material, folder: str, options: dict, thum
     start = time.perf_counter()
     try:
         staging.mkdir(parents=True)
-        with threadpool_limits(limits=1):
+        with threadpool_limits(limits=1), contextlib.redirect_stderr(io.StringIO()):  # the steps' status lines
             out = TASKS[task](material, staging, options)
             if thumbnails and out.get("artifact") is not None:
                 thumbnail(out["artifact"], staging / THUMBNAIL_FILE)

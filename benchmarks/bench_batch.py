@@ -1,0 +1,170 @@
+"""``brdfx batch`` on the default local cluster against one process, and a projection to a large cluster.
+
+    .venv/bin/python benchmarks/bench_batch.py [--small 20] [--large 100]
+
+Targets (issue 15), measured in one run on this machine (2 cores, shared with other work, so absolute
+times vary between runs; each variant starts from an empty fit cache, so every fit is done):
+
+* ``batch export --format artifact`` over ``merl/*``: marginal throughput, (time for 100 - time for 20) / 80
+  per material, >= 1.7x that of the serial in-process loop over the same per-material step
+  (:func:`brdfx.batch.tasks.run_material`, thumbnail included in both); the cluster's start-up (workers
+  up and registered) <= 3 s, reported separately.
+* ``brdfx batch export --format all`` over 20 materials (a fresh process, start-up included) <= 1.5x the
+  in-process time for the same work (one fresh process exporting the 20 with
+  :func:`brdfx.converters.export`) and >= 6x faster than one ``brdfx export`` process per material.
+* The per-material overhead of the batch (scheduler round trip plus transfer of the task and its row,
+  measured with the real payloads and a step that does nothing) and the projected throughput of a
+  100-worker cluster for 1e4 and 1e6 materials.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BRDFX = [sys.executable, "-m", "brdfx"]
+
+
+def fresh_cache(root: Path, tag: str) -> dict:
+    """Point ``BRDFX_CACHE`` (this process, and the workers and subprocesses it starts) at an empty folder."""
+    os.environ["BRDFX_CACHE"] = str(root / f"cache-{tag}")
+    return dict(os.environ)
+
+
+def serial(materials, out: Path) -> float:
+    from brdfx.batch.tasks import run_material
+
+    start = time.perf_counter()
+    for m in materials:
+        row = run_material("export", m, str(out / m.stem), {"formats": ["artifact"]})
+        assert row["status"] == "done", row["error"]
+    return time.perf_counter() - start
+
+
+def batched(names, out: Path) -> tuple[float, list[float]]:
+    """Wall time of ``brdfx.batch.run`` (cluster start-up included) and the times at which rows arrived."""
+    from brdfx.batch import run
+
+    start = time.perf_counter()
+    arrivals: list[float] = []
+    rows = run(names, "export", output=out, options={"formats": ["artifact"]},
+               on_row=lambda row: arrivals.append(time.perf_counter() - start))
+    assert all(r["status"] == "done" for r in rows), [r["error"] for r in rows if r["error"]]
+    return time.perf_counter() - start, arrivals
+
+
+def startup() -> float:
+    from distributed import Client
+
+    from brdfx.batch.runner import local_cluster
+
+    start = time.perf_counter()
+    with local_cluster() as cluster, Client(cluster) as client:
+        client.wait_for_workers(len(cluster.workers))
+        return time.perf_counter() - start
+
+
+def nothing(task, material, folder, options, thumbnails=True) -> dict:
+    """A step that does nothing and returns a row of the real size: what the batch adds per material."""
+    return {"material": material.source, "name": material.stem, "task": task, "key": Path(folder).name,
+            "status": "done", "error": None, "eq5": 0.1, "seconds": 0.0, "output": folder,
+            "files": [f"{material.stem}.brdfx"], "thumbnail": "thumbnail.png", "worker": "host:1"}
+
+
+def overhead(materials, n: int) -> float:
+    """Seconds per material of scheduling, transfer and collection on the local cluster (no work)."""
+    from distributed import Client, as_completed
+
+    from brdfx.batch.runner import local_cluster
+
+    items = (materials * (n // len(materials) + 1))[:n]
+    with local_cluster() as cluster, Client(cluster) as client:
+        client.wait_for_workers(len(cluster.workers))
+        client.submit(nothing, "export", items[0], "/tmp/x", {"formats": ["artifact"]}, pure=False).result()
+        start = time.perf_counter()
+        futures = client.map(nothing, ["export"] * n, items, [f"/tmp/out/{m.stem}-{k}" for k, m in enumerate(items)],
+                             [{"formats": ["artifact"]}] * n, [True] * n, pure=False)
+        for future in as_completed(futures):
+            future.result()
+        return (time.perf_counter() - start) / n
+
+
+def wall(cmd: list[str], env: dict) -> float:
+    start = time.perf_counter()
+    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    from brdfx.batch import expand_sources
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--small", type=int, default=20)
+    parser.add_argument("--large", type=int, default=100)
+    args = parser.parse_args()
+    materials = expand_sources(["merl/*"])[:args.large]
+    names = [m.source for m in materials]
+    small, large = args.small, len(materials)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        fresh_cache(root, "warm")
+        serial(materials[:1], root / "warm")  # imports, so the serial loop is timed warm
+        t, arrivals = {}, None
+        for k in (small, large):
+            fresh_cache(root, f"serial{k}")
+            t["serial", k] = serial(materials[:k], root / f"serial{k}")
+            fresh_cache(root, f"batch{k}")
+            t["batch", k], arrivals = batched(names[:k], root / f"batch{k}")
+        up = startup()
+        per_serial = (t["serial", large] - t["serial", small]) / (large - small)
+        per_batch = (t["batch", large] - t["batch", small]) / (large - small)
+        in_run = (arrivals[-1] - arrivals[small - 1]) / (large - small)
+        print(f"batch export --format artifact over merl/*, {os.cpu_count()} cores, default local cluster")
+        print(f"{'':28s} {small:>8d} {large:>8d}   marginal s/material")
+        for name, label in (("serial", "serial in-process loop"), ("batch", "brdfx.batch.run (cold)")):
+            marginal = (t[name, large] - t[name, small]) / (large - small)
+            print(f"{label:28s} {t[name, small]:7.2f}s {t[name, large]:7.2f}s   {marginal:.4f}")
+        print(f"marginal throughput: batch {1 / per_batch:.2f}/s, serial {1 / per_serial:.2f}/s, "
+              f"ratio {per_serial / per_batch:.2f}x (target >= 1.7x)")
+        print(f"  within the {large}-material batch, rows {small}..{large}: {in_run:.4f} s/material, "
+              f"ratio {per_serial / in_run:.2f}x")
+        print(f"cluster start-up (workers registered): {up:.2f} s (target <= 3 s); first row after "
+              f"{arrivals[0]:.2f} s (start-up plus the workers' first imports)")
+
+        twenty = names[:20]
+        env = fresh_cache(root, "inproc")
+        code = ("import sys; from brdfx.converters import export\n"
+                "for i, m in enumerate(sys.argv[2:]): export(m, ['all'], f'{sys.argv[1]}/{i}', force=True)")
+        t_in = wall([sys.executable, "-c", code, str(root / "inproc"), *twenty], env)
+        env = fresh_cache(root, "cli")
+        t_cli = wall(BRDFX + ["batch", "export", *twenty, "--format", "all", "--no-thumbnails", "-o",
+                              str(root / "cli")], env)
+        env = fresh_cache(root, "procs")
+        start = time.perf_counter()
+        for i, m in enumerate(twenty):
+            subprocess.run(BRDFX + ["export", m, "--format", "all", "-o", str(root / "procs" / str(i))], env=env,
+                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        t_procs = time.perf_counter() - start
+        print(f"\nexport --format all over 20 materials (fresh processes, cold fit cache)")
+        print(f"  one process, in-process loop      {t_in:6.2f} s")
+        print(f"  brdfx batch export (CLI)          {t_cli:6.2f} s   {t_cli / t_in:.2f}x in-process (target <= 1.5x)")
+        print(f"  one brdfx export per material     {t_procs:6.2f} s   batch {t_procs / t_cli:.1f}x faster (target >= 6x)")
+
+        per_task = overhead(materials, 2000)
+        compute = per_serial  # one worker's time per material, measured above
+        print(f"\nper-material overhead on the local cluster (scheduler + transfer, empty step): {per_task * 1e3:.2f} ms")
+        print("projection, 100 single-threaded workers, export --format artifact "
+              f"({compute:.3f} s of work per material; the scheduler hands out one task per {per_task * 1e3:.2f} ms):")
+        for n in (10_000, 1_000_000):
+            rate = min(100 / (compute + per_task), 1 / per_task)
+            print(f"  {n:>9d} materials: {rate:7.0f} materials/s, {n / rate / 60:8.1f} min "
+                  f"({'scheduler-bound' if 1 / per_task < 100 / (compute + per_task) else 'worker-bound'})")
+
+
+if __name__ == "__main__":
+    main()
