@@ -15,6 +15,10 @@ times vary between runs; each variant starts from an empty fit cache, so every f
 * The per-material overhead of the batch (scheduler round trip plus transfer of the task and its row,
   measured with the real payloads and a step that does nothing) and the projected throughput of a
   100-worker cluster for 1e4 and 1e6 materials.
+
+On a loaded machine the wall-clock ratios measure the load more than the batch; the CPU seconds per
+material (the serial loop's, and the workers' summed over both) are printed beside them, with the ratio
+they imply on free cores.
 """
 
 from __future__ import annotations
@@ -36,26 +40,42 @@ def fresh_cache(root: Path, tag: str) -> dict:
     return dict(os.environ)
 
 
-def serial(materials, out: Path) -> float:
+def serial(materials, out: Path, mark: int) -> tuple[float, float]:
+    """Wall time of the in-process loop, and its CPU seconds per material after the first ``mark``."""
     from brdfx.batch.tasks import run_material
 
     start = time.perf_counter()
-    for m in materials:
+    cpu = []
+    for k, m in enumerate(materials):
+        if k == mark:
+            cpu.append(time.process_time())
         row = run_material("export", m, str(out / m.stem), {"formats": ["artifact"]})
         assert row["status"] == "done", row["error"]
-    return time.perf_counter() - start
+    cpu.append(time.process_time())
+    return time.perf_counter() - start, (cpu[-1] - cpu[0]) / max(1, len(materials) - mark)
 
 
-def batched(names, out: Path) -> tuple[float, list[float]]:
-    """Wall time of ``brdfx.batch.run`` (cluster start-up included) and the times at which rows arrived."""
+def batched(names, out: Path, mark: int) -> tuple[float, list[float], float]:
+    """Wall time of ``brdfx.batch.run`` on a new default cluster (start-up included), the times at which
+    rows arrived, and the workers' CPU seconds per material after the first ``mark`` rows."""
+    from distributed import Client
+
     from brdfx.batch import run
+    from brdfx.batch.runner import local_cluster
 
     start = time.perf_counter()
     arrivals: list[float] = []
-    rows = run(names, "export", output=out, options={"formats": ["artifact"]},
-               on_row=lambda row: arrivals.append(time.perf_counter() - start))
+    cpu: list[float] = []
+    with local_cluster() as cluster, Client(cluster) as client:
+        def on_row(row: dict) -> None:
+            arrivals.append(time.perf_counter() - start)
+            if len(arrivals) == mark:
+                cpu.append(sum(client.run(time.process_time).values()))
+
+        rows = run(names, "export", client, output=out, options={"formats": ["artifact"]}, on_row=on_row)
+        cpu.append(sum(client.run(time.process_time).values()))
     assert all(r["status"] == "done" for r in rows), [r["error"] for r in rows if r["error"]]
-    return time.perf_counter() - start, arrivals
+    return time.perf_counter() - start, arrivals, (cpu[-1] - cpu[0]) / max(1, len(names) - mark)
 
 
 def startup() -> float:
@@ -113,18 +133,20 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         fresh_cache(root, "warm")
-        serial(materials[:1], root / "warm")  # imports, so the serial loop is timed warm
+        serial(materials[:1], root / "warm", 0)  # imports, so the serial loop is timed warm
         t, arrivals = {}, None
         for k in (small, large):
             fresh_cache(root, f"serial{k}")
-            t["serial", k] = serial(materials[:k], root / f"serial{k}")
+            t["serial", k], cpu_serial = serial(materials[:k], root / f"serial{k}", small)
             fresh_cache(root, f"batch{k}")
-            t["batch", k], arrivals = batched(names[:k], root / f"batch{k}")
+            t["batch", k], arrivals, cpu_batch = batched(names[:k], root / f"batch{k}", small)
         up = startup()
+        workers = os.cpu_count() or 1
         per_serial = (t["serial", large] - t["serial", small]) / (large - small)
         per_batch = (t["batch", large] - t["batch", small]) / (large - small)
         in_run = (arrivals[-1] - arrivals[small - 1]) / (large - small)
-        print(f"batch export --format artifact over merl/*, {os.cpu_count()} cores, default local cluster")
+        print(f"batch export --format artifact over merl/*, {workers} cores, default local cluster "
+              f"(load average at the start {os.getloadavg()[0]:.1f})")
         print(f"{'':28s} {small:>8d} {large:>8d}   marginal s/material")
         for name, label in (("serial", "serial in-process loop"), ("batch", "brdfx.batch.run (cold)")):
             marginal = (t[name, large] - t[name, small]) / (large - small)
@@ -133,6 +155,8 @@ def main() -> None:
               f"ratio {per_serial / per_batch:.2f}x (target >= 1.7x)")
         print(f"  within the {large}-material batch, rows {small}..{large}: {in_run:.4f} s/material, "
               f"ratio {per_serial / in_run:.2f}x")
+        print(f"  CPU per material after the first {small}: serial {cpu_serial:.4f} s, batch workers {cpu_batch:.4f} s: "
+              f"on {workers} free cores the ratio would be {workers * cpu_serial / cpu_batch:.2f}x")
         print(f"cluster start-up (workers registered): {up:.2f} s (target <= 3 s); first row after "
               f"{arrivals[0]:.2f} s (start-up plus the workers' first imports)")
 
@@ -156,14 +180,15 @@ def main() -> None:
         print(f"  one brdfx export per material     {t_procs:6.2f} s   batch {t_procs / t_cli:.1f}x faster (target >= 6x)")
 
         per_task = overhead(materials, 2000)
-        compute = per_serial  # one worker's time per material, measured above
         print(f"\nper-material overhead on the local cluster (scheduler + transfer, empty step): {per_task * 1e3:.2f} ms")
-        print("projection, 100 single-threaded workers, export --format artifact "
-              f"({compute:.3f} s of work per material; the scheduler hands out one task per {per_task * 1e3:.2f} ms):")
+        print("projection, 100 dedicated single-threaded workers, export --format artifact: work per material = the "
+              f"serial loop's CPU time ({cpu_serial:.3f} s; wall {per_serial:.3f} s here), plus the overhead above "
+              "per material on a worker, and the scheduler handing out at most one task per that overhead:")
         for n in (10_000, 1_000_000):
-            rate = min(100 / (compute + per_task), 1 / per_task)
+            workers_rate, scheduler_rate = 100 / (cpu_serial + per_task), 1 / per_task
+            rate = min(workers_rate, scheduler_rate)
             print(f"  {n:>9d} materials: {rate:7.0f} materials/s, {n / rate / 60:8.1f} min "
-                  f"({'scheduler-bound' if 1 / per_task < 100 / (compute + per_task) else 'worker-bound'})")
+                  f"({'scheduler-bound' if scheduler_rate < workers_rate else 'worker-bound'})")
 
 
 if __name__ == "__main__":

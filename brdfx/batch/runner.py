@@ -45,14 +45,12 @@ def _folder_name(out: Path, material: Material, digest: str) -> str:
 
 
 def local_cluster(n_workers: int | None = None, **kwargs):
-    """The embedded default: ``LocalCluster`` with one single-threaded worker process per core."""
-    import importlib.util
-
+    """The embedded default: ``LocalCluster`` with one single-threaded worker process per core (its HTTP
+    server, which shows the dashboard when bokeh is installed, on a free port)."""
     from distributed import LocalCluster
 
-    dashboard = ":0" if importlib.util.find_spec("bokeh") is not None else None
     return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                        dashboard_address=dashboard, **kwargs)
+                        dashboard_address=":0", **kwargs)
 
 
 def _client(scheduler: str | None, n_workers: int | None):

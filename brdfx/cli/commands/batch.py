@@ -11,6 +11,7 @@ material failed.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 TASKS = ("fit", "train", "export", "validate")
@@ -74,9 +75,14 @@ def run(args: argparse.Namespace) -> int:
 
     def on_start(client, total: int, pending: int) -> None:
         nonlocal bar
-        link = getattr(client, "dashboard_link", None) if "dashboard" in client.scheduler_info().get("services", {}) \
-            else None
-        workers = len(client.scheduler_info().get("workers", {}))
+        import importlib.util
+
+        info = client.scheduler_info()
+        local = not args.scheduler and not os.environ.get("DASK_SCHEDULER_ADDRESS")
+        # a local cluster serves the dashboard only with bokeh installed; a remote one says whether it has one
+        shown = "dashboard" in info.get("services", {}) and (not local or importlib.util.find_spec("bokeh"))
+        link = client.dashboard_link if shown else None
+        workers = len(info.get("workers", {}))
         print(f"brdfx batch {args.task}: {total} materials ({total - pending} already done) on {workers} Dask "
               f"workers at {client.scheduler.address}" + (f"; dashboard {link}" if link else ""), file=sys.stderr)
         bar = tqdm(total=total, initial=total - pending, desc=f"batch {args.task}", unit="material", file=sys.stderr)
