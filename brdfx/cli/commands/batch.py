@@ -83,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         shown = "dashboard" in info.get("services", {}) and (not local or importlib.util.find_spec("bokeh"))
         link = client.dashboard_link if shown else None
         workers = len(info.get("workers", {}))
-        print(f"brdfx batch {args.task}: {total} materials ({total - pending} already done) on {workers} Dask "
+        print(f"brdfx batch {args.task}: {total} distinct materials ({total - pending} already done) on {workers} Dask "
               f"workers at {client.scheduler.address}" + (f"; dashboard {link}" if link else ""), file=sys.stderr)
         bar = tqdm(total=total, initial=total - pending, desc=f"batch {args.task}", unit="material", file=sys.stderr)
 
@@ -91,7 +91,8 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None and row["status"] != "skipped":
             bar.update(1)
             if row["status"] == "failed":
-                bar.write(f"failed  {row['material']}: {row['error']}", file=sys.stderr)
+                error = row["error"] if row["error"].startswith(row["material"]) else f"{row['material']}: {row['error']}"
+                bar.write(f"failed  {error}", file=sys.stderr)
 
     try:
         rows = run_batch(args.sources, args.task, output=args.output, options=options, scheduler=args.scheduler,
@@ -117,7 +118,9 @@ def _print_summary(args: argparse.Namespace, rows: list[dict]) -> None:
     if worst:
         print("worst first (Eq. 5 relative RMSE, glossy region):")
         for r in worst:
-            what = f"failed: {r['error']}" if r["status"] == "failed" else f"{r['eq5']:.4f}"
-            print(f"  {r['material']:40s} {what}")
+            if r["status"] == "failed":
+                print(f"  failed  {r['error'] if r['error'].startswith(r['material']) else r['material'] + ': ' + r['error']}")
+            else:
+                print(f"  {r['eq5']:.4f}  {r['material']}")
     out = Path(args.output)
     print(f"wrote {out / 'summary.csv'}, {out / 'summary.json'}, {out / 'report.html'}")
