@@ -1,6 +1,7 @@
 """What a batch runs over: SOURCE arguments expanded into materials, each with a content key.
 
-A SOURCE is a folder (its measurement files and artifact folders, not recursive), a glob
+A SOURCE is a folder (its measurement files and artifact folders, not recursive; a folder a glob
+matches may hold none), a glob
 (``scans/*.csv``), a list file (``.txt``/``.lst``: one SOURCE per line, ``#`` comments, paths relative
 to the list), an artifact folder, a measurement file, or built-in names, with globs
 (``merl/*``, ``loew2012/*-paint``, ``gold``; see ``brdfx materials``).
@@ -20,7 +21,7 @@ from pathlib import Path
 
 from brdfx.errors import BrdfxError
 
-MEASUREMENT_SUFFIXES = (".meas", ".csv", ".binary", ".json")
+MEASUREMENT_SUFFIXES = (".meas", ".csv", ".binary")
 """Files of a SOURCE folder that are taken as measurements."""
 LIST_SUFFIXES = (".txt", ".lst")
 """A SOURCE file with one of these suffixes lists SOURCEs."""
@@ -87,7 +88,8 @@ def _expand(arg: str, seen: set[Path]) -> list[str]:
     names = _builtin_names()
     if glob.has_magic(arg):
         matched = sorted(glob.glob(arg)) if not _builtin_glob(arg) else []
-        matched = [m for p in matched for m in (_expand(p, seen) if Path(p).is_dir() else [p])]
+        matched = [m for p in matched for m in (_folder(Path(p)) if Path(p).is_dir() and not _is_artifact(Path(p))
+                                                else _expand(p, seen))]
         matched += [n for n in names if fnmatch.fnmatchcase(n, arg)]
         if not matched:
             raise BrdfxError(f"{arg}: matches no file and no built-in material")
