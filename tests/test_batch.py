@@ -129,7 +129,7 @@ def test_an_interrupted_batch_resumes_where_it_stopped(client, tmp_path):
     assert np.allclose([r["eq5"] for r in rows if r["material"] in done_before], [r["eq5"] for r in seen])
 
 
-def test_cli_on_a_scheduler_address(client, mixed, tmp_path, capsys):
+def test_cli_on_a_scheduler_address(client, mixed, tmp_path, capsys, monkeypatch):
     address = client.scheduler.address
     code = main(["batch", "fit", str(mixed / "*.meas"), str(mixed / "broken.csv"), "-o", str(tmp_path),
                  "--scheduler", address, "--no-thumbnails"])
@@ -137,6 +137,9 @@ def test_cli_on_a_scheduler_address(client, mixed, tmp_path, capsys):
     assert code == 1  # one material failed
     assert "5 materials: 3 done, 1 duplicate, 1 failed" in out and f"workers at {address}" in err
     assert "broken.csv" in out.split("worst first")[1].splitlines()[1]
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", address)  # the same cluster, named by the environment
+    assert main(["batch", "fit", str(mixed / "bronze.meas"), "-o", str(tmp_path / "env"), "--no-thumbnails"]) == 0
+    assert f"workers at {address}" in capsys.readouterr().err
     assert main(["batch", "fit", "merl/no-such-*", "-o", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "matches no file and no built-in material" in err

@@ -58,7 +58,7 @@ def _client(scheduler: str | None, n_workers: int | None):
     import dask
     from distributed import Client
 
-    address = scheduler or dask.config.get("scheduler-address", None)
+    address = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or dask.config.get("scheduler-address", None)
     try:
         if address:
             client = Client(address, timeout="10s")
