@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from brdfx import batch
-from brdfx.catalogue import load_measurement
-from brdfx.cli import main
-from brdfx.fitting import fit_abc
-from brdfx.validate import validate_path
+from brdfx.artifact.validate import validate_path
+from brdfx.cli.main import main
+from brdfx.fitting.abc import fit_abc
+from brdfx.materials import load as load_measurement
 
 distributed = pytest.importorskip("distributed")
 

@@ -29,7 +29,8 @@ from pathlib import Path
 
 from brdfx.batch.sources import Material, expand_sources
 from brdfx.batch.tasks import TASKS, read_record, run_material
-from brdfx.errors import BrdfxError
+from brdfx.batch.report import write_summary
+from brdfx.errors import InputError
 
 
 def task_digest(task: str, material: Material, options: dict) -> str:
@@ -67,7 +68,7 @@ def _client(scheduler: str | None, n_workers: int | None):
         client = Client(cluster)
         return client, [client, cluster]
     except OSError as exc:
-        raise BrdfxError(f"cannot reach the Dask scheduler {address or ''}: {exc}".replace("  ", " ")) from None
+        raise InputError(f"cannot reach the Dask scheduler {address or ''}: {exc}".replace("  ", " ")) from None
 
 
 def _lost(row: dict, exc: BaseException) -> dict:
@@ -89,14 +90,14 @@ def run(sources: str | list[str], task: str, client=None, *, output: str | os.Pa
     ``output`` (:mod:`brdfx.batch.report`).
     """
     if task not in TASKS:
-        raise BrdfxError(f"unknown batch task {task!r} (choose from {', '.join(TASKS)})")
+        raise InputError(f"unknown batch task {task!r} (choose from {', '.join(TASKS)})")
     options = dict(options or {})
     materials = expand_sources(sources)
     out = Path(output)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise BrdfxError(f"{out}: cannot create the output folder ({exc.strerror or exc})") from None
+        raise InputError(f"{out}: cannot create the output folder ({exc.strerror or exc})") from None
     for stale in out.glob(".*.tmp"):  # staging folders of a killed batch
         shutil.rmtree(stale, ignore_errors=True)
     digests = [task_digest(task, m, options) for m in materials]
@@ -136,8 +137,6 @@ def run(sources: str | list[str], task: str, client=None, *, output: str | os.Pa
             rows[i] = {**rows[first[digest]], "material": materials[i].source, "status": "duplicate",
                        "duplicate_of": materials[first[digest]].source}
     if summary:
-        from brdfx.batch.report import write_summary
-
         write_summary(out, rows)
     return rows
 

@@ -19,7 +19,10 @@ import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
-from brdfx.errors import BrdfxError
+from brdfx import __version__
+from brdfx.errors import InputError
+from brdfx.materials import list_materials
+from brdfx.pipeline import material_stem
 
 MEASUREMENT_SUFFIXES = (".meas", ".csv", ".binary")
 """Files of a SOURCE folder that are taken as measurements."""
@@ -38,8 +41,6 @@ class Material:
 
 
 def _builtin_names() -> list[str]:
-    from brdfx.catalogue import list_materials
-
     return [m.name for m in list_materials()]
 
 
@@ -54,11 +55,11 @@ def _folder(path: Path) -> list[str]:
 
 def _list_file(path: Path, seen: set[Path]) -> list[str]:
     if path.resolve() in seen:
-        raise BrdfxError(f"{path}: the list file includes itself")
+        raise InputError(f"{path}: the list file includes itself")
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except (OSError, UnicodeDecodeError) as exc:
-        raise BrdfxError(f"{path}: cannot read the list file ({exc})") from None
+        raise InputError(f"{path}: cannot read the list file ({exc})") from None
     out = []
     for line in lines:
         item = line.split("#", 1)[0].strip()
@@ -82,7 +83,7 @@ def _expand(arg: str, seen: set[Path]) -> list[str]:
     if path.is_dir():
         found = _folder(path)
         if not found:
-            raise BrdfxError(f"{arg}: the folder holds no measurement files ({', '.join(MEASUREMENT_SUFFIXES)}) "
+            raise InputError(f"{arg}: the folder holds no measurement files ({', '.join(MEASUREMENT_SUFFIXES)}) "
                              f"or artifact folders")
         return found
     names = _builtin_names()
@@ -92,16 +93,14 @@ def _expand(arg: str, seen: set[Path]) -> list[str]:
                                                 else _expand(p, seen))]
         matched += [n for n in names if fnmatch.fnmatchcase(n, arg)]
         if not matched:
-            raise BrdfxError(f"{arg}: matches no file and no built-in material")
+            raise InputError(f"{arg}: matches no file and no built-in material")
         return matched
     if arg in names:
         return [arg]
-    raise BrdfxError(f"{arg}: no such file, folder or built-in material (see 'brdfx materials')")
+    raise InputError(f"{arg}: no such file, folder or built-in material (see 'brdfx materials')")
 
 
 def _content_hash(source: str) -> str:
-    from brdfx import __version__
-
     digest = hashlib.sha256(f"brdfx {__version__}\n".encode())
     path = Path(source)
     if path.is_dir():
@@ -117,13 +116,11 @@ def _content_hash(source: str) -> str:
 
 def expand_sources(sources: str | list[str]) -> list[Material]:
     """The materials named by ``sources`` in order, each once (the same path or name given twice counts
-    once; a renamed copy stays, with the same content key); a one-line BrdfxError for a SOURCE that
+    once; a renamed copy stays, with the same content key); a one-line InputError for a SOURCE that
     names nothing."""
-    from brdfx.export_cache import material_stem
-
     args = [sources] if isinstance(sources, (str, Path)) else list(sources)
     if not args:
-        raise BrdfxError("no SOURCE given (a folder, glob, list file or built-in names such as 'merl/*')")
+        raise InputError("no SOURCE given (a folder, glob, list file or built-in names such as 'merl/*')")
     found: dict[str, None] = {}
     for arg in args:
         for item in _expand(str(arg), set()):
@@ -134,6 +131,6 @@ def expand_sources(sources: str | list[str]) -> list[Material]:
         try:
             content = _content_hash(key)
         except OSError as exc:
-            raise BrdfxError(f"{key}: cannot read ({exc.strerror or exc})") from None
+            raise InputError(f"{key}: cannot read ({exc.strerror or exc})") from None
         out.append(Material(key, material_stem(key), content))
     return out

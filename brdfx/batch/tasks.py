@@ -5,13 +5,13 @@ fields of its results row: ``eq5`` (the Eq. 5 relative RMSE in the glossy region
 or None), ``files`` (names in the folder) and ``artifact`` (the direction-signature artifact to show,
 or None).
 
-* ``fit``: :func:`brdfx.fitting.fit_abc` (Eq. 4), written by :func:`brdfx.artifact.write_abc_artifact`,
+* ``fit``: :func:`brdfx.fitting.abc.fit_abc` (Eq. 4), written by :func:`brdfx.artifact.document.write_abc_artifact`,
   plus ``fit.json`` (``brdfx fit --json``); Eq. 5 on the fitted samples.
 * ``export``: :func:`brdfx.converters.export` (``brdfx export``; the fit is cached as there); Eq. 5 of
   the artifact's fit.
-* ``train``: :func:`brdfx.mlp.train_mlp` on Table 2's split (``brdfx train``), the MLP artifact; Eq. 5
-  median over the test incident angles and wavelengths (:func:`brdfx.spectral_evaluation.score_summary`).
-* ``validate``: :func:`brdfx.validate.validate_path` (``brdfx validate``); Eq. 5 of the artifact's fit.
+* ``train``: :func:`brdfx.fitting.mlp.train_mlp` on Table 2's split (``brdfx train``), the MLP artifact; Eq. 5
+  median over the test incident angles and wavelengths (:func:`brdfx.fitting.spectral.score_summary`).
+* ``validate``: :func:`brdfx.artifact.validate.validate_path` (``brdfx validate``); Eq. 5 of the artifact's fit.
 
 :func:`run_material` wraps a task for a Dask worker: BLAS and OpenMP pinned to one thread
 (threadpoolctl), the steps' status lines on stderr are dropped (the batch has its own progress), a
@@ -31,8 +31,18 @@ import time
 import uuid
 from pathlib import Path
 
+from brdfx.artifact.document import load_artifact, write_abc_artifact, write_artifact
+from brdfx.artifact.runtime import Model
+from brdfx.artifact.validate import validate_path
 from brdfx.batch.sources import Material
-from brdfx.errors import BrdfxError
+from brdfx.converters import export as export_files
+from brdfx.errors import BrdfxError, InputError, naming
+from brdfx.fitting.abc import fit_abc
+from brdfx.fitting.mlp import TrainingConfig, require_spectral, table2_split, train_mlp
+from brdfx.fitting.spectral import score_summary, spectral_scores
+from brdfx.materials import load as load_material
+from brdfx.measurement.plan_file import get_plan
+from brdfx.render.quick import resolve_artifact, sphere_radiance, tone_map, write_png
 
 RECORD_FILE = "record.json"
 THUMBNAIL_FILE = "thumbnail.png"
@@ -40,14 +50,8 @@ THUMBNAIL_SIZE = 96
 
 
 def fit(material: Material, folder: Path, options: dict) -> dict:
-    from brdfx.artifact import write_abc_artifact
-    from brdfx.catalogue import load_measurement
-    from brdfx.errors import naming
-    from brdfx.fitting import fit_abc
-    from brdfx.plans import get_plan
-
     plan = get_plan(options["plan"]) if options.get("plan") else None
-    measurement = load_measurement(material.source)
+    measurement = load_material(material.source)
     with naming(material.source if Path(material.source).exists() else None):
         result = fit_abc(measurement, plan, convention=options.get("convention", "chitnis2024"),
                          spectral=bool(options.get("spectral")))
@@ -59,9 +63,6 @@ def fit(material: Material, folder: Path, options: dict) -> dict:
 
 
 def export(material: Material, folder: Path, options: dict) -> dict:
-    from brdfx.converters import export as export_files
-    from brdfx.render import resolve_artifact
-
     written = export_files(material.source, options.get("formats", ["artifact"]), folder, force=True)
     art = resolve_artifact(material.source)
     return {"eq5": art.document["metrics"].get("glossy_rrmse"),
@@ -71,16 +72,10 @@ def export(material: Material, folder: Path, options: dict) -> dict:
 def train(material: Material, folder: Path, options: dict) -> dict:
     import torch
 
-    from brdfx.artifact import write_artifact
-    from brdfx.catalogue import load_measurement
-    from brdfx.errors import naming
-    from brdfx.mlp import TrainingConfig, require_spectral, table2_split, train_mlp
-    from brdfx.spectral_evaluation import score_summary, spectral_scores
-
     torch.set_num_threads(1)
     config = TrainingConfig(**{k: options[k] for k in ("gamma", "gamma_unit", "epochs", "seed", "batch_size")
                                if k in options})
-    m = load_measurement(material.source)
+    m = load_material(material.source)
     with naming(material.source if Path(material.source).exists() else None):
         require_spectral(m)
         split = table2_split(m)
@@ -94,13 +89,10 @@ def train(material: Material, folder: Path, options: dict) -> dict:
 
 
 def validate(material: Material, folder: Path, options: dict) -> dict:
-    from brdfx.artifact import load_artifact
-    from brdfx.validate import validate_path
-
     report = validate_path(material.source)
     (folder / "validate.json").write_text(json.dumps(report.to_dict(), indent=1) + "\n", encoding="utf-8")
     if not report.ok:
-        raise BrdfxError(report.error if report.error.startswith(report.path) else f"{report.path}: {report.error}")
+        raise InputError(report.error if report.error.startswith(report.path) else f"{report.path}: {report.error}")
     if Path(material.source).is_file():  # a .meas measurement
         return {"eq5": None, "files": ["validate.json"], "artifact": None}
     art = load_artifact(material.source)
@@ -113,11 +105,7 @@ TASKS = {"fit": fit, "export": export, "train": train, "validate": validate}
 
 
 def thumbnail(artifact_path: Path, out: Path) -> None:
-    """The quick renderer's sphere (:mod:`brdfx.render`) of a direction-signature artifact, single-threaded."""
-    from brdfx.artifact import load_artifact
-    from brdfx.render import sphere_radiance, tone_map, write_png
-    from brdfx.runtime import Model
-
+    """The quick renderer's sphere (:mod:`brdfx.render.quick`) of a direction-signature artifact, single-threaded."""
     write_png(out, tone_map(sphere_radiance(Model(load_artifact(artifact_path), threads=1), THUMBNAIL_SIZE)))
 
 

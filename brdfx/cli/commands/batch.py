@@ -40,7 +40,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _options(args: argparse.Namespace) -> dict:
-    from ..errors import BrdfxError
+    from brdfx.errors import InputError
 
     given = {"formats": args.format, "plan": args.plan, "convention": args.convention,
              "spectral": args.spectral or None, "epochs": args.epochs, "seed": args.seed}
@@ -50,10 +50,10 @@ def _options(args: argparse.Namespace) -> dict:
                "validate": set()}[args.task]
     extra = sorted(k for k, v in given.items() if v is not None and k not in allowed)
     if extra:
-        raise BrdfxError(f"'batch {args.task}' takes no {', '.join(flags[k] for k in extra)}")
+        raise InputError(f"'batch {args.task}' takes no {', '.join(flags[k] for k in extra)}")
     options = {k: v for k, v in given.items() if v is not None}
     if args.task == "export":
-        from ..converters import parse_formats
+        from brdfx.converters import parse_formats
 
         options["formats"] = sorted(parse_formats(args.format or ["artifact"]))
     return options
@@ -64,12 +64,13 @@ def run(args: argparse.Namespace) -> int:
 
     from tqdm import tqdm
 
-    from ..batch import run as run_batch
+    from brdfx.batch import run as run_batch
+    from brdfx.cli.exit_codes import INVALID, OK
 
     if args.workers is not None and args.workers < 1:
-        from ..errors import BrdfxError
+        from brdfx.errors import InputError
 
-        raise BrdfxError(f"--workers {args.workers}: need at least 1")
+        raise InputError(f"--workers {args.workers}: need at least 1")
     options = _options(args)
     bar = None
 
@@ -104,13 +105,13 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=1))
     else:
         _print_summary(args, rows)
-    return 1 if any(r["status"] == "failed" for r in rows) else 0
+    return INVALID if any(r["status"] == "failed" for r in rows) else OK
 
 
 def _print_summary(args: argparse.Namespace, rows: list[dict]) -> None:
     from pathlib import Path
 
-    from ..batch.report import worst_first
+    from brdfx.batch.report import worst_first
 
     counts = {s: sum(r["status"] == s for r in rows) for s in ("done", "skipped", "duplicate", "failed")}
     print(f"{len(rows)} materials: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
