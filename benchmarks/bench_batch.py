@@ -89,26 +89,30 @@ def startup() -> float:
         return time.perf_counter() - start
 
 
-def nothing(task, material, folder, options, thumbnails=True) -> dict:
-    """A step that does nothing and returns a row of the real size: what the batch adds per material."""
-    return {"material": material.source, "name": material.stem, "task": task, "key": Path(folder).name,
-            "status": "done", "error": None, "eq5": 0.1, "seconds": 0.0, "output": folder,
-            "files": [f"{material.stem}.brdfx"], "thumbnail": "thumbnail.png", "worker": "host:1"}
+def nothing(task, materials, folders, options, thumbnails=True) -> list[dict]:
+    """A group step that does nothing and returns rows of the real size: what the batch adds per material."""
+    return [{"material": m.source, "name": m.stem, "task": task, "key": Path(f).name, "status": "done", "error": None,
+             "eq5": 0.1, "seconds": 0.0, "output": f, "files": [f"{m.stem}.brdfx"], "thumbnail": "thumbnail.png",
+             "worker": "host:1"} for m, f in zip(materials, folders)]
 
 
-def overhead(materials, n: int) -> float:
-    """Seconds per material of scheduling, transfer and collection on the local cluster (no work)."""
+def overhead(materials, n: int, group: int) -> float:
+    """Seconds per material of scheduling, transfer and collection on the local cluster (no work), with
+    ``group`` materials per Dask task."""
     from distributed import Client, as_completed
 
     from brdfx.batch.runner import local_cluster
 
     items = (materials * (n // len(materials) + 1))[:n]
+    groups = [items[k:k + group] for k in range(0, n, group)]
+    options = {"formats": ["artifact"]}
     with local_cluster() as cluster, Client(cluster) as client:
         client.wait_for_workers(len(cluster.workers))
-        client.submit(nothing, "export", items[0], "/tmp/x", {"formats": ["artifact"]}, pure=False).result()
+        client.submit(nothing, "export", items[:1], ["/tmp/x"], options, pure=False).result()
         start = time.perf_counter()
-        futures = client.map(nothing, ["export"] * n, items, [f"/tmp/out/{m.stem}-{k}" for k, m in enumerate(items)],
-                             [{"formats": ["artifact"]}] * n, [True] * n, pure=False)
+        futures = client.map(nothing, ["export"] * len(groups), groups,
+                             [[f"/tmp/out/{m.stem}-{k}" for m in g] for k, g in enumerate(groups)],
+                             [options] * len(groups), [True] * len(groups), pure=False)
         for future in as_completed(futures):
             future.result()
         return (time.perf_counter() - start) / n
@@ -179,16 +183,28 @@ def main() -> None:
         print(f"  brdfx batch export (CLI)          {t_cli:6.2f} s   {t_cli / t_in:.2f}x in-process (target <= 1.5x)")
         print(f"  one brdfx export per material     {t_procs:6.2f} s   batch {t_procs / t_cli:.1f}x faster (target >= 6x)")
 
-        per_task = overhead(materials, 2000)
-        print(f"\nper-material overhead on the local cluster (scheduler + transfer, empty step): {per_task * 1e3:.2f} ms")
+        from brdfx.batch.runner import MAX_GROUP, default_group
+
+        print("\nper-material overhead on the local cluster (scheduler + transfer + collection, empty step):")
+        cost = {}
+        for group in (1, MAX_GROUP):
+            cost[group] = overhead(materials, 4000, group)
+            print(f"  {group:3d} material(s) per Dask task: {cost[group] * 1e3:7.3f} ms")
+        # cost(G) = per_task / G + per_material, from the two measurements
+        per_task = max(0.0, (cost[1] - cost[MAX_GROUP]) * MAX_GROUP / (MAX_GROUP - 1))
+        per_material = max(0.0, cost[1] - per_task)
+        print(f"  = {per_task * 1e3:.3f} ms per Dask task + {per_material * 1e3:.3f} ms per material")
         print("projection, 100 dedicated single-threaded workers, export --format artifact: work per material = the "
-              f"serial loop's CPU time ({cpu_serial:.3f} s; wall {per_serial:.3f} s here), plus the overhead above "
-              "per material on a worker, and the scheduler handing out at most one task per that overhead:")
+              f"serial loop's CPU time ({cpu_serial:.3f} s; wall {per_serial:.3f} s here) plus the overhead per "
+              "material, the scheduler handing out at most one material per that overhead:")
         for n in (10_000, 1_000_000):
-            workers_rate, scheduler_rate = 100 / (cpu_serial + per_task), 1 / per_task
+            group = default_group(n, 100)
+            per = per_task / group + per_material
+            workers_rate, scheduler_rate = 100 / (cpu_serial + per), 1 / per
             rate = min(workers_rate, scheduler_rate)
-            print(f"  {n:>9d} materials: {rate:7.0f} materials/s, {n / rate / 60:8.1f} min "
-                  f"({'scheduler-bound' if scheduler_rate < workers_rate else 'worker-bound'})")
+            print(f"  {n:>9d} materials ({group} per task): {rate:7.0f} materials/s, {n / rate / 60:8.1f} min "
+                  f"({'scheduler-bound' if scheduler_rate < workers_rate else 'worker-bound'}; "
+                  f"ungrouped: {min(100 / (cpu_serial + cost[1]), 1 / cost[1]):.0f}/s)")
 
 
 if __name__ == "__main__":

@@ -92,6 +92,7 @@ def test_train_over_spectral_and_rgb_files(client, mixed, tmp_path):
 
 
 def test_a_worker_killed_mid_batch_loses_no_material(client, tmp_path):
+    """Three materials per Dask task: a task lost with its worker reruns, skipping members it had finished."""
     names = [f"merl/{n}" for n in ("blue-rubber", "alum-bronze", "gold-paint", "red-plastic", "white-paint",
                                    "black-obsidian", "green-acrylic", "violet-rubber")]
     pids = list(client.run(os.getpid).values())
@@ -102,7 +103,7 @@ def test_a_worker_killed_mid_batch_loses_no_material(client, tmp_path):
             os.kill(pids[0], signal.SIGKILL)
             killed.append(pids[0])
 
-    rows = batch.run(names, "fit", client, output=tmp_path, thumbnails=False, on_row=kill_one)
+    rows = batch.run(names, "fit", client, output=tmp_path, thumbnails=False, group=3, on_row=kill_one)
     assert killed and [r["material"] for r in rows] == names
     assert all(r["status"] == "done" for r in rows), [r["error"] for r in rows]
     folders = [p for p in tmp_path.iterdir() if p.is_dir() and not p.name.startswith(".")]

@@ -12,7 +12,9 @@ material's content key (:mod:`brdfx.batch.sources`); the folder appears, with ``
 when the material is complete. So a rerun skips every material already done (status ``skipped``), and a
 batch killed at any point loses nothing finished. Materials with the same digest (a renamed copy) run once;
 the others get status ``duplicate`` and the same outputs. Tasks lost with a dying worker are rerun
-elsewhere by Dask; a task whose workers keep dying becomes a failed row.
+elsewhere by Dask (the materials of a task that finished before are not redone); a task whose
+workers keep dying becomes failed rows. Large batches put several materials in one Dask task
+(:func:`default_group`), so the scheduler's overhead per task is shared.
 
 The results table is a list of records (dicts, one per material in SOURCE order), the shape of
 ``summary.json``: it needs no pandas, and ``pandas.DataFrame(rows)`` makes a frame of it.
@@ -28,9 +30,12 @@ from collections.abc import Callable
 from pathlib import Path
 
 from brdfx.batch.sources import Material, expand_sources
-from brdfx.batch.tasks import TASKS, read_record, run_material
+from brdfx.batch.tasks import TASKS, read_record, run_group
 from brdfx.batch.report import write_summary
 from brdfx.errors import InputError
+
+MAX_GROUP = 100
+"""Most materials in one Dask task (see :func:`default_group`)."""
 
 
 def task_digest(task: str, material: Material, options: dict) -> str:
@@ -79,12 +84,13 @@ def _lost(row: dict, exc: BaseException) -> dict:
 
 def run(sources: str | list[str], task: str, client=None, *, output: str | os.PathLike = "batch",
         options: dict | None = None, scheduler: str | None = None, n_workers: int | None = None,
-        thumbnails: bool = True, summary: bool = True, on_start: Callable | None = None,
+        group: int | None = None, thumbnails: bool = True, summary: bool = True, on_start: Callable | None = None,
         on_row: Callable[[dict], None] | None = None) -> list[dict]:
     """Run ``task`` (fit, train, export or validate) on every material of ``sources``; the results table.
 
     ``options`` go to the task (fit: ``plan``, ``convention``, ``spectral``; export: ``formats``; train:
-    ``epochs``, ``gamma``, ``gamma_unit``, ``seed``, ``batch_size``). ``on_start(client, total, pending)``
+    ``epochs``, ``gamma``, ``gamma_unit``, ``seed``, ``batch_size``). ``group``: materials per Dask task
+    (default :func:`default_group`). ``on_start(client, total, pending)``
     is called once the cluster is up, ``on_row(row)`` for every material as it finishes (done ones at
     once). With ``summary``, ``summary.csv``, ``summary.json`` and ``report.html`` are written to
     ``output`` (:mod:`brdfx.batch.report`).
@@ -128,7 +134,7 @@ def run(sources: str | list[str], task: str, client=None, *, output: str | os.Pa
             if rows[i] is not None and on_row is not None:
                 on_row(rows[i])
         if pending:
-            _compute(client, task, materials, keys, pending, rows, out, options, thumbnails, on_row)
+            _compute(client, task, materials, keys, pending, rows, out, options, thumbnails, on_row, group)
     finally:
         for resource in owned:
             resource.close()
@@ -141,26 +147,36 @@ def run(sources: str | list[str], task: str, client=None, *, output: str | os.Pa
     return rows
 
 
-def _compute(client, task, materials, keys, pending, rows, out, options, thumbnails, on_row) -> None:
+def default_group(pending: int, workers: int) -> int:
+    """Materials per Dask task: one below ~16 per worker (a fine progress bar and balance), more for large
+    batches so the scheduler's per-task overhead is shared, at most :data:`MAX_GROUP`."""
+    return max(1, min(MAX_GROUP, pending // (16 * max(1, workers))))
+
+
+def _compute(client, task, materials, keys, pending, rows, out, options, thumbnails, on_row, group) -> None:
     from distributed import as_completed
 
-    n = len(pending)
-    submitted = client.map(run_material, [task] * n, [materials[i] for i in pending],
-                           [str((out / keys[i]).resolve()) for i in pending], [options] * n, [thumbnails] * n,
-                           key=[f"brdfx-{task}-{keys[i]}" for i in pending], pure=False)
-    futures = dict(zip(submitted, pending))
+    if group is None:
+        group = default_group(len(pending), len(client.scheduler_info().get("workers", {})))
+    groups = [pending[k:k + group] for k in range(0, len(pending), group)]
+    submitted = client.map(run_group, [task] * len(groups), [[materials[i] for i in g] for g in groups],
+                           [[str((out / keys[i]).resolve()) for i in g] for g in groups], [options] * len(groups),
+                           [thumbnails] * len(groups),
+                           key=[f"brdfx-{task}-{keys[g[0]]}-{len(g)}" for g in groups], pure=False)
+    futures = dict(zip(submitted, groups))
     try:
         for future in as_completed(futures):
-            i = futures[future]
+            members = futures[future]
             try:
-                row = future.result()
-            except Exception as exc:  # KilledWorker, CancelledError, ...: the material fails, the batch goes on
-                row = _lost({"material": materials[i].source, "name": materials[i].stem, "task": task,
-                             "key": keys[i], "eq5": None, "seconds": None, "output": str(out / keys[i]), "files": [],
-                             "thumbnail": None, "worker": None}, exc)
-            rows[i] = row
-            if on_row is not None:
-                on_row(row)
+                done = future.result()
+            except Exception as exc:  # KilledWorker, CancelledError, ...: these materials fail, the batch goes on
+                done = [_lost({"material": materials[i].source, "name": materials[i].stem, "task": task,
+                               "key": keys[i], "eq5": None, "seconds": None, "output": str(out / keys[i]),
+                               "files": [], "thumbnail": None, "worker": None}, exc) for i in members]
+            for i, row in zip(members, done):
+                rows[i] = row
+                if on_row is not None:
+                    on_row(row)
     except BaseException:  # interrupted: what finished is on disk; nothing more is started on the cluster
         client.cancel(list(futures))
         raise

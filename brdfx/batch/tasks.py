@@ -157,6 +157,12 @@ def run_material(task: str, material: Material, folder: str, options: dict, thum
     return row
 
 
+def run_group(task: str, materials: list[Material], folders: list[str], options: dict,
+              thumbnails: bool = True) -> list[dict]:
+    """:func:`run_material` for several materials in turn (one Dask task, one scheduler round trip)."""
+    return [run_material(task, m, f, options, thumbnails) for m, f in zip(materials, folders)]
+
+
 def read_record(folder: Path) -> dict | None:
     """The record of a completed material folder, or None."""
     try:

@@ -28,6 +28,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="a Dask scheduler, e.g. tcp://host:8786 (default: DASK_SCHEDULER_ADDRESS, else a local "
                              "cluster)")
     parser.add_argument("--workers", type=int, metavar="N", help="local cluster: worker processes (default: one per core)")
+    parser.add_argument("--group", type=int, metavar="N",
+                        help="materials per Dask task (default: 1 for small batches, up to 100 for large ones)")
     parser.add_argument("--format", "-f", action="append", metavar="FORMAT",
                         help="export: usd, mtlx, exr, artifact or all (comma-separated or repeated; default artifact)")
     parser.add_argument("--plan", help="fit: sampling plan DS1-DS4 or a plan CSV (default: every sample)")
@@ -67,10 +69,11 @@ def run(args: argparse.Namespace) -> int:
     from brdfx.batch import run as run_batch
     from brdfx.cli.exit_codes import INVALID, OK
 
-    if args.workers is not None and args.workers < 1:
-        from brdfx.errors import InputError
+    from brdfx.errors import InputError
 
-        raise InputError(f"--workers {args.workers}: need at least 1")
+    for flag, value in (("--workers", args.workers), ("--group", args.group)):
+        if value is not None and value < 1:
+            raise InputError(f"{flag} {value}: need at least 1")
     options = _options(args)
     bar = None
 
@@ -97,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         rows = run_batch(args.sources, args.task, output=args.output, options=options, scheduler=args.scheduler,
-                         n_workers=args.workers, thumbnails=not args.no_thumbnails, on_start=on_start, on_row=on_row)
+                         n_workers=args.workers, group=args.group, thumbnails=not args.no_thumbnails,
+                         on_start=on_start, on_row=on_row)
     finally:
         if bar is not None:
             bar.close()
