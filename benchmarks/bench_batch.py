@@ -138,6 +138,7 @@ def main() -> None:
         root = Path(tmp)
         fresh_cache(root, "warm")
         serial(materials[:1], root / "warm", 0)  # imports, so the serial loop is timed warm
+        batched(names[:2], root / "warm-batch", 1)  # the same for the workers' first start (file cache, .pyc)
         t, arrivals = {}, None
         for k in (small, large):
             fresh_cache(root, f"serial{k}")
