@@ -26,6 +26,7 @@ import hashlib
 import json
 import os
 import shutil
+import uuid
 from collections.abc import Callable
 from pathlib import Path
 
@@ -159,10 +160,11 @@ def _compute(client, task, materials, keys, pending, rows, out, options, thumbna
     if group is None:
         group = default_group(len(pending), len(client.scheduler_info().get("workers", {})))
     groups = [pending[k:k + group] for k in range(0, len(pending), group)]
+    run_id = uuid.uuid4().hex[:8]  # a rerun's keys must not meet the cancelled tasks of an interrupted run
     submitted = client.map(run_group, [task] * len(groups), [[materials[i] for i in g] for g in groups],
                            [[str((out / keys[i]).resolve()) for i in g] for g in groups], [options] * len(groups),
                            [thumbnails] * len(groups),
-                           key=[f"brdfx-{task}-{keys[g[0]]}-{len(g)}" for g in groups], pure=False)
+                           key=[f"brdfx-{task}-{keys[g[0]]}-{len(g)}-{run_id}" for g in groups], pure=False)
     futures = dict(zip(submitted, groups))
     try:
         for future in as_completed(futures):
