@@ -1,11 +1,14 @@
-"""Atomic writes: a temporary file (or folder) beside the target, fsync, then rename.
+"""Files: atomic writes (a temporary file or folder beside the target, fsync, then rename) and CSV rows.
 
 Nothing half-written is ever left at the target path, and an existing file or folder there is replaced
-only once the new content is complete.
+only once the new content is complete. :func:`read_csv_rows` is the CSV reader of plan and ``eval``
+input files: unreadable files, text that is not UTF-8 and CSV errors (a field over the csv module's
+limit) are one-line errors.
 """
 
 from __future__ import annotations
 
+import csv
 import os
 import shutil
 import tempfile
@@ -14,6 +17,25 @@ from pathlib import Path
 from typing import TypeVar
 
 from brdfx.errors import InputError
+
+
+def read_csv_rows(path: str | os.PathLike, what: str) -> list[list[str]]:
+    """The rows of a UTF-8 CSV file (``what`` names it in errors, e.g. "plan"); one-line InputErrors."""
+    path = Path(path)
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            try:
+                return list(reader)
+            except csv.Error as exc:
+                raise InputError(f"{path}: line {reader.line_num}: unreadable {what} CSV ({exc})") from None
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: the {what} file is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at "
+                         f"offset {exc.start})") from None
 
 
 def _umask() -> int:

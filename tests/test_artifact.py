@@ -18,6 +18,8 @@ import brdfx.artifact.runtime as runtime
 from brdfx.artifact.format import SCHEMA_VERSION
 from brdfx.errors import BrdfxError, InputError, InvalidArtifactError
 
+import mlp_graph
+
 FIXTURES = Path(__file__).parent / "fixtures" / "artifacts"
 PROVENANCE = {"source": "published", "citation": published.CITATION, "sample": {"id": "alum-bronze"}}
 
@@ -40,30 +42,6 @@ def rewrite(path, edit):
     doc = json.loads((path / "artifact.json").read_text())
     edit(doc)
     (path / "artifact.json").write_text(json.dumps(doc))
-
-
-def inplane_graph() -> bytes:
-    """A tiny real in-plane model: f = 1e-3 wavelength_nm + 1e-4 (theta_i - theta_r)^2, [N, 1]."""
-    nodes = [helper.make_node("Sub", ["theta_i_deg", "theta_r_deg"], ["d"]),
-             helper.make_node("Mul", ["d", "d"], ["d2"]),
-             helper.make_node("Mul", ["d2", "a"], ["t1"]),
-             helper.make_node("Mul", ["wavelength_nm", "b"], ["t2"]),
-             helper.make_node("Add", ["t1", "t2"], ["s"]),
-             helper.make_node("Unsqueeze", ["s", "axis"], ["f"])]
-    inits = [numpy_helper.from_array(np.array(1e-4, np.float32), "a"),
-             numpy_helper.from_array(np.array(1e-3, np.float32), "b"),
-             numpy_helper.from_array(np.array([1], np.int64), "axis")]
-    vi = [helper.make_tensor_value_info(n, TensorProto.FLOAT, ["N"]) for n in ("theta_i_deg", "theta_r_deg", "wavelength_nm")]
-    graph = helper.make_graph(nodes, "inplane", vi, [helper.make_tensor_value_info("f", TensorProto.FLOAT, ["N", 1])],
-                              initializer=inits)
-    return helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)], ir_version=8).SerializeToString()
-
-
-MLP_MODEL = {"architecture": {"layers": [3, 10, 10, 10, 1], "activation": "tanh",
-                              "input_normalisation": {"offset": [0, 0, 550], "scale": [90, 90, 150]},
-                              "output_transform": "identity"},
-             "training": {"loss": "Eq. 6", "gamma": 0.5, "epochs": 3, "seed": 1, "split": "80/20"},
-             "wavelength_range_nm": [400, 700]}
 
 
 def test_write_and_load_abc_artifact(abc_dir):
@@ -160,21 +138,22 @@ def test_rows_broadcast_between_angles_directions_and_wavelengths(tmp_path):
                  lambda: model.evaluate_directions([[0, 0, 1]] * 2, [[0, 0, 1]] * 3, 500)):
         with pytest.raises(BrdfxError, match="cannot be paired"):
             call()
-    mlp = brdfx.load(artifact.write_artifact(tmp_path / "m.brdfx", name="m", kind="mlp", onnx_bytes=inplane_graph(),
-                                             signature="in-plane", model=MLP_MODEL, metrics={},
+    mlp = brdfx.load(artifact.write_artifact(tmp_path / "m.brdfx", name="m", kind="mlp", onnx_bytes=mlp_graph.mlp_bytes(),
+                                             signature="in-plane", model=mlp_graph.MODEL, metrics={},
                                              provenance={"source": "simulated"}))
-    np.testing.assert_allclose(mlp.evaluate_inplane(30, 20, [500, 600]), [[0.51], [0.61]], rtol=1e-6)
+    np.testing.assert_allclose(mlp.evaluate_inplane(30, 20, [500, 600]), mlp_graph.mlp_numpy(30, 20, [500, 600]), rtol=1e-5)
     with pytest.raises(BrdfxError, match="cannot be paired"):
         mlp.evaluate_inplane([30, 40], [20, 30, 40], [500, 600])
 
 
 def test_generic_write_artifact_in_plane_signature(tmp_path):
-    out = artifact.write_artifact(tmp_path / "m.brdfx", name="mlp-test", kind="mlp", onnx_bytes=inplane_graph(),
-                                  signature="in-plane", model=MLP_MODEL, metrics={"rrmse": 0.05},
+    out = artifact.write_artifact(tmp_path / "m.brdfx", name="mlp-test", kind="mlp", onnx_bytes=mlp_graph.mlp_bytes(),
+                                  signature="in-plane", model=mlp_graph.MODEL, metrics={"rrmse": 0.05},
                                   provenance={"source": "simulated"}, extra_files={"loss.csv": b"epoch,loss\n0,1\n"})
     model = brdfx.load(out)
     assert model.artifact.signature == "in-plane"
-    np.testing.assert_allclose(model.evaluate_inplane([30, 40], [20, 40], [500, 600]), [[0.51], [0.6]], rtol=1e-6)
+    np.testing.assert_allclose(model.evaluate_inplane([30, 40], [20, 40], [500, 600]),
+                               mlp_graph.mlp_numpy([30, 40], [20, 40], [500, 600]), rtol=1e-5)
     with pytest.raises(BrdfxError, match="outside"):
         model.evaluate_inplane(30, 30, 800)
     with pytest.raises(BrdfxError, match="takes angles"):
@@ -195,9 +174,9 @@ def test_write_refuses_bad_graphs_and_non_artifact_targets(tmp_path):
     assert (tmp_path / "precious" / "thesis.tex").read_text() == "x"
     with pytest.raises(BrdfxError, match="not an ONNX model"):
         artifact.write_artifact(tmp_path / "bad.brdfx", name="x", kind="mlp", onnx_bytes=b"garbage",
-                                signature="in-plane", model=MLP_MODEL, metrics={}, provenance={})
+                                signature="in-plane", model=mlp_graph.MODEL, metrics={}, provenance={})
     with pytest.raises(BrdfxError, match="does not match the mlp-artifact schema"):
-        artifact.write_artifact(tmp_path / "bad.brdfx", name="x", kind="mlp", onnx_bytes=inplane_graph(),
+        artifact.write_artifact(tmp_path / "bad.brdfx", name="x", kind="mlp", onnx_bytes=mlp_graph.mlp_bytes(),
                                 signature="in-plane", model={"layers": 3}, metrics={}, provenance={})
     assert not (tmp_path / "bad.brdfx").exists()
     assert [p.name for p in tmp_path.iterdir()] == ["precious"]
@@ -298,7 +277,7 @@ HOSTILE = {
         (p / "artifact.json").read_text().replace('"B": ', '"B": NaN, "x": ', 1)), "non-finite number NaN"),
     "huge integer": (lambda p: (p / "artifact.json").write_text(
         (p / "artifact.json").read_text().replace('"B": ', '"B": ' + "9" * 5000 + ', "x": ', 1)), "unusable JSON"),
-    "deep nesting": (lambda p: (p / "artifact.json").write_text("[" * 100000 + "]" * 100000), "unusable JSON|not an object"),
+    "deep nesting": (lambda p: (p / "artifact.json").write_text("[" * 100000 + "]" * 100000), "nested 100000 levels deep"),
     "not UTF-8": (lambda p: (p / "artifact.json").write_bytes(b'{"name": "\xff"}'), "not UTF-8"),
     "wrong type": (lambda p: rewrite(p, lambda d: d["model"]["parameters"].update(B="big")), "schema"),
     "external data": (_external_data, "references external data"),
@@ -350,8 +329,9 @@ def test_a_folder_or_fifo_in_place_of_the_graph_is_named_as_such(abc_dir, tmp_pa
 
 
 def test_a_graph_that_fails_inside_onnxruntime_is_one_line_invalid(abc_dir, tmp_path, capsys):
-    """A re-hashed graph that loads but fails at run time (here a broadcast only N = 2 satisfies; a hostile
-    one may ask for terabytes): validate says invalid (1), eval and export refuse (2), one line each."""
+    """A re-hashed graph that onnxruntime would load but that fails at run time (here a broadcast only N = 2
+    satisfies; a hostile one may ask for terabytes): the graph policy's strict shape inference at N = 1
+    refuses it before any session exists: validate says invalid (1), eval and export refuse (2), one line each."""
     import hashlib
 
     from brdfx.cli.main import main
@@ -366,12 +346,9 @@ def test_a_graph_that_fails_inside_onnxruntime_is_one_line_invalid(abc_dir, tmp_
     (bad / "model.onnx").write_bytes(data)
     rewrite(bad, lambda d: d["onnx"].update(sha256=hashlib.sha256(data).hexdigest(), size_bytes=len(data)))
     three = ["--theta-i", "10,20,30", "--theta-r", "10,20,30"]
-    for args, code, message in ((["validate", str(bad)], 1, "onnxruntime cannot evaluate the graph"),
-                                (["eval", str(bad), *three], 2, "onnxruntime cannot evaluate the graph"),
-                                (["eval", str(bad), "--theta-i", "30", "--theta-r", "30"], 2,
-                                 "the graph returned f of shape [2, 3] for 1 rows"),
-                                (["export", str(bad), "--format", "artifact", "-o", str(tmp_path / "o")], 2,
-                                 "onnxruntime cannot evaluate the graph")):
+    message = "breaks the graph policy (shapes): strict shape inference at N = 1 fails"
+    for args, code in ((["validate", str(bad)], 1), (["eval", str(bad), *three], 2),
+                       (["export", str(bad), "--format", "artifact", "-o", str(tmp_path / "o")], 2)):
         assert main(args) == code
         out = capsys.readouterr()
         lines = (out.out + out.err).strip().splitlines()
@@ -405,7 +382,7 @@ def test_protobuf_scan_agrees_with_the_onnx_parser():
     good = (FIXTURES / "v1.0.0" / "alum-bronze.brdfx" / "model.onnx").read_bytes()
     props = {p.key: p.value for p in onnx.load_model_from_string(good).metadata_props}
     assert artifact.scan_onnx(good, "m") == props and props["brdfx.kind"] == "abc"
-    assert artifact.scan_onnx(inplane_graph(), "m") == {}
+    assert artifact.scan_onnx(mlp_graph.mlp_bytes(), "m") == {}
     for bad in (b"", b"\x00" * 40, b"\xff" * 40, good[:-3], good[: len(good) // 3], b"{\"json\": 1}"):
         with pytest.raises(BrdfxError, match="not an ONNX model"):
             artifact.scan_onnx(bad, "m")

@@ -21,26 +21,13 @@ import brdfx.materials.loew2012 as published
 
 import brdfx.documents as schemas_registry
 from brdfx.cli.main import main
+from brdfx.jsonio import parse_object
 
 ROOT = Path(__file__).resolve().parents[1]
 SCHEMAS = ROOT / "schemas"
 EXAMPLES = sorted(SCHEMAS.glob("examples/*/*/*.json"))
 FIXTURES = Path(__file__).parent / "fixtures" / "artifacts"
 BRDFX = [sys.executable, "-m", "brdfx"]
-
-
-@pytest.fixture(scope="module")
-def abc_dir(tmp_path_factory):
-    return artifact.write_abc_artifact(published.loew2012_parameters("gold-metallic-paint"),
-                                       tmp_path_factory.mktemp("v") / "gold.brdfx", name="gold-metallic-paint")
-
-
-@pytest.fixture(scope="module")
-def spectral_dir(tmp_path_factory):
-    wl = np.arange(400.0, 701.0, 10.0)
-    params = abc_model.ABCParameters(kd=np.linspace(0.05, 0.4, 31), A=np.linspace(3, 1, 31), B=2e4, C=0.9, eta=1.5,
-                                     channels=tuple(f"{w:g}nm" for w in wl), wavelengths_nm=wl)
-    return artifact.write_abc_artifact(params, tmp_path_factory.mktemp("s") / "s.brdfx", name="s")
 
 
 def copy_of(src, tmp_path):
@@ -76,7 +63,7 @@ def test_every_schema_has_valid_and_invalid_examples():
 
 @pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: f"{p.parent.parent.name}/{p.parent.name}/{p.stem}")
 def test_schema_examples(path):
-    doc = artifact.parse_json(path.read_text(), str(path)) if "huge" not in path.stem else json.loads(path.read_text())
+    doc = parse_object(path.read_text(), str(path)) if "huge" not in path.stem else json.loads(path.read_text())
     errors = schemas_registry.schema_errors(doc, path.parent.parent.name)
     assert (not errors) == (path.parent.name == "valid"), errors
 

@@ -153,8 +153,9 @@ def brdf_from_counts(sample: np.ndarray, dark: np.ndarray, white: np.ndarray,
         band = int(np.argmin(net_white))
         raise DeviceError(f"reference white reading is not above the dark reading (band {band}): "
                          f"is the lamp on and the white tile in place?")
-    net = np.asarray(sample, dtype=np.float64) - np.asarray(dark, dtype=np.float64)
-    return np.maximum(reflectance / np.pi * net / net_white, 0.0)
+    with np.errstate(all="ignore"):  # counts read back from a damaged journal may overflow: inf, refused later
+        net = np.asarray(sample, dtype=np.float64) - np.asarray(dark, dtype=np.float64)
+        return np.maximum(reflectance / np.pi * net / net_white, 0.0)
 
 
 UDEV_HINT = ('add a udev rule, e.g. echo \'SUBSYSTEM=="usb", ATTR{{idVendor}}=="{vid:04x}", MODE="0666"\' '

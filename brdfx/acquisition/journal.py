@@ -19,7 +19,11 @@ import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
+from brdfx.documents import check_schema
 from brdfx.errors import InputError
+from brdfx.jsonio import parse_json
 
 FORMAT = "brdfx-acquisition-journal"
 VERSION = 1
@@ -43,7 +47,12 @@ def journal_path(output: str | os.PathLike) -> Path:
 
 
 def read_journal(path: str | os.PathLike) -> JournalState:
-    """Parse a journal; a one-line BrdfxError if it is not one or is inconsistent."""
+    """Parse a journal; a one-line InputError if it is not one or is inconsistent.
+
+    Each line goes through :func:`brdfx.jsonio.parse_json` and ``schemas/journal-record.schema.json``
+    (its long arrays cut to one element); every element of ``pixels`` and ``bands`` is then checked in
+    numpy (finite; bands as many as the header's wavelengths), sample indices against the plan's pairs.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -56,28 +65,53 @@ def read_journal(path: str | os.PathLike) -> JournalState:
         lines = lines[:-1]  # a record cut short by a crash: never acknowledged, taken again
     records = []
     for lineno, line in enumerate(lines, start=1):
-        if not line:
-            continue
-        try:
-            records.append(json.loads(line))
-        except json.JSONDecodeError:
-            raise InputError(f"{path}: line {lineno} is not valid JSON (the journal is damaged)") from None
-    if not records or records[0].get("type") != "header" or records[0].get("format") != FORMAT:
+        if line:
+            records.append((lineno, parse_json(line, f"{path}: line {lineno} (the journal is damaged)")))
+    first = records[0][1] if records else None
+    if not isinstance(first, dict) or first.get("type") != "header" or first.get("format") != FORMAT:
         raise InputError(f"{path}: not a brdfx acquisition journal")
-    if records[0].get("version") != VERSION:
-        raise InputError(f"{path}: journal version {records[0].get('version')} (this brdfx reads {VERSION})")
-    state = JournalState(header=records[0])
-    for lineno, rec in enumerate(records[1:], start=2):
-        kind = rec.get("type")
+    if first.get("version") != VERSION:
+        raise InputError(f"{path}: journal version {str(first.get('version'))[:20]} (this brdfx reads {VERSION})")
+    for lineno, rec in records:
+        _check_record(rec, f"{path}: line {lineno}")
+    state = JournalState(header=first)
+    bands = len(first["wavelengths_nm"])
+    readings = first["design"]["budget"] if "design" in first else len(first["pairs"])  # adaptive: the budget
+    for lineno, rec in records[1:]:
+        kind = rec["type"]
+        if kind in ("dark", "white", "sample") and len(rec["bands"]) != bands:
+            raise InputError(f"{path}: line {lineno}: {len(rec['bands'])} bands, the header's grid has {bands} "
+                             f"(the journal is damaged)")
         if kind in ("dark", "white") and getattr(state, kind) is None:
             setattr(state, kind, rec)
-        elif kind == "sample" and rec.get("index") == len(state.samples):
+        elif kind == "sample" and rec["index"] == len(state.samples) < readings:
             state.samples.append(rec)
-        elif kind == "end":
-            state.complete, state.finished, state.end = True, rec.get("time"), rec
+        elif kind == "end" and not state.complete:
+            state.complete, state.finished, state.end = True, rec["time"], rec
         else:
             raise InputError(f"{path}: record {lineno} ({kind!r}) is out of order (the journal is damaged)")
     return state
+
+
+def _check_record(record: object, source: str) -> None:
+    """One journal record against its schema (long arrays cut to one element for it) and in numpy."""
+    if not isinstance(record, dict):
+        raise InputError(f"{source}: a JSON {type(record).__name__}, not a journal record (the journal is damaged)")
+    view = {k: v[:1] if k in _LONG_ARRAYS and isinstance(v, list) else v for k, v in record.items()}
+    check_schema(view, "journal-record", source)
+    for key in _LONG_ARRAYS:
+        if key in record:
+            try:
+                values = np.asarray(record[key], dtype=np.float64)
+            except (TypeError, ValueError, OverflowError):
+                values = np.array([np.nan])
+            shape_ok = (values.ndim == 2 and values.shape[1] == 2 or values.size == 0) if key == "pairs" else values.ndim == 1
+            if not shape_ok or not np.all(np.abs(values) <= (90.0 if key == "pairs" else 1e300)):
+                raise InputError(f"{source}: {key} must be " + ("[theta_i, theta_r] pairs within ±90°" if key == "pairs"
+                                 else "a list of finite numbers") + " (the journal is damaged)")
+
+
+_LONG_ARRAYS = ("pixels", "bands", "pairs", "wavelengths_nm", "pixel_wavelengths_nm")
 
 
 class Journal:

@@ -15,9 +15,11 @@ Two evaluation signatures are shared by every kind (:data:`SIGNATURES`): ``direc
 when the artifact is written (and, for ABC kinds, checked against the float64 model of
 :mod:`brdfx.model.abc`); any runtime replays them within :data:`REPLAY_RTOL` / :data:`REPLAY_ATOL`.
 
-Readers trust nothing in a document: JSON must be an object of finite numbers, every file name is a
-plain name inside the artifact folder (no absolute paths, ``..``, or symlinks), the graph may not
-reference external data, and the hash must match. Versions follow semver: a reader accepts its own
+Readers trust nothing in a document: JSON must be an object of finite numbers
+(:func:`brdfx.jsonio.parse_object`) of bounded size whose array lengths fit together
+(:mod:`brdfx.artifact.consistency`), every file name is a plain name inside the artifact folder (no
+absolute paths, ``..``, or symlinks), the graph may not reference external data, and the hash must
+match. A graph is written only inside the graph policy (:mod:`brdfx.artifact.graph_policy`). Versions follow semver: a reader accepts its own
 and older minor versions of its major, refuses newer ones, and older majors go through
 :func:`migrate_artifact` (``brdfx migrate``).
 """
@@ -26,7 +28,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,32 +48,11 @@ from brdfx.model.abc import ABCParameters
 from brdfx.model.abc import evaluate_tabulated as abc_float64  # the float64 reference of the ABC graphs
 from brdfx.artifact.onnx_abc import build_abc_graph
 from brdfx.documents import schema_errors
+from brdfx.artifact.consistency import MAX_REFERENCE_ROWS, check_lengths, check_size
+from brdfx.artifact.graph_policy import check_graph_policy
+from brdfx.jsonio import parse_object
 
-# -- reading JSON safely ---------------------------------------------------------------------------
-
-def _refuse_constant(token: str):
-    raise ValueError(f"non-finite number {token}")
-
-
-def _finite_float(token: str) -> float:
-    value = float(token)
-    if not math.isfinite(value):
-        raise ValueError(f"number {token[:40]} is out of the float range")
-    return value
-
-
-def parse_json(text: str, source: str) -> dict:
-    """A JSON object with finite numbers only (NaN, Infinity and 1e400 are refused), one-line errors."""
-    try:
-        doc = json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{source}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-    except (ValueError, RecursionError) as exc:
-        raise InputError(f"{source}: unusable JSON ({str(exc)[:120] or exc.__class__.__name__})") from None
-    if not isinstance(doc, dict):
-        raise InputError(f"{source}: the document is a JSON {type(doc).__name__}, not an object")
-    return doc
-
+# -- JSON ------------------------------------------------------------------------------------------
 
 def dump_json(doc: dict) -> str:
     """Canonical JSON text (sorted keys, no NaN) of a document."""
@@ -295,11 +275,31 @@ def run_session(session, inputs: dict[str, np.ndarray], source: str = "") -> np.
     """
     feed = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in inputs.items()}
     try:
-        return session.run(["f"], feed)[0]
+        f = session.run(["f"], feed)[0]
     except Exception as exc:  # onnxruntime's Fail / RuntimeException / InvalidArgument
         first = " ".join(str(exc).split())
         first = first if len(first) <= 300 else f"{first[:120]} ... {first[-170:]}"
         raise GraphRunError(f"{source + ': ' if source else ''}onnxruntime cannot evaluate the graph: {first}") from None
+    if not isinstance(f, np.ndarray) or f.dtype != np.float32:
+        raise GraphRunError(f"{source + ': ' if source else ''}the graph's output f is not a float32 tensor")
+    return f
+
+
+def reference_arrays(inputs: dict, source: str) -> dict[str, np.ndarray]:
+    """Reference inputs as contiguous float32 arrays of one length, finite in float32; one-line errors."""
+    out = {}
+    for name, value in inputs.items():
+        try:
+            array = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(f"{source}: reference input {name} is not a rectangular array of numbers") from None
+        if array.ndim not in (1, 2) or not np.all(np.abs(array) <= np.finfo(np.float32).max):
+            raise InputError(f"{source}: reference input {name} must be a list or table of finite float32 numbers")
+        out[name] = np.ascontiguousarray(array, dtype=np.float32)
+    lengths = {len(v) for v in out.values()}
+    if len(lengths) != 1 or not 0 < lengths.pop() <= MAX_REFERENCE_ROWS:
+        raise InputError(f"{source}: reference inputs must have one length, 1 to {MAX_REFERENCE_ROWS} rows")
+    return out
 
 
 # -- writing ---------------------------------------------------------------------------------------
@@ -330,10 +330,12 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
     extra_files = _checked_extra_files(extra_files, out_dir, source)
     document = _new_document(parsed, onnx_bytes, name=name, kind=kind, signature=signature, model=model,
                              metrics=metrics, provenance=provenance)
-    final_bytes = with_metadata(parsed, metadata_of(document))
-    onnx.checker.check_model(onnx.load_model_from_string(final_bytes), full_check=True)
     if reference_inputs is None:
         reference_inputs = _default_references(signature, kind, model)
+    reference_inputs = reference_arrays(reference_inputs, source)
+    check_graph_policy(parsed, kind, len(next(iter(reference_inputs.values()))), source)
+    final_bytes = with_metadata(parsed, metadata_of(document))
+    onnx.checker.check_model(onnx.load_model_from_string(final_bytes), full_check=True)
     outputs = _record_references(document, final_bytes, reference_inputs, source)
     document["onnx"] = {"file": MODEL_FILE, "sha256": sha256(final_bytes), "opset": OPSET,
                         "ir_version": int(parsed.ir_version), "size_bytes": len(final_bytes)}
@@ -341,9 +343,10 @@ def write_artifact(out_dir: str | os.PathLike, *, name: str, kind: str, onnx_byt
         document["migrated_from"] = migrated_from
     if extra_files:
         document["files"] = [{"name": n, "sha256": sha256(b), "size_bytes": len(b)} for n, b in sorted(extra_files.items())]
+    check_schema(document, schema_name(kind), source)
+    check_lengths(document, source)
     if kind in FLOAT64_KINDS:
         check_against_float64(document, outputs, source)
-    check_schema(document, schema_name(kind), source)
     write_folder(out_dir, lambda tmp: _write_files(tmp, document, final_bytes, extra_files),
                  marker=DOCUMENT_FILE, what="a brdfx artifact")
     return out_dir
@@ -400,8 +403,8 @@ def _record_references(document: dict, graph: bytes, reference_inputs: dict[str,
     """Run onnxruntime on the reference inputs and record the pairs any runtime must replay."""
     inputs = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in reference_inputs.items()}
     outputs = run_session(_session(graph), inputs, source)
-    if not np.all(np.isfinite(outputs)):
-        raise InputError(f"{source}: the graph gives non-finite values on the reference inputs")
+    if not np.all(np.isfinite(outputs)) or np.any(outputs < 0):
+        raise InputError(f"{source}: the graph gives non-finite or negative values on the reference inputs")
     document["reference"] = {
         "inputs": {k: v.tolist() for k, v in inputs.items()},
         "outputs": {"f": outputs.astype(np.float64).tolist()},
@@ -429,13 +432,31 @@ def _output_channels(model) -> int:
     raise InputError("ONNX graph: no output named 'f'")
 
 
+SESSION_MEMORY_BYTES = 1 << 30
+"""The most memory onnxruntime may allocate for artifact sessions in one process (a shared, capped arena)."""
+_capped_arena = False
+
+
 def _session(onnx_bytes: bytes, threads: int | None = None):
-    """An onnxruntime CPU session over in-memory bytes (never a path, so nothing beside it is read)."""
+    """An onnxruntime CPU session over in-memory bytes (never a path, so nothing beside it is read).
+
+    No memory pattern (nothing is preallocated from inferred shapes) and the process-wide CPU arena
+    capped at :data:`SESSION_MEMORY_BYTES`: a graph that needs more fails in ``run`` with one line
+    instead of exhausting the machine. Callers check the graph policy first
+    (:func:`brdfx.artifact.graph_policy.check_graph_policy`).
+    """
     import onnxruntime as ort
 
+    global _capped_arena
+    if not _capped_arena:
+        memory = ort.OrtMemoryInfo("Cpu", ort.OrtAllocatorType.ORT_ARENA_ALLOCATOR, 0, ort.OrtMemType.DEFAULT)
+        ort.create_and_register_allocator(memory, ort.OrtArenaCfg(SESSION_MEMORY_BYTES, 1, -1, -1))
+        _capped_arena = True
     options = ort.SessionOptions()
     options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     options.log_severity_level = 4  # fatal only: failures reach the user once, as a one-line BrdfxError
+    options.enable_mem_pattern = False
+    options.add_session_config_entry("session.use_env_allocators", "1")
     if threads:
         options.intra_op_num_threads = threads
     try:
@@ -444,21 +465,28 @@ def _session(onnx_bytes: bytes, threads: int | None = None):
         raise InputError(f"onnxruntime cannot load the graph: {str(exc).splitlines()[0][:200]}") from None
 
 
+def float64_model(document: dict, wi: np.ndarray, wo: np.ndarray, wavelength_nm: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, str]:
+    """f [N, C] of a :data:`~brdfx.artifact.format.FLOAT64_KINDS` document's model in float64 (the ABC of
+    :mod:`brdfx.model.abc`, or the hybrid of :mod:`brdfx.model.hybrid`) and the model's name; NaN or inf
+    where the parameters overflow (no warning)."""
+    with np.errstate(all="ignore"):
+        if document["kind"] == "hybrid":
+            from brdfx.model.hybrid import HybridParameters, evaluate
+
+            return evaluate(HybridParameters.from_dict(document["model"]["parameters"]), wi, wo, wavelength_nm), "hybrid"
+        return abc_float64(ABCParameters.from_dict(document["model"]["parameters"]), wi, wo, wavelength_nm), "ABC"
+
+
 def check_against_float64(document: dict, outputs: np.ndarray, source: str) -> None:
     """:data:`~brdfx.artifact.format.FLOAT64_KINDS`: the recorded onnxruntime outputs match the float64 model
-    within FLOAT64_RTOL (the ABC of :mod:`brdfx.model.abc`, or the hybrid of :mod:`brdfx.fitting.hybrid`)."""
+    (:func:`float64_model`) within FLOAT64_RTOL."""
     inputs = {k: np.asarray(v, dtype=np.float64) for k, v in document["reference"]["inputs"].items()}
-    if document["kind"] == "hybrid":
-        from brdfx.model.hybrid import HybridParameters, evaluate
-
-        expected = evaluate(HybridParameters.from_dict(document["model"]["parameters"]), inputs["wi"], inputs["wo"],
-                            inputs["wavelength_nm"])
-        what = "hybrid"
-    else:
-        params = ABCParameters.from_dict(document["model"]["parameters"])
-        expected = abc_float64(params, inputs["wi"], inputs["wo"], inputs.get("wavelength_nm"))
-        what = "ABC"
-    bad = np.abs(outputs - expected) > FLOAT64_RTOL * np.abs(expected) + 1e-30
+    expected, what = float64_model(document, inputs["wi"], inputs["wo"], inputs.get("wavelength_nm"))
+    if not np.all(np.isfinite(expected)):
+        raise InputError(f"{source}: the {what} parameters give non-finite f on the reference inputs")
+    with np.errstate(all="ignore"):
+        bad = ~(np.abs(outputs - expected) <= FLOAT64_RTOL * np.abs(expected) + 1e-30)
     if bad.any():
         row = int(np.argwhere(bad)[0, 0])
         raise InputError(f"{source}: the ONNX graph differs from the float64 {what} model at reference pair {row} "
@@ -569,20 +597,21 @@ def read_document(path: Path) -> dict:
             text = raw.decode("utf-8")
         except UnicodeDecodeError:
             raise InputError(f"{source}: {DOCUMENT_FILE} is not UTF-8 text") from None
-        return parse_json(text, f"{source}/{DOCUMENT_FILE}")
+        return parse_object(text, f"{source}/{DOCUMENT_FILE}")
 
 
 def check_document(doc: dict, source: str) -> None:
-    """Version, kind and schema of an artifact document (exit code 1 when it is readable but invalid)."""
+    """Version, kind, size, schema and tied array lengths of an artifact document (invalid when it fails)."""
     check_version(doc, source)
     kind = doc.get("kind")
     if kind not in KINDS:
         raise InputError(f"{source}: unknown artifact kind {str(kind)[:40]!r}")
-
+    check_size(doc, source)
     errors = schema_errors(doc, schema_name(kind))
     if errors:
         more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
         raise InputError(f"{source}: does not match the {schema_name(kind)} schema: {errors[0]}{more}")
+    check_lengths(doc, source)
 
 
 def load_artifact(path: str | os.PathLike) -> Artifact:
@@ -655,7 +684,9 @@ def migrate_artifact(old: str | os.PathLike, new: str | os.PathLike) -> Path:
     data = read_limited(contained_file(old, parts["file"], source), MAX_MODEL_BYTES, source)
     if sha256(data) != parts["sha256"]:
         raise InputError(f"{source}: {parts['file']} does not match its SHA-256; refusing to migrate")
-    inputs = {k: np.asarray(v, dtype=np.float32) for k, v in parts["reference_inputs"].items()}
+    if not isinstance(parts["reference_inputs"], dict) or not parts["reference_inputs"]:
+        raise InputError(f"{source}: reference.inputs must be an object of arrays")
+    inputs = reference_arrays(parts["reference_inputs"], source)
     return write_artifact(new, name=parts["name"], kind=parts["kind"], onnx_bytes=data,
                           signature=parts["signature"], model=parts["model"], metrics=parts["metrics"],
                           provenance=parts["provenance"], reference_inputs=inputs,

@@ -21,7 +21,7 @@ FLOAT64_KINDS = ("abc", "spectral-abc", "hybrid")
 """Kinds with a float64 reference model that the graph must match (``check_against_float64``)."""
 SPECTRAL_DIRECTION_KINDS = ("spectral-abc", "hybrid")
 """Spectral kinds with the direction signature (wi, wo, wavelength_nm)."""
-MAX_DOCUMENT_BYTES = 32 * 1024 * 1024
+MAX_DOCUMENT_BYTES = 4 * 1024 * 1024
 MAX_MODEL_BYTES = 512 * 1024 * 1024
 REPLAY_RTOL = 1e-4
 """Replay tolerance: |f - f_ref| <= REPLAY_RTOL |f_ref| + REPLAY_ATOL (1/sr), the precision contract."""

@@ -1,9 +1,10 @@
 """Evaluating artifacts with onnxruntime: ``brdfx.load(path)`` returns a :class:`Model`.
 
-The session is built from the checked bytes of the artifact's graph (never from a path), with graph
-optimisation level ALL on the CPU provider. Inputs are converted to float32 and checked against the
-signature; spectral models refuse wavelengths outside the range they are defined on (the graph itself
-would clamp to the nearest tabulated wavelength).
+:func:`load` refuses an artifact ``brdfx validate`` would refuse; the session is built from the checked
+bytes of the artifact's graph (never from a path), with graph optimisation level ALL on the CPU
+provider. Inputs must be finite float32 numbers (in-plane angles within ±90°) and fit the signature;
+spectral models refuse wavelengths outside the range they are defined on (the graph itself would
+clamp to the nearest tabulated wavelength).
 
 A batch runs in chunks spread over ``threads`` worker threads, each ``session.run`` single-threaded:
 at most :data:`CHUNK_ROWS` rows per chunk, so a chunk's intermediate tensors stay in the core's cache,
@@ -19,9 +20,13 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from brdfx.artifact.checks import check_contents, checked_before, remember_checked
 from brdfx.artifact.document import Artifact, _session, load_artifact, run_session
 from brdfx.errors import InputError, InvalidArtifactError, GraphRunError, as_invalid_artifact
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+MAX_ANGLE_DEG = 90.0
+"""In-plane angles beyond ±MAX_ANGLE_DEG (or not finite) are refused."""
 CHUNK_ROWS = 32768
 """Most rows per ``session.run`` (cache-sized intermediate tensors)."""
 SPLIT_ROWS = 2048
@@ -52,7 +57,7 @@ class Model:
         extra = set(inputs) - set(self.input_names)
         if missing or extra:
             raise InputError(f"{self.artifact.name}: inputs must be exactly {', '.join(self.input_names)}")
-        feed = {k: np.asarray(inputs[k], dtype=np.float32) for k in self.input_names}
+        feed = {k: self._float32(k, inputs[k]) for k in self.input_names}
         n = {len(v) if v.ndim else -1 for v in feed.values()}
         if len(n) != 1:
             raise InputError(f"{self.artifact.name}: inputs have different lengths")
@@ -68,6 +73,18 @@ class Model:
         if chunks == 1:
             return self._run(feed, rows)
         return self._run_chunked(feed, rows, -(-rows // chunks))
+
+    def _float32(self, name: str, value) -> np.ndarray:
+        """``value`` as float32, refused (one line) unless every element is a finite float32 number."""
+        try:
+            wide = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(f"{self.artifact.name}: input {name} is not an array of numbers") from None
+        outside = ~(np.abs(wide) <= FLOAT32_MAX)
+        if outside.any():
+            raise InputError(f"{self.artifact.name}: input {name} holds {wide[outside].flat[0]:g} "
+                             f"(finite float32 numbers needed)")
+        return wide.astype(np.float32)
 
     @property
     def channels(self) -> int:
@@ -135,12 +152,12 @@ class Model:
         if self.artifact.signature != "direction":
             raise InputError(f"{self.artifact.name}: an {self.artifact.signature} model takes angles, not directions "
                              f"(use evaluate_inplane)")
-        wi = np.atleast_2d(np.asarray(wi, dtype=np.float32))
-        wo = np.atleast_2d(np.asarray(wo, dtype=np.float32))
+        wi = np.atleast_2d(np.asarray(wi, dtype=np.float64))
+        wo = np.atleast_2d(np.asarray(wo, dtype=np.float64))
         if "wavelength_nm" in self.input_names:
             if wavelength_nm is None:
                 raise InputError(f"{self.artifact.name}: a spectral model needs wavelength_nm")
-            wl = np.atleast_1d(np.asarray(wavelength_nm, dtype=np.float32))
+            wl = np.atleast_1d(np.asarray(wavelength_nm, dtype=np.float64))
             n = self._rows(wi=wi, wo=wo, wavelength_nm=wl)
             wl = np.ascontiguousarray(np.broadcast_to(wl, (n,)))
         elif wavelength_nm is not None:
@@ -162,6 +179,11 @@ class Model:
             rows["wavelength_nm"] = np.atleast_1d(np.asarray(wavelength_nm, dtype=np.float64))
         n = self._rows(**rows)
         rows = {k: np.ascontiguousarray(np.broadcast_to(v, (n,))) for k, v in rows.items()}
+        for key in ("theta_i_deg", "theta_r_deg"):
+            outside = ~(np.abs(rows[key]) <= MAX_ANGLE_DEG)
+            if outside.any():
+                raise InputError(f"{self.artifact.name}: {key} = {rows[key][outside][0]:g} is not a signed in-plane "
+                                 f"angle within ±{MAX_ANGLE_DEG:g}°")
         if self.artifact.signature == "direction":
             from brdfx.model.geometry import inplane_directions
 
@@ -173,9 +195,15 @@ class Model:
 
 
 def load(path: str | os.PathLike, threads: int | None = None) -> Model:
-    """Load and check the artifact at ``path`` and open an onnxruntime session on its graph.
+    """Load the artifact at ``path``, refuse it if ``brdfx validate`` would
+    (:mod:`brdfx.artifact.checks`, once per content), and open an onnxruntime session on its graph.
 
     ``threads``: worker threads a batch is spread over (default: the number of CPUs; 1 runs every batch
     in the calling thread).
     """
-    return Model(load_artifact(path), threads)
+    artifact = load_artifact(path)
+    if checked_before(artifact):
+        return Model(artifact, threads)
+    model = check_contents(artifact, lambda a: Model(a, threads))[1]
+    remember_checked(artifact)
+    return model

@@ -22,10 +22,13 @@ from brdfx.errors import BrdfxError, InputError
 from brdfx.fileio import atomic_write_text
 from brdfx.model.colour import spectral_to_linear_srgb
 from brdfx.documents import check_schema, check_schema_version
+from brdfx.jsonio import parse_json
 
 SCHEMA_VERSION = "1.0.0"
 DEFAULT_WAVELENGTHS_NM = np.arange(400.0, 701.0, 10.0)
 RGB_CHANNELS = ("R", "G", "B")
+MAX_WAVELENGTH_NM = 100_000.0
+"""The longest wavelength a measurement may have (``schemas/common.schema.json``'s wavelength_nm)."""
 
 
 def spectral_channel_names(wavelengths_nm: np.ndarray) -> tuple[str, ...]:
@@ -85,8 +88,8 @@ class Measurement:
             raise InputError(f"{where}: duplicate sample at theta_i={ti:g}, theta_r={tr:g}")
         if self.wavelengths_nm is not None:
             w = self.wavelengths_nm
-            if not np.all(np.isfinite(w)) or np.any(np.diff(w) <= 0):
-                raise InputError(f"{where}: wavelengths must be finite and strictly increasing")
+            if not np.all((w > 0) & (w <= MAX_WAVELENGTH_NM)) or np.any(np.diff(w) <= 0):
+                raise InputError(f"{where}: wavelengths must be in (0, {MAX_WAVELENGTH_NM:g}] nm and strictly increasing")
 
     # -- views -----------------------------------------------------------------------------------
     @property
@@ -177,6 +180,12 @@ class Measurement:
         except BrdfxError as exc:
             raise InputError(f"{source}: {exc}") from None
 
+    def checked(self, source: str) -> "Measurement":
+        """This measurement, if its ``.meas`` document passes the measurement schema (so what a reader accepts
+        brdfx's own reader reads back); a one-line InputError naming ``source`` otherwise."""
+        check_schema(_structure_view(self.to_document()), "measurement", source)
+        return self
+
     def save(self, path: str | os.PathLike) -> Path:
         """Write the ``.meas`` JSON document atomically."""
         return atomic_write_text(path, json.dumps(self.to_document(), separators=(",", ":")) + "\n")
@@ -190,11 +199,7 @@ class Measurement:
             raise InputError(f"{path}: no such file") from None
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError(f"{path}: cannot read ({exc.__class__.__name__})") from None
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
-        return cls.from_document(doc, str(path))
+        return cls.from_document(parse_json(text, str(path)), str(path))
 
 
 def _structure_view(doc: dict) -> dict:

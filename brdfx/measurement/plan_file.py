@@ -6,23 +6,19 @@ plan file.
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 
 from brdfx.errors import InputError
+from brdfx.fileio import read_csv_rows
 from brdfx.model.plans import BUILTIN_PLANS, Plan, builtin_plan
 
 
 def read_plan_file(path: str | Path) -> Plan:
     """A plan from a CSV file with header ``theta_i,theta_r``."""
     path = Path(path)
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read plan ({exc.strerror or exc})") from None
+    rows = read_csv_rows(path, "plan")
     if not rows or [c.strip() for c in rows[0]][:2] != ["theta_i", "theta_r"]:
         raise InputError(f"{path}: a plan file needs the header 'theta_i,theta_r'")
     pairs = []

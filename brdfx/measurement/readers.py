@@ -32,7 +32,7 @@ import numpy as np
 
 import brdfx.measurement.merl_binary as merl_binary
 from brdfx.errors import InputError
-from brdfx.measurement.core import Measurement
+from brdfx.measurement.core import MAX_WAVELENGTH_NM, Measurement
 from brdfx import __version__
 
 GCMS_FORMAT = "gcms-csv"
@@ -240,6 +240,9 @@ def _wavelength_grid(table: _CsvTable, names: list[str], *, bare_numbers: bool) 
             raise InputError(f"{table.path}: line {table.header_line}: column {name!r} is not a wavelength "
                              f"(expected {form})")
         waves.append(float(m.group(1)))
+        if not 0 < waves[-1] <= MAX_WAVELENGTH_NM:
+            raise InputError(f"{table.path}: line {table.header_line}: column {name!r}: wavelengths must be in "
+                             f"(0, {MAX_WAVELENGTH_NM:g}] nm")
     w = np.asarray(waves)
     steps = np.diff(w)
     if len(w) > 1 and (np.any(steps <= 0) or np.ptp(steps) > 1e-9):
@@ -320,8 +323,13 @@ def _gcms_from_table(table: _CsvTable) -> Measurement:
         line = table.lines[np.flatnonzero(white)[r]]
         raise InputError(f"{path}: line {line}: the {REFERENCE_WHITE_ID} radiance factor is 0 at "
                          f"{waves[band][c]:g} nm; Eq. 13 divides by it")
-    beta_n9, counts = _reference_white_at(theta_m, theta_w, beta_w)
-    values = reflectance / np.pi * beta_m / beta_n9  # Eq. 13
+    with np.errstate(all="ignore"):  # extreme radiance factors overflow: refused below, no warning
+        beta_n9, counts = _reference_white_at(theta_m, theta_w, beta_w)
+        values = reflectance / np.pi * beta_m / beta_n9  # Eq. 13
+    if not np.all(np.isfinite(values)):
+        r = int(np.argwhere(~np.isfinite(values))[0, 0])
+        raise InputError(f"{path}: line {table.lines[np.flatnonzero(mat)[r]]}: Eq. 13 overflows (radiance factors "
+                         f"beyond the float range relative to the {REFERENCE_WHITE_ID} rows)")
     equation = (f"Eq. 13: f = {reflectance:g}/pi * beta_material / beta_N9; beta_N9 at the same geometry, else "
                 f"interpolated linearly in theta_r at the same theta_i (constant beyond the outermost N9 "
                 f"rows), else the mean of all N9 rows")
@@ -338,7 +346,7 @@ def _gcms_from_table(table: _CsvTable) -> Measurement:
                        "theta_i_deg": theta_w[:, 0].tolist(), "theta_r_deg": theta_w[:, 1].tolist(),
                        "values": beta_w.tolist(), "equation": equation}
     return Measurement(theta_i=theta_m[:, 0], theta_r=theta_m[:, 1], values=values, wavelengths_nm=waves[band],
-                       name=materials[0], provenance=provenance, reference_white=reference_white)
+                       name=materials[0], provenance=provenance, reference_white=reference_white).checked(str(path))
 
 
 def _reference_reflectance(table: _CsvTable) -> float:
@@ -401,4 +409,4 @@ def _plain_from_table(table: _CsvTable) -> Measurement:
     name = table.metadata.get("sample") or table.path.stem
     provenance = _provenance(table, PLAIN_FORMAT, name)
     return Measurement(theta_i=theta[:, 0], theta_r=theta[:, 1], values=values, wavelengths_nm=waves,
-                       name=name, provenance=provenance)
+                       name=name, provenance=provenance).checked(str(table.path))

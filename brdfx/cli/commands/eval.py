@@ -43,17 +43,12 @@ def _numbers(text: str, what: str, count: int | None = None):
 
 
 def _read_csv(path: str) -> dict:
-    import csv
-
     import numpy as np
 
     from brdfx.errors import InputError
+    from brdfx.fileio import read_csv_rows
 
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read ({getattr(exc, 'strerror', None) or exc.__class__.__name__})") from None
+    rows = read_csv_rows(path, "input")
     if len(rows) < 2:
         raise InputError(f"{path}: expected a header line and at least one row")
     header = [h.strip() for h in rows[0]]
@@ -69,9 +64,12 @@ def _read_csv(path: str) -> dict:
             raise InputError(f"{path}: line {line}: {len(row)} cells, the header has {len(header)}")
         for name, cell in zip(header, row):
             try:
-                columns[name].append(float(cell))
+                value = float(cell)
             except ValueError:
                 raise InputError(f"{path}: line {line}: column {name}: {cell[:40]!r} is not a number") from None
+            if not np.isfinite(value):
+                raise InputError(f"{path}: line {line}: column {name}: {cell.strip()[:40]!r} (finite numbers needed)")
+            columns[name].append(value)
     return {k: np.asarray(v) for k, v in columns.items()}
 
 
@@ -112,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
         wo = np.stack([cols[c] for c in DIRECTION_COLUMNS[3:]], axis=1)
         for name, d in (("wi", wi), ("wo", wo)):
             length = np.linalg.norm(d, axis=1)
-            if np.any(np.abs(length - 1.0) > UNIT_TOLERANCE):
+            if not np.all(np.abs(length - 1.0) <= UNIT_TOLERANCE):
                 row = int(np.argmax(np.abs(length - 1.0)))
                 where = f"{args.input}: row {row + 1}: " if args.input else ""
                 raise InputError(f"{where}{name} = {','.join(f'{x:g}' for x in d[row])} has length {length[row]:.6g}; "
