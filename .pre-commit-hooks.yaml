@@ -1,10 +1,6 @@
-# pre-commit hooks provided by brdfx (https://pre-commit.com). In a repository holding artifacts:
-#
-#   repos:
-#     - repo: https://github.com/brdfx/brdfx
-#       rev: v0.1.0
-#       hooks:
-#         - id: brdfx-validate
+# pre-commit hooks provided by brdfx (https://pre-commit.com). brdfx is not on a package index or a
+# public host yet; use the hook as `repo: local` with the brdfx you installed (examples/ci/pre-commit-config.yaml,
+# tested in tests/test_ci_examples.py), or from a clone: `repo: /path/to/brdfx`, `rev: <commit>`.
 #
 # The hook validates every artifact (<name>.brdfx/ folder) and .meas measurement whose files changed:
 # schema, ONNX checker, SHA-256, metadata and a replay of the reference pairs. `brdfx validate` takes a

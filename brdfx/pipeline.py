@@ -19,24 +19,20 @@ import hashlib
 import importlib.util
 import json
 import logging
-import os
-import re
 from functools import lru_cache
 from pathlib import Path
 
-import numpy as np
-import platformdirs
 
 from brdfx import __version__
 from brdfx.artifact.document import Artifact, load_artifact, write_abc_artifact
 from brdfx.artifact.format import DOCUMENT_FILE
+from brdfx.cache import cache_root, stored
 from brdfx.errors import BrdfxError, InputError
-from brdfx.fileio import atomic_write_text
+from brdfx.fileio import file_stem
 from brdfx.fitting.abc import fit_abc
 from brdfx.materials import SIMULATED, load as load_material, load_parameters
 from brdfx.materials.loew2012 import CITATION as LOEW2012_CITATION
 from brdfx.measurement.core import Measurement
-from brdfx.model.colour import spectral_to_linear_srgb
 
 log = logging.getLogger(__name__)
 
@@ -62,15 +58,19 @@ FIT_VERSION = _fit_version()
 """Hash of brdfx's version and of the code and data a cached artifact depends on (part of every key)."""
 
 
-def cache_root() -> Path:
-    """``$BRDFX_CACHE``, else the platform's user cache folder for brdfx."""
-    return Path(os.environ.get("BRDFX_CACHE") or platformdirs.user_cache_dir("brdfx"))
-
-
 def material_stem(material: str) -> str:
     """A file-name stem for a material argument: ``merl/blue-acrylic`` -> ``blue-acrylic``."""
     base = Path(material).stem if Path(material).suffix else material.rsplit("/", 1)[-1]
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", base).strip("._") or "material"
+    return file_stem(base)
+
+
+def output_stem(material: str) -> str:
+    """The default output name of a material argument, unique across sources: ``merl/gold-metallic-paint``
+    -> ``merl_gold-metallic-paint``, ``loew2012/gold-metallic-paint`` -> ``loew2012_gold-metallic-paint``;
+    a simulated name or a file -> :func:`material_stem`."""
+    if material.startswith(("merl/", "loew2012/")) and not Path(material).exists():
+        return file_stem(material.replace("/", "_", 1))
+    return material_stem(material)
 
 
 class MaterialSource:
@@ -168,36 +168,10 @@ def _build(source: MaterialSource, path: Path, *, spectral: bool, plan: str | No
 
 
 def memo(kind: str, key: str, compute) -> dict:
-    """A JSON-able result of ``compute()`` kept under ``derived/`` (keyed by ``kind``, ``key`` and the code).
-
-    Used for what a warm export would otherwise recompute or import heavy libraries for: preview-lobe
-    fits of an artifact (keyed by its id) and the Eq. 2 matrix of a wavelength grid.
-    """
-    digest = hashlib.sha256(f"{kind}\n{key}\n{_code_version()}".encode()).hexdigest()[:24]
-    path = cache_root() / "derived" / f"{kind}-{digest}.json"
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        pass
-    value = compute()
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(path, json.dumps(value))
-    except (OSError, BrdfxError):
-        pass  # an unwritable cache only costs time
-    return value
-
-
-def srgb_matrix(wavelengths_nm) -> np.ndarray:
-    """[L, 3] with linear sRGB = f @ M for spectra f on ``wavelengths_nm`` (cached).
-
-    Eq. 2 followed by XYZ -> sRGB is linear in f, so M is :func:`brdfx.model.colour.spectral_to_linear_srgb`
-    of the unit spectra; caching it spares a warm export the import of colour-science.
-    """
-    wl = np.asarray(wavelengths_nm, dtype=np.float64)
-    key = ",".join(repr(float(w)) for w in wl)
-    value = memo("srgb-A", key, lambda: {"matrix": spectral_to_linear_srgb(np.eye(len(wl)), wl).tolist()})
-    return np.asarray(value["matrix"], dtype=np.float64)
+    """A JSON-able result of ``compute()`` kept by :func:`brdfx.cache.stored`, keyed by ``kind``, ``key`` and the
+    code (:func:`_code_version`): preview-lobe fits of an artifact (keyed by its id), which a warm export
+    would otherwise recompute."""
+    return stored(kind, f"{key}\n{_code_version()}", compute)
 
 
 @lru_cache(maxsize=1)

@@ -61,11 +61,11 @@ def _spectral_grid(artifact, wavelengths_nm: np.ndarray | None) -> np.ndarray | 
 def _check_trained_angles(artifact, plan: Plan) -> None:
     """An MLP is not extrapolated in angle: |theta_i|, |theta_r| <= the largest |theta_i| it was
     trained or tested on (the split recorded in the artifact)."""
-    split = artifact.document["model"]["training"].get("split", {})
-    angles = [*split.get("train_incident_angles_deg", []), *split.get("test_incident_angles_deg", [])]
-    if not angles:
+    from brdfx.artifact.runtime import trained_angle_limit
+
+    limit = trained_angle_limit(artifact)
+    if limit is None:
         return
-    limit = max(abs(a) for a in angles)
     worst = float(max(np.abs(plan.theta_i).max(), np.abs(plan.theta_r).max()))
     if worst > limit + 1e-9:
         raise InputError(f"{artifact.path}: plan {plan.name} reaches {worst:g}°, beyond the ±{limit:g}° the MLP "

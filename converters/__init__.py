@@ -23,15 +23,14 @@ import importlib
 import os
 import logging
 import shutil
-import tempfile
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from pathlib import Path
 
 from brdfx.artifact.document import Artifact
-from brdfx.errors import BrdfxError, InputError
-from brdfx.fileio import staging_folder
+from brdfx.errors import InputError
+from brdfx.fileio import install, staging_folder
 
 FORMATS: dict[str, str] = {
     "artifact": "brdfx.converters.artifact",
@@ -129,41 +128,6 @@ def _listing(root: Path, name: str) -> list[str]:
     return [name]
 
 
-def _install(staging: Path, out_dir: Path, entries: list[str], force: bool) -> None:
-    """Move the staged top-level ``entries`` into ``out_dir``; refuse (moving nothing) on a clash."""
-    clashes = [e for e in entries if (out_dir / e).exists() or (out_dir / e).is_symlink()]
-    if clashes and not force:
-        raise InputError(f"{out_dir / clashes[0]}: already exists (use --force to overwrite; nothing was written)")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    trash = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old.", dir=out_dir.parent))
-    done: list[str] = []
-    try:
-        for e in entries:
-            target = out_dir / e
-            try:
-                if target.exists() or target.is_symlink():  # file, folder or link: set aside, any type
-                    os.rename(target, trash / e)
-                os.replace(staging / e, target)
-            except OSError as exc:
-                raise InputError(f"{target}: cannot write ({exc.strerror or exc}; nothing was changed)") from None
-            done.append(e)
-    except BrdfxError:
-        for e in reversed(done):  # put the old files back: all or nothing
-            _remove(out_dir / e)
-        for old in trash.iterdir():
-            os.replace(old, out_dir / old.name)
-        raise
-    finally:
-        shutil.rmtree(trash, ignore_errors=True)
-
-
-def _remove(path: Path) -> None:
-    if path.is_dir() and not path.is_symlink():
-        shutil.rmtree(path)
-    elif path.exists() or path.is_symlink():
-        path.unlink()
-
-
 def export(source: Artifact | str | os.PathLike, formats: Iterable[str], out_dir: str | os.PathLike | None = None,
            force: bool = False, *, report: Callable[[str], None] | None = None, **options) -> list[Path]:
     """Export an artifact, a material name, a measurement file or an artifact directory.
@@ -192,7 +156,11 @@ def export(source: Artifact | str | os.PathLike, formats: Iterable[str], out_dir
     source = source.path if isinstance(source, Artifact) else source
     job = resolve(str(source), options, require_spectral="exr" in requested)
     todo = plan_formats(requested, job)
-    out_dir = Path(out_dir) if out_dir is not None else Path("out") / job.stem
+    if out_dir is None:  # out/<name>, with the source as a prefix for merl/ and loew2012/ names
+        from brdfx.pipeline import names_an_artifact, output_stem
+
+        out_dir = Path("out") / (job.stem if names_an_artifact(str(source)) else output_stem(str(source)))
+    out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: exists and is not a folder")
     staging = staging_folder(out_dir)
@@ -205,7 +173,7 @@ def export(source: Artifact | str | os.PathLike, formats: Iterable[str], out_dir
             refs.update(written.refs)
         top = list(dict.fromkeys(e.split("/", 1)[0] for e in entries))
         written = [f for e in top for f in _listing(staging, e)]
-        _install(staging, out_dir, top, force)
+        install(staging, out_dir, top, force=force)
     except OSError as exc:
         raise InputError(f"{out_dir}: cannot write ({exc.strerror or exc})") from None
     finally:

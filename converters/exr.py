@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from brdfx.pipeline import srgb_matrix
+from brdfx.cache import srgb_matrix
 from brdfx.model.geometry import directions_from_half_diff
 from brdfx.errors import InputError
 from brdfx.artifact.runtime import Model

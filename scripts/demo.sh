@@ -5,4 +5,5 @@ cd "$(dirname "$0")/.."
 [ -x .venv/bin/python ] || python3 -m venv .venv
 # torch==2.13.0: the CPU build on this machine kind's local disk (an unpinned torch pulls CUDA, GBs).
 .venv/bin/pip install -q --disable-pip-version-check torch==2.13.0 .
-.venv/bin/brdfx export gold --format usd
+# --force: a second run replaces the files it wrote (and only those)
+.venv/bin/brdfx export gold --format usd --force

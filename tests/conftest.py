@@ -72,3 +72,19 @@ def mlp_dir(tmp_path_factory):
     return artifact.write_artifact(tmp_path_factory.mktemp("m") / "m.brdfx", name="m", kind="mlp",
                                    onnx_bytes=mlp_graph.mlp_bytes(), signature="in-plane", model=mlp_graph.MODEL,
                                    metrics={}, provenance={"source": "simulated"})
+
+
+def pytest_unconfigure(config):
+    """Silence ~20 lines of 'nanobind: leaked ...' at the end of the run at their source.
+
+    colour-science's ``colour.io.image`` binds OpenImageIO's ``ImageSpec`` type as a module global when it is
+    imported (OpenImageIO is a nanobind extension). With torch also loaded in the process, that binding
+    outlives nanobind's exit-time check (which runs after module teardown), so nanobind reports OpenImageIO's
+    types and functions as leaked although nothing leaks. Dropping that one global at the end of the session
+    releases them in time; colour's OpenImageIO functions import ``ImageSpec`` again locally when called.
+    """
+    import sys
+
+    image = sys.modules.get("colour.io.image")
+    if image is not None:
+        vars(image).pop("ImageSpec", None)

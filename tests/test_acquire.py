@@ -6,7 +6,6 @@ from __future__ import annotations
 import io
 import json
 import re
-import time
 
 import numpy as np
 import pytest
@@ -86,8 +85,7 @@ def test_acquire_ds4_measures_the_material_with_provenance_and_plot(tmp_path, ca
     assert np.allclose(m.values, np.maximum(f, 0), rtol=1e-12)
     png = (tmp_path / "gold.meas.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 20_000
-    journal = read_journal(tmp_path / "gold.meas.journal")
-    assert journal.complete and len(journal.samples) == 6 and journal.header["serial_number"] == "GSP1-GOLD-0001"
+    assert not (tmp_path / "gold.meas.journal").exists()  # a complete run's readings are all in the .meas
 
 
 @pytest.mark.parametrize("k", [1, 4])
@@ -108,8 +106,7 @@ def test_disconnect_then_resume_equals_an_uninterrupted_run(tmp_path, capsys, k)
     done = Measurement.load(tmp_path / "gold.meas")
     ref = Measurement.load(tmp_path / "ref.meas")
     assert _without_times(done.to_document()) == _without_times(ref.to_document())
-    state = read_journal(tmp_path / "gold.meas.journal")
-    assert [r["index"] for r in state.samples] == list(range(6))  # nothing lost, nothing twice
+    assert not (tmp_path / "gold.meas.journal").exists()  # complete: every reading is in the .meas now
 
 
 def test_resume_refuses_another_device_or_plan(tmp_path, capsys):
@@ -194,7 +191,7 @@ def test_devices_and_info(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "serial_number: GSP1-GOLD-0001" in out and "vendor_id: 0x1209" in out and "id: G7" in out
     assert main(["info", str(tmp_path / "gold.meas"), "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["instrument"]["firmware"] == "1.3"
+    assert json.loads(capsys.readouterr().out)["provenance"]["instrument"]["firmware"] == "1.3"
     assert main(["acquire", "--device", "ooi", "--plan", "DS4", "-o", str(tmp_path / "x.meas")]) == 2
     assert "ooi" in capsys.readouterr().err
 
@@ -206,7 +203,7 @@ def test_end_to_end_acquire_fit_export_usd_shows_the_instrument_serial(tmp_path,
                  "--delay-scale", "0"]) == 0
     measured = Measurement.load(tmp_path / "gonio.meas")
     assert main(["fit", str(tmp_path / "gonio.meas"), "--plan", "DS4", "-o", str(tmp_path / "fit")]) == 0
-    artifact = tmp_path / "fit" / "gonio.brdfx"
+    artifact = tmp_path / "fit" / "gonio-DS4.brdfx"  # the plan is in the name
     assert json.loads((artifact / "artifact.json").read_text())["provenance"] == measured.provenance
     capsys.readouterr()
     assert main(["info", str(artifact)]) == 0
@@ -215,10 +212,10 @@ def test_end_to_end_acquire_fit_export_usd_shows_the_instrument_serial(tmp_path,
     cost = json.loads((artifact / "artifact.json").read_text())["metrics"]["cost"]
     assert f"cost: {float(f'{cost:.4g}')}\n" in out  # metrics shown for reading, 4 digits
     assert main(["info", str(tmp_path / "fit")]) == 2  # the folder holding the artifact
-    assert "a folder of artifacts, not one: give one of gonio.brdfx" in capsys.readouterr().err
+    assert "a folder of artifacts, not one: give one of gonio-DS4.brdfx" in capsys.readouterr().err
     assert main(["export", str(artifact), "--format", "usd", "-o", str(tmp_path / "usd")]) == 0
     capsys.readouterr()
-    stage = Usd.Stage.Open(str(tmp_path / "usd" / "gonio.usda"))
+    stage = Usd.Stage.Open(str(tmp_path / "usd" / "gonio-DS4.usda"))
     info = stage.GetDefaultPrim().GetAssetInfo()["brdfx"]["provenance"]
     assert info["instrument"]["serial_number"] == "GSP1-GONIO-0002" and info["source"] == "acquired"
     assert info["instrument"]["vendor_id"] == 0x1209 and info["plan"] == "DS4"
@@ -246,7 +243,7 @@ def test_sigint_stops_with_exit_130_and_resume_completes(tmp_path):
     assert 0 < taken < len(get_plan("DS3")) and not out.exists()
     assert main(["acquire", "--device", "sim:cn", "--plan", "DS3", "-o", str(out), "--delay-scale", "0",
                  "--resume", "--no-plot"]) == 0
-    assert [r["index"] for r in read_journal(journal).samples] == list(range(len(get_plan("DS3"))))
+    assert not journal.exists() and len(Measurement.load(out)) == len(get_plan("DS3"))
 
 
 def test_provenance_reaches_the_spectral_exr_header_and_onnx_metadata(tmp_path, capsys):
@@ -256,20 +253,20 @@ def test_provenance_reaches_the_spectral_exr_header_and_onnx_metadata(tmp_path, 
     assert _acquire(tmp_path, device="sim:gonio", out="gonio.meas") == 0
     measured = Measurement.load(tmp_path / "gonio.meas")
     assert main(["fit", str(tmp_path / "gonio.meas"), "--plan", "DS4", "--spectral", "-o", str(tmp_path / "fit")]) == 0
-    artifact = tmp_path / "fit" / "gonio.brdfx"
+    artifact = tmp_path / "fit" / "gonio-DS4-spectral.brdfx"  # plan and --spectral in the name
     props = {p.key: p.value for p in onnx.load(str(artifact / "model.onnx")).metadata_props}
     onnx_prov = json.loads(props["brdfx.provenance"])
     assert onnx_prov == measured.provenance  # unchanged, the device's serial number included
     assert onnx_prov["instrument"]["serial_number"].startswith("GSP1-")
     assert main(["export", str(artifact), "--format", "exr", "-o", str(tmp_path / "exr")]) == 0
     capsys.readouterr()
-    exr = oiio.ImageInput.open(str(tmp_path / "exr" / "gonio_inplane.exr"))
+    exr = oiio.ImageInput.open(str(tmp_path / "exr" / "gonio-DS4-spectral_inplane.exr"))
     header = json.loads(exr.spec().getattribute("brdfx.provenance"))
     exr.close()
     assert header == measured.provenance  # carried unchanged, serial number included
 
 
-def test_an_existing_output_is_never_replaced_without_overwrite(tmp_path, capsys):
+def test_an_existing_output_is_never_replaced_without_force(tmp_path, capsys):
     assert _acquire(tmp_path, "--sample-id", "FIRST") == 0
     first = (tmp_path / "gold.meas").read_bytes()
     (tmp_path / "notes.txt").write_text("mine")
@@ -277,11 +274,13 @@ def test_an_existing_output_is_never_replaced_without_overwrite(tmp_path, capsys
     for out in ("gold.meas", "notes.txt"):
         assert _acquire(tmp_path, "--sample-id", "SECOND", out=out) == 2
         err = capsys.readouterr().err.strip()
-        assert len(err.splitlines()) == 1 and "exists" in err and "--overwrite" in err
+        assert len(err.splitlines()) == 1 and "exists" in err and "--force" in err
     assert (tmp_path / "gold.meas").read_bytes() == first and (tmp_path / "notes.txt").read_text() == "mine"
     assert not (tmp_path / "notes.txt.journal").exists()
-    assert _acquire(tmp_path, "--sample-id", "SECOND", "--overwrite") == 0
+    assert _acquire(tmp_path, "--sample-id", "SECOND", "--force") == 0
     assert Measurement.load(tmp_path / "gold.meas").provenance["sample"]["id"] == "SECOND"
+    assert _acquire(tmp_path, "--sample-id", "THIRD", "--overwrite") == 0  # the older name of --force
+    assert Measurement.load(tmp_path / "gold.meas").provenance["sample"]["id"] == "THIRD"
 
 
 def test_the_plot_is_named_after_the_measurement_and_spares_other_pngs(tmp_path):
@@ -320,11 +319,12 @@ def test_resume_refuses_another_seed_sample_or_operator(tmp_path, capsys):
     assert "seed 1" in m.provenance["instrument"]["noise_model"]
 
 
-def test_resuming_a_finished_run_rebuilds_the_same_measurement(tmp_path):
+def test_resuming_a_finished_run_says_it_is_complete(tmp_path, capsys):
     assert _acquire(tmp_path) == 0
     before = (tmp_path / "gold.meas").read_bytes()
-    time.sleep(1.1)  # a new 'finished' time would differ by at least a second
-    assert _acquire(tmp_path, "--resume") == 0
+    capsys.readouterr()
+    assert _acquire(tmp_path, "--resume") == 2
+    assert "the run is complete" in capsys.readouterr().err
     assert (tmp_path / "gold.meas").read_bytes() == before
 
 
@@ -371,9 +371,7 @@ def test_info_on_a_journal_tells_how_far_the_run_got(tmp_path, capsys):
     capsys.readouterr()
     assert main(["info", str(tmp_path / "gold.meas")]) == 0
     assert "raw readings kept (counts): dark [31], white [31], sample [6 x 31]" in capsys.readouterr().out
-    assert main(["info", str(tmp_path / "gold.meas.journal")]) == 0
-    out = capsys.readouterr().out
-    assert "8 of 8 readings" in out and out.splitlines()[0].endswith("complete")
+    assert not (tmp_path / "gold.meas.journal").exists()  # removed once the run completed
 
 
 def test_a_fault_beyond_the_run_is_announced(tmp_path, capsys):

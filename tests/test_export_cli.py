@@ -32,8 +32,8 @@ def _tree(root: Path) -> dict[str, bytes]:
 def test_export_prints_one_line_per_file_and_defaults_to_out_name(tmp_path, capsys):
     assert main(["export", "loew2012/nylon", "--format", "mtlx"]) == 0
     printed = capsys.readouterr().out.split()
-    out = tmp_path / "out" / "nylon"
-    assert sorted(printed) == sorted(str(Path("out/nylon") / n) for n in
+    out = tmp_path / "out" / "loew2012_nylon"  # the source prefix keeps it apart from merl/nylon's export
+    assert sorted(printed) == sorted(str(Path("out/loew2012_nylon") / n) for n in
                                      ["nylon.brdfx/artifact.json", "nylon.brdfx/model.onnx", "nylon.mtlx",
                                       "mx_abc_bsdf.glsl"])
     assert all((tmp_path / p).is_file() for p in printed)

@@ -37,7 +37,7 @@ def test_write_ablation_writes_readable_figures_and_tables(nylon_study, tmp_path
 
     out = study.write_ablation(nylon_study, tmp_path / "abl")
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["ablation.csv", "ablation.md", "fit-merl-nylon.png", "rrmse-boxplots.png",
+    assert names == ["ablation.csv", "ablation.md", "fit-merl_nylon.png", "rrmse-boxplots.png",
                      "rrmse-vs-incidence.png", "study.json"]
     for png in out.glob("*.png"):
         img = matplotlib.image.imread(png)
@@ -90,7 +90,7 @@ def test_study_refuses_an_output_that_is_a_file(tmp_path, capsys):
     target = tmp_path / "file.txt"
     target.write_text("x")
     assert main(["study", "merl-vs-published", "pvc", "-o", str(target)]) == 2
-    assert "not a brdfx study folder" in capsys.readouterr().err
+    assert "exists and is not a folder" in capsys.readouterr().err
     assert target.read_text() == "x"
 
 

@@ -13,7 +13,7 @@ the run converts them to RGB (Eq. 13, then Eq. 2) and asks the rule; every decis
 its reading and recorded in the provenance (``design``), and a resumed run replays the rule over the
 journaled readings and refuses to continue if it would have chosen differently.
 
-A run stopped by a disconnect, timeout or Ctrl-C leaves its journal; ``resume=True`` checks that the
+A run stopped by a disconnect, timeout or Ctrl-C leaves its journal (a complete run removes it); ``resume=True`` checks that the
 same device (serial number, description, noise model of a simulated one), plan, settings, sample and
 operator are in use and continues with the first reading not on disk, so the result equals an
 uninterrupted run's. An existing output file is never replaced unless ``overwrite=True`` (or the run
@@ -35,6 +35,7 @@ import numpy as np
 
 from brdfx.timestamps import utc_now
 from brdfx.errors import BrdfxError, InputError, RunInterrupted
+from brdfx.fileio import refuse_existing
 from brdfx.acquisition.instrument import EQ13, N9_REFLECTANCE, BandResampler, Instrument, brdf_from_counts
 from brdfx.acquisition.journal import Journal, JournalState, journal_path, read_journal
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
@@ -106,9 +107,8 @@ def check_output(output: Path, *, resume: bool, overwrite: bool) -> None:
         raise InputError(f"{output}: {folder} is not a folder")
     if output.is_dir():
         raise InputError(f"{output}: is a folder; give the measurement a file name, e.g. {output / 'gold.meas'}")
-    if output.exists() and not (resume or overwrite):
-        raise InputError(f"{output}: exists (an earlier measurement?); choose another output or pass "
-                         f"--overwrite to replace it")
+    if not (resume or overwrite):
+        refuse_existing([output], force=False)
 
 
 def _check_resumable(state: JournalState, fresh: dict, path: Path) -> None:
@@ -212,12 +212,17 @@ def run_acquisition(instrument: Instrument, plan: Plan | AdaptivePlan, output: s
     measurement = measurement_from_journal(state, name=state.header["sample_id"] or output.stem,
                                            finished=state.finished or utc_now())
     measurement.save(output)
+    path.unlink(missing_ok=True)  # the measurement holds every reading now
     return RunResult(measurement, taken, time.perf_counter() - start)
 
 
 def _open_journal(path: Path, fresh: dict, resume: bool) -> tuple[JournalState, Journal]:
     """The state so far and the journal to append to: a resumed run's (checked against ``fresh``) or a new one."""
     if resume:
+        output = path.with_name(path.name[:-len(".journal")])
+        if not path.exists() and output.exists():
+            raise InputError(f"{output}: the run is complete (its journal was removed when it finished); "
+                             f"nothing to resume")
         state = read_journal(path)
         _check_resumable(state, fresh, path)
         return state, Journal(path)

@@ -191,7 +191,20 @@ class Model:
                                             wavelength_nm=rows.get("wavelength_nm"))
         if wavelength_nm is None:
             raise InputError(f"{self.artifact.name}: an in-plane model needs wavelength_nm")
+        limit = trained_angle_limit(self.artifact)
+        worst = float(max(np.abs(rows["theta_i_deg"]).max(), np.abs(rows["theta_r_deg"]).max()))
+        if limit is not None and worst > limit + 1e-9:
+            raise InputError(f"{self.artifact.name}: {worst:g}° is beyond the ±{limit:g}° the MLP was trained on "
+                             f"(no extrapolation in angle)")
         return self.evaluate(**rows)
+
+
+def trained_angle_limit(artifact) -> float | None:
+    """The largest |theta_i| an MLP was trained or tested on (the split its artifact records), beyond which
+    it is not evaluated; None for a model without one (ABC kinds hold everywhere)."""
+    split = artifact.document["model"].get("training", {}).get("split", {})
+    angles = [*split.get("train_incident_angles_deg", []), *split.get("test_incident_angles_deg", [])]
+    return max(abs(a) for a in angles) if angles else None
 
 
 def load(path: str | os.PathLike, threads: int | None = None) -> Model:

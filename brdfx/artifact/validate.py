@@ -74,6 +74,23 @@ def validate_measurement(path: Path) -> Report:
     return report
 
 
+def validate_document(path: Path) -> Report:
+    """A JSON document on its own (e.g. ``schemas/examples/*/*/*.json``): a measurement document as a ``.meas``
+    file, an artifact document as an ``artifact.json`` (finite JSON, version, kind, schema) without a graph."""
+    from brdfx.artifact.document import MAX_DOCUMENT_BYTES, check_document, parse_json, read_limited
+
+    with as_invalid_artifact():
+        raw = read_limited(path, MAX_DOCUMENT_BYTES, str(path))
+        try:
+            doc = parse_json(raw.decode("utf-8"), str(path))
+        except UnicodeDecodeError:
+            raise InputError(f"{path}: not UTF-8 text") from None
+        if doc.get("kind") == "measurement":
+            return validate_measurement(path)
+        check_document(doc, str(path))
+    return Report(str(path), kind=f"{doc['kind']} document", checks=["json", "version", "schema"])
+
+
 def artifact_root(path: str | Path) -> Path:
     """``path``, or its folder when it names ``artifact.json``/``model.onnx`` inside an artifact."""
     path = Path(path)
@@ -83,7 +100,8 @@ def artifact_root(path: str | Path) -> Path:
 
 
 def validate_path(path: str | Path) -> Report:
-    """Validate an artifact directory (or a file inside one) or a ``.meas`` file; never raises for bad input."""
+    """Validate an artifact directory (or a file inside one), a ``.meas`` file or a JSON document; never raises
+    for bad input."""
     start = time.perf_counter()
     path = artifact_root(path)
     try:
@@ -91,8 +109,10 @@ def validate_path(path: str | Path) -> Report:
             report = validate_measurement(path)
         elif not path.exists():
             raise InputError(f"{path}: no such file or directory")
+        elif path.is_file() and path.suffix.lower() == ".json":
+            report = validate_document(path)
         elif path.is_file():
-            raise InputError(f"{path}: not an artifact directory or a .meas measurement")
+            raise InputError(f"{path}: not an artifact directory, a .meas measurement or a JSON document")
         else:
             report = validate_artifact(path)
     except BrdfxError as exc:

@@ -374,15 +374,16 @@ class FitResult:
         """
         return evaluate_inplane(self.parameters, theta_i_deg, theta_r_deg)
 
-    def to_artifact(self, path: str | os.PathLike, name: str | None = None) -> Artifact:
+    def to_artifact(self, path: str | os.PathLike, name: str | None = None,
+                    metrics: dict | None = None) -> Artifact:
         """Write the fit as an artifact folder (JSON + ONNX, validated on write) carrying the measurement's
         provenance; returns the loaded :class:`~brdfx.artifact.document.Artifact`.
 
-        ``name`` defaults to the folder's stem (``gold.brdfx`` -> ``gold``).
+        ``name`` defaults to the folder's stem (``gold.brdfx`` -> ``gold``), ``metrics`` to the fit's.
         """
         path = Path(path)
-        written = write_abc_artifact(self.parameters, path, name=name or path.stem, metrics=self.metrics,
-                                     provenance=self.provenance)
+        written = write_abc_artifact(self.parameters, path, name=name or path.stem,
+                                     metrics=self.metrics if metrics is None else metrics, provenance=self.provenance)
         return load_artifact(written)
 
     def to_dict(self) -> dict:

@@ -26,7 +26,9 @@ nodes, output the BRDF (1/sr). Choices the paper leaves open, fixed here:
   weights with the lowest test loss (Eq. 6 on the test angles, evaluated after every epoch) are kept,
   as in the paper; the test set therefore also selects the epoch, which the paper does too.
 * **Determinism**: a seed sets the initial weights and the shuffling; training runs single-threaded with
-  ``torch.use_deterministic_algorithms(True)``, so one seed gives bit-identical weights.
+  torch's deterministic algorithms, so one seed gives bit-identical weights.
+* **ONNX**: :func:`export_onnx` writes the graph with ``onnx.helper`` (:mod:`brdfx.artifact.onnx_mlp`);
+  ``torch.onnx.export`` gives the same function (checked to 2e-6 in the tests) in seconds rather than ms.
 
 torch is imported inside the functions that need it, so importing this module stays cheap.
 """
@@ -35,9 +37,9 @@ from __future__ import annotations
 
 import functools
 import io
-import logging
-import warnings
+import os
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -184,8 +186,9 @@ def build_network(output_scale: float, seed: int = 0):
 
 
 @dataclass
-class TrainedMLP:
-    """A trained network with its configuration, loss history and the ranges it was trained on."""
+class MLPResult:
+    """A trained network with its configuration, loss history, the ranges it was trained on and the
+    training measurement's name and provenance (carried into the artifact by :meth:`to_artifact`)."""
 
     network: object
     config: TrainingConfig
@@ -197,6 +200,8 @@ class TrainedMLP:
     n_train_samples: int = 0
     n_test_samples: int = 0
     seconds: float = 0.0
+    measurement: str = ""
+    provenance: dict = field(default_factory=dict)
 
     @property
     def best(self) -> dict:
@@ -253,7 +258,7 @@ class TrainedMLP:
                           "test_incident_angles_deg": [float(a) for a in self.test_angles]},
                 "seed": c.seed, "train_samples": self.n_train_samples, "validation_samples": self.n_test_samples,
                 "final_loss": self.best["test_loss"], "duration_s": round(self.seconds, 3),
-                "torch_version": torch.__version__, "exporter": "torch.onnx.export (dynamo)",
+                "torch_version": torch.__version__, "exporter": "onnx.helper (brdfx.artifact.onnx_mlp)",
             },
             "wavelength_range_nm": list(self.wavelength_range_nm),
         }
@@ -266,6 +271,16 @@ class TrainedMLP:
     def onnx_bytes(self) -> bytes:
         """The network as an in-plane-signature ONNX model (see :func:`export_onnx`)."""
         return export_onnx(self.network)
+
+    def to_artifact(self, path: str | os.PathLike, *, name: str | None = None, metrics: dict | None = None) -> Path:
+        """Write the network as an ``mlp`` artifact at ``path`` (``<name>.brdfx``; name: the folder's stem),
+        with the training measurement's provenance; ``metrics`` default to :meth:`loss_metrics`."""
+        from brdfx.artifact.document import write_artifact
+
+        path = Path(path)
+        return write_artifact(path, name=name or path.stem, kind="mlp", onnx_bytes=self.onnx_bytes(),
+                              signature="in-plane", model=self.model_dict(),
+                              metrics=self.loss_metrics() if metrics is None else metrics, provenance=self.provenance)
 
 
 def _check_float32_range(measurement: Measurement, train: Measurement) -> None:
@@ -298,22 +313,51 @@ class _Deterministic:
         import torch
 
         self._threads = torch.get_num_threads()
-        self._det = torch.are_deterministic_algorithms_enabled()
+        self._det = (torch.are_deterministic_algorithms_enabled(), torch.is_deterministic_algorithms_warn_only_enabled())
         torch.set_num_threads(1)
-        torch.use_deterministic_algorithms(True)
+        # torch.use_deterministic_algorithms(True) minus its import of torch._inductor (~1 s; it only sets the
+        # compiler's flag, and nothing here is compiled)
+        torch._C._set_deterministic_algorithms(True, warn_only=False)
         return self
 
     def __exit__(self, *exc):
         import torch
 
         torch.set_num_threads(self._threads)
-        torch.use_deterministic_algorithms(self._det)
+        torch._C._set_deterministic_algorithms(self._det[0], warn_only=self._det[1])
         return False
+
+
+class _FusedAdam:
+    """Adam as ``torch.optim.Adam(params, lr, fused=True)`` computes it (betas 0.9, 0.999, eps 1e-8), by the
+    same fused kernel, so the weights are bit-identical (tested), without ``torch.optim``, whose first use
+    imports ``torch._dynamo`` (about 1 s, a third of a ``brdfx train``)."""
+
+    def __init__(self, params: list, lr: float):
+        import torch
+
+        self.params, self.lr = params, lr
+        self.exp_avgs = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in params]
+        self.exp_avg_sqs = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in params]
+        self.steps = [torch.zeros((), dtype=torch.float32) for _ in params]
+
+    def zero_grad(self) -> None:
+        for p in self.params:
+            p.grad = None
+
+    def step(self) -> None:
+        import torch
+
+        with torch.no_grad():
+            torch._foreach_add_(self.steps, 1)
+            torch._fused_adam_(self.params, [p.grad for p in self.params], self.exp_avgs, self.exp_avg_sqs, [],
+                               self.steps, amsgrad=False, lr=self.lr, beta1=0.9, beta2=0.999, weight_decay=0.0,
+                               eps=1e-8, maximize=False, grad_scale=None, found_inf=None)
 
 
 def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(), *,
               split: Split | None = None,
-              on_epoch: Callable[[dict], None] | None = None) -> TrainedMLP:
+              on_epoch: Callable[[dict], None] | None = None) -> MLPResult:
     """Train the Section 4.2 network on ``split.train`` (Table 2 split by default), keeping the weights
     with the lowest Eq. 6 loss on ``split.test``. ``on_epoch`` receives each epoch's record."""
     import time
@@ -333,15 +377,14 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
         x, y, w = _tensors(train, config)
         x_test, y_test, w_test = _tensors(test, config)
         net = build_network(float(train.values.mean()) or 1.0, config.seed)
-        opt = torch.optim.Adam(net.parameters(), lr=config.learning_rate, fused=True)
-        sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma=config.lr_decay)
+        opt = _FusedAdam(list(net.parameters()), config.learning_rate)
         gen = torch.Generator().manual_seed(config.seed)
         n = len(y)
         history: list[dict] = []
         best_state, best_loss, best_epoch = None, np.inf, 0
         for epoch in range(1, config.epochs + 1):
             net.train()
-            lr = opt.param_groups[0]["lr"]
+            lr = opt.lr
             perm = torch.randperm(n, generator=gen)
             xs, ys, ws = x[perm], y[perm], w[perm]
             for k in range(0, n, config.batch_size):
@@ -349,7 +392,7 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
                 opt.zero_grad()
                 eq6_loss(net.head(xs[k:end]), ys[k:end], ws[k:end]).backward()
                 opt.step()
-            sched.step()
+            opt.lr *= config.lr_decay  # torch.optim.lr_scheduler.ExponentialLR's update
             net.eval()
             with torch.no_grad():
                 train_loss = float(eq6_loss(net.head(x), y, w))
@@ -366,8 +409,8 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
                 on_epoch(record)
         net.load_state_dict(best_state)
         net.eval()
-    return TrainedMLP(
-        network=net, config=config, history=history, best_epoch=best_epoch,
+    return MLPResult(
+        measurement=measurement.name, provenance=measurement.provenance, network=net, config=config, history=history, best_epoch=best_epoch,
         train_angles=split.train_angles, test_angles=split.test_angles,
         wavelengths_nm=train.wavelengths_nm.copy(),
         n_train_samples=n, n_test_samples=len(y_test), seconds=time.perf_counter() - started)
@@ -376,33 +419,16 @@ def train_mlp(measurement: Measurement, config: TrainingConfig = TrainingConfig(
 def export_onnx(network) -> bytes:
     """ONNX bytes of ``network`` with the in-plane signature: inputs ``theta_i_deg``, ``theta_r_deg``,
     ``wavelength_nm`` float32 [N] (dynamic N), output ``f`` float32 [N, 1]; normalisation and exp
-    inside the graph; opset and IR version pinned to :data:`brdfx.artifact.format.OPSET` / ``IR_VERSION``."""
-    import torch
+    inside the graph (:func:`brdfx.artifact.onnx_mlp.build_mlp_graph`)."""
     import onnx
 
-    from brdfx.artifact.format import IR_VERSION, OPSET
+    from brdfx.artifact.onnx_mlp import build_mlp_graph
 
-    example = tuple(torch.tensor([0.0, 10.0, -30.0], dtype=torch.float32) + d for d in (0.0, 5.0, 500.0))
-    batch = torch.export.Dim("N", min=1)
-    network.eval()
-    exporter_log = logging.getLogger("torch.onnx")
-    level = exporter_log.level
-    exporter_log.setLevel(logging.ERROR)  # "torchvision is not installed" notices
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", (FutureWarning, UserWarning, DeprecationWarning))
-            program = torch.onnx.export(
-                network, example, dynamo=True, opset_version=OPSET, input_names=list(INPUT_NAMES),
-                output_names=[OUTPUT_NAME], dynamic_shapes={name: {0: batch} for name in INPUT_NAMES},
-                optimize=True, verbose=False)
-    finally:
-        exporter_log.setLevel(level)
-    model = program.model_proto
-    opsets = {o.domain: o.version for o in model.opset_import}
-    if opsets.get("", opsets.get("ai.onnx")) != OPSET:
-        model = onnx.version_converter.convert_version(model, OPSET)
-    model.ir_version = IR_VERSION
-    model.producer_name = "brdfx (torch.onnx.export)"  # checked once, by write_artifact
+    linear = [m for m in network.layers if hasattr(m, "weight")]
+    layers = [(m.weight.detach().numpy(), m.bias.detach().numpy()) for m in linear]
+    model = build_mlp_graph(layers, float(network.output_scale), inputs=INPUT_NAMES, output=OUTPUT_NAME,
+                            offset=(0.0, 0.0, WAVELENGTH_CENTER_NM),
+                            scale=(ANGLE_SCALE_DEG, ANGLE_SCALE_DEG, WAVELENGTH_SCALE_NM))
     buf = io.BytesIO()
     onnx.save_model(model, buf)
     return buf.getvalue()

@@ -24,7 +24,7 @@ import numpy as np
 from brdfx.errors import BrdfxError, InputError
 from brdfx.measurement.core import Measurement
 from brdfx.model.metrics import glossy_rrmse_by_incidence, relative_rmse
-from brdfx.fitting.mlp import Split, TrainedMLP, TrainingConfig, require_spectral, table2_split, train_mlp
+from brdfx.fitting.mlp import Split, MLPResult, TrainingConfig, require_spectral, table2_split, train_mlp
 from brdfx.fitting.abc import fit_abc
 from brdfx.model.abc import evaluate_inplane
 from brdfx.measurement.plan_file import get_plan
@@ -91,7 +91,7 @@ class Comparison:
 
     measurement: str
     split: Split
-    mlp: TrainedMLP
+    mlp: MLPResult
     abc: object  # brdfx.fitting.abc.FitResult
     scores: dict
 

@@ -52,9 +52,26 @@ def load(arg: str) -> Measurement:
     if arg.startswith("loew2012/"):
         raise InputError(f"{arg} is a published parameter set, not a measurement "
                          f"(use 'brdfx export {arg} --format artifact', or fit merl/{arg.split('/', 1)[1]})")
+    if (Path(arg) / "artifact.json").is_file() or Path(arg).name == "artifact.json":
+        folder = Path(arg) if Path(arg).is_dir() else Path(arg).parent
+        raise InputError(f"{arg}: is an artifact (a fitted model), not a measurement; make a software measurement "
+                         f"from it with 'brdfx measure {folder} --plan DS1 -o m.csv', or see 'brdfx info {folder}'")
     if Path(arg).exists() or Path(arg).suffix:
         return read_measurement(arg)
-    raise InputError(f"unknown material {arg!r} (see 'brdfx materials'; or give a measurement file)")
+    raise InputError(f"unknown material {arg!r}{_did_you_mean(arg)} (see 'brdfx materials'; or give a "
+                     f"measurement file)")
+
+
+def _did_you_mean(arg: str) -> str:
+    """``; did you mean 'merl/nylon'?`` for a near or unprefixed built-in name, else ''."""
+    import difflib
+
+    from brdfx.materials.merl_nbrdf import material_names
+
+    names = [*SIMULATED, *(f"merl/{n}" for n in material_names())]
+    by_base = {n.rsplit("/", 1)[-1]: n for n in reversed(names)}
+    close = difflib.get_close_matches(arg.rsplit("/", 1)[-1], list(by_base), n=1, cutoff=0.75)
+    return f"; did you mean {by_base[close[0]]!r}?" if close else ""
 
 
 def load_parameters(arg: str) -> ABCParameters:

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from brdfx.cache import eq2_matrices
 from brdfx.errors import BrdfxError, InputError
 from brdfx.fileio import atomic_write_text
 from brdfx.model.colour import spectral_to_linear_srgb
@@ -125,7 +126,8 @@ class Measurement:
         if not self.is_spectral:
             return self
 
-        rgb = spectral_to_linear_srgb(self.values, self.wavelengths_nm, illuminant)
+        rgb = spectral_to_linear_srgb(self.values, self.wavelengths_nm, illuminant,
+                                      matrices=eq2_matrices(self.wavelengths_nm, illuminant))
         prov = dict(self.provenance)
         prov["colour"] = {"method": "Eq. 2, CIE 1931 2°, XYZ -> linear sRGB (Bradford)", "illuminant": illuminant}
         return replace(self, values=np.maximum(rgb, 0.0), wavelengths_nm=None, provenance=prov, raw=None)

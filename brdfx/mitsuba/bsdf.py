@@ -14,7 +14,7 @@ model gets one error saying how to make a direction model from it.
   :func:`wavefront`; arrays become numpy at every call).
 
 Colour. In RGB variants an RGB artifact is used as it is and a spectral one by its Eq. 2 linear sRGB
-(CIE A, :func:`brdfx.pipeline.srgb_matrix`; f is linear in kd and A, so converting kd and A converts
+(CIE A, :func:`brdfx.cache.srgb_matrix`; f is linear in kd and A, so converting kd and A converts
 f). In spectral variants a spectral artifact's kd(λ), A(λ) are interpolated linearly at the sampled
 wavelengths (clamped to its range, as its graph does), and an RGB artifact is upsampled with Mitsuba's
 sRGB model (``srgb_model_fetch``/``srgb_model_eval``, Jakob & Hanika 2019). That model maps [0, 1]
@@ -38,7 +38,7 @@ from brdfx.errors import BrdfxError, InputError
 from brdfx.materials.loew2012 import loew2012_parameters
 import brdfx.mitsuba.nbrdf as nbrdf
 from brdfx.mitsuba.abc import LobeSampler, lobe
-from brdfx.pipeline import srgb_matrix
+from brdfx.cache import srgb_matrix
 
 BACKENDS = ("native", "onnx")
 NATIVE_KINDS = ("abc", "spectral-abc")

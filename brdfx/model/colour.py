@@ -8,6 +8,10 @@ tabulated CMFs and illuminants, interpolated to that grid). With this k a spectr
 Y = 100 f; dividing by 100 keeps the result in 1/sr. XYZ is then converted to linear sRGB (IEC
 61966-2-1 primaries) with a Bradford adaptation from the illuminant's white to D65, so a spectrally
 flat BRDF f maps to R = G = B = f (to 2e-4, the rounding of sRGB's published matrix).
+
+Both steps are matrices that depend only on the wavelength grid and the illuminant (:func:`eq2_matrices`);
+:func:`brdfx.cache.eq2_matrices` keeps them on disk (exact float64), so a command that converts spectra
+does not pay for importing colour-science (about 1 s) every time.
 """
 
 from __future__ import annotations
@@ -50,16 +54,38 @@ def _xyz_to_srgb(wavelengths: tuple[float, ...], illuminant: str) -> np.ndarray:
                                        apply_cctf_encoding=False) for e in np.eye(3)], axis=1)
 
 
-def spectral_to_xyz(values: np.ndarray, wavelengths_nm: np.ndarray, illuminant: str = "A") -> np.ndarray:
+Matrices = tuple[np.ndarray, np.ndarray]
+"""(W [C, 3], M [3, 3]): XYZ/100 = f @ W (Eq. 2) and linear sRGB = M @ XYZ."""
+
+
+def eq2_matrices(wavelengths_nm, illuminant: str = "A") -> Matrices:
+    """The two matrices of Eq. 2 and XYZ -> sRGB on a wavelength grid (colour-science's tables; see
+    :func:`brdfx.cache.eq2_matrices` for the copy kept on disk)."""
+    key = tuple(float(x) for x in np.asarray(wavelengths_nm, dtype=np.float64).reshape(-1))
+    return _weights(key, illuminant), _xyz_to_srgb(key, illuminant)
+
+
+def spectral_to_xyz(values: np.ndarray, wavelengths_nm: np.ndarray, illuminant: str = "A", *,
+                    matrices: Matrices | None = None) -> np.ndarray:
     """XYZ [..., 3] (Eq. 2, divided by 100 so a flat BRDF f has Y = f) of spectral BRDFs [..., C]."""
-    W = _weights(tuple(float(x) for x in wavelengths_nm), illuminant)
+    W, _ = matrices if matrices is not None else eq2_matrices(wavelengths_nm, illuminant)
     return np.asarray(values, dtype=np.float64) @ W
 
 
-def spectral_to_linear_srgb(values: np.ndarray, wavelengths_nm: np.ndarray, illuminant: str = "A") -> np.ndarray:
-    """Linear sRGB [..., 3] of spectral BRDFs [..., C] (Eq. 2, then XYZ -> sRGB)."""
-    key = tuple(float(x) for x in wavelengths_nm)
-    return spectral_to_xyz(values, wavelengths_nm, illuminant) @ _xyz_to_srgb(key, illuminant).T
+def spectral_to_linear_srgb(values: np.ndarray, wavelengths_nm: np.ndarray, illuminant: str = "A", *,
+                            matrices: Matrices | None = None) -> np.ndarray:
+    """Linear sRGB [..., 3] of spectral BRDFs [..., C] (Eq. 2, then XYZ -> sRGB); ``matrices`` as
+    :func:`eq2_matrices` gives them (computed when not given)."""
+    matrices = matrices if matrices is not None else eq2_matrices(wavelengths_nm, illuminant)
+    return spectral_to_xyz(values, wavelengths_nm, illuminant, matrices=matrices) @ matrices[1].T
+
+
+def srgb_matrix(wavelengths_nm, illuminant: str = "A", *, matrices: Matrices | None = None) -> np.ndarray:
+    """[C, 3] S with linear sRGB = f @ S for spectra f on ``wavelengths_nm``: Eq. 2 followed by XYZ -> sRGB
+    is linear in f, so S is :func:`spectral_to_linear_srgb` of the unit spectra (one product per pixel
+    for the renderer and the EXR preview)."""
+    wl = np.asarray(wavelengths_nm, dtype=np.float64)
+    return spectral_to_linear_srgb(np.eye(len(wl)), wl, illuminant, matrices=matrices)
 
 
 def cielab_hue_deg(values: np.ndarray, wavelengths_nm: np.ndarray, illuminant: str = "A") -> np.ndarray:

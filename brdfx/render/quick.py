@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from brdfx.cache import srgb_matrix
 from brdfx.errors import BrdfxError, InputError
 
 KEY_LIGHT = (np.array([-0.55, 0.6, 0.58]), 2.5)
@@ -118,8 +119,6 @@ def _evaluate_rgb(model, wi: np.ndarray, wo: np.ndarray) -> np.ndarray:
     if "wavelength_nm" not in model.input_names:
         return np.concatenate([model.evaluate_directions(wi[k:k + CHUNK], wo[k:k + CHUNK]).astype(np.float64)
                                for k in range(0, len(wi), CHUNK)])
-    from brdfx.pipeline import srgb_matrix
-
     wl = model.artifact.band_wavelengths_nm
     M = srgb_matrix(wl)
     step = max(1, CHUNK // len(wl))

@@ -30,7 +30,8 @@ import numpy as np
 
 from brdfx.model.abc import ABCParameters, evaluate_inplane
 from brdfx.errors import InputError, naming
-from brdfx.fileio import check_folder_writable, write_folder
+from brdfx.fileio import check_outputs, write_into
+from brdfx.pipeline import output_stem
 from brdfx.fitting.abc import FitResult, fit_abc, fit_metrics
 from brdfx.measurement.core import Measurement
 from brdfx.model.plans import BUILTIN_PLANS
@@ -41,7 +42,6 @@ from brdfx.materials.merl_nbrdf import inplane_measurement, material_names
 FIGURE_INCIDENT_ANGLES = (0.0, 30.0, 45.0, 60.0)
 PUBLISHED = "loew2012"
 STUDY_MARKER = "study.json"
-STUDY_FOLDER = "a brdfx study folder"
 
 
 @dataclass
@@ -265,23 +265,29 @@ def figure_boxplots(studies: list[MaterialStudy], path: Path) -> None:
 
 # -- output folders -----------------------------------------------------------------------------------
 
-def _safe_stem(name: str) -> str:
-    return "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in name).strip(".-") or "material"
+COMPARISON_FILES = ("merl-vs-published.csv", "merl-vs-published.md", "merl-vs-published.png", STUDY_MARKER)
 
 
-def check_output(out_dir: str | os.PathLike) -> None:
+def ablation_files(materials: list[str]) -> list[str]:
+    """The files :func:`write_ablation` writes for ``materials``."""
+    return [*(f"fit-{output_stem(m)}.png" for m in materials), "rrmse-vs-incidence.png", "rrmse-boxplots.png",
+            "ablation.csv", "ablation.md", STUDY_MARKER]
+
+
+def check_output(out_dir: str | os.PathLike, files: list[str], *, force: bool = False) -> None:
     """Refuse, before any fitting, an output folder that :func:`write_ablation`/:func:`write_comparison`
-    could not write or must not replace."""
-    check_folder_writable(out_dir, marker=STUDY_MARKER, what=STUDY_FOLDER)
+    could not write, or ``files`` in it that exist (unless ``force``)."""
+    check_outputs(out_dir, files, force=force)
 
 
-def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike) -> Path:
-    """Write the ablation's PNG figures, ``ablation.md``, ``ablation.csv`` and ``study.json`` into ``out_dir``."""
+def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike, *, force: bool = False) -> Path:
+    """Write the ablation's PNG figures, ``ablation.md``, ``ablation.csv`` and ``study.json`` into ``out_dir``
+    (:func:`brdfx.fileio.write_into`: existing ones only with ``force``, other files kept)."""
     rows = table_rows(studies)
 
     def build(tmp: Path) -> None:
         for st in studies:
-            figure_fit(st, tmp / f"fit-{_safe_stem(st.material)}.png")
+            figure_fit(st, tmp / f"fit-{output_stem(st.material)}.png")
         figure_rrmse_vs_incidence(studies, tmp / "rrmse-vs-incidence.png")
         figure_boxplots(studies, tmp / "rrmse-boxplots.png")
         (tmp / "ablation.csv").write_text(rows_to_csv(rows, TABLE_COLUMNS), encoding="utf-8")
@@ -296,7 +302,7 @@ def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike) -> 
                         for st in studies for f in st.fits]}
         (tmp / STUDY_MARKER).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 
-    write_folder(out_dir, build, marker=STUDY_MARKER, what=STUDY_FOLDER)
+    write_into(out_dir, build, force=force)
     return Path(out_dir)
 
 
@@ -365,8 +371,9 @@ def figure_comparison(summary: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def write_comparison(summary: dict, out_dir: str | os.PathLike) -> Path:
-    """Write ``merl-vs-published.csv``, ``.md``, ``.png`` and ``study.json`` into ``out_dir``."""
+def write_comparison(summary: dict, out_dir: str | os.PathLike, *, force: bool = False) -> Path:
+    """Write ``merl-vs-published.csv``, ``.md``, ``.png`` and ``study.json`` into ``out_dir`` (as
+    :func:`write_ablation`)."""
     def build(tmp: Path) -> None:
         (tmp / "merl-vs-published.csv").write_text(rows_to_csv(summary["rows"], COMPARISON_COLUMNS), encoding="utf-8")
         (tmp / "merl-vs-published.md").write_text(comparison_text(summary) + "\n\n"
@@ -376,7 +383,7 @@ def write_comparison(summary: dict, out_dir: str | os.PathLike) -> Path:
         (tmp / STUDY_MARKER).write_text(json.dumps({"study": "merl-vs-published", **summary}, indent=1) + "\n",
                                         encoding="utf-8")
 
-    write_folder(out_dir, build, marker=STUDY_MARKER, what=STUDY_FOLDER)
+    write_into(out_dir, build, force=force)
     return Path(out_dir)
 
 

@@ -31,13 +31,13 @@ from brdfx.acquisition.design import (SEED_READINGS, AdaptiveRule, Prior, candid
                                       orbit_keys, order_for_travel)
 from brdfx.acquisition.virtual.sample import open_sample
 from brdfx.errors import InputError
-from brdfx.fileio import write_folder
+from brdfx.fileio import write_into
 from brdfx.fitting.abc import fit_abc, fit_metrics
 from brdfx.materials.loew2012 import material_names
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
 from brdfx.model.colour import spectral_to_linear_srgb
 from brdfx.model.plans import BUILTIN_PLANS
-from brdfx.studies.ablation import STUDY_FOLDER, STUDY_MARKER, _pyplot, rows_to_csv, rows_to_markdown
+from brdfx.studies.ablation import STUDY_MARKER, _pyplot, rows_to_csv, rows_to_markdown
 
 BUDGETS = (6, 8, 10, 12, 16, 20, 25, 30)
 FOLDS = 5
@@ -224,8 +224,12 @@ def goals_text(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def write_acquisition_study(summary: dict, out_dir: str | os.PathLike) -> Path:
-    """Write ``acquisition.png``, ``acquisition.md``, ``acquisition.csv`` and ``study.json``."""
+ACQUISITION_FILES = ("acquisition.png", "acquisition.md", "acquisition.csv", STUDY_MARKER)
+
+
+def write_acquisition_study(summary: dict, out_dir: str | os.PathLike, *, force: bool = False) -> Path:
+    """Write ``acquisition.png``, ``acquisition.md``, ``acquisition.csv`` and ``study.json`` into ``out_dir``
+    (:func:`brdfx.fileio.write_into`: existing ones only with ``force``, other files kept)."""
     def build(tmp: Path) -> None:
         figure(summary, tmp / "acquisition.png")
         (tmp / "acquisition.csv").write_text(rows_to_csv(summary["curves"], CURVE_COLUMNS), encoding="utf-8")
@@ -235,5 +239,5 @@ def write_acquisition_study(summary: dict, out_dir: str | os.PathLike) -> Path:
         doc = {"study": "acquisition", **summary}
         (tmp / STUDY_MARKER).write_text(json.dumps(doc, indent=1, default=float) + "\n", encoding="utf-8")
 
-    write_folder(out_dir, build, marker=STUDY_MARKER, what=STUDY_FOLDER)
+    write_into(out_dir, build, force=force)
     return Path(out_dir)

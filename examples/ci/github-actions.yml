@@ -1,4 +1,7 @@
 # Validate brdfx artifacts in CI (GitHub Actions). Copy to .github/workflows/brdfx-validate.yml.
+# brdfx is not on a package index yet: the job installs it from the repository it runs in (a clone or
+# fork of brdfx that holds your artifacts), or from BRDFX_SOURCE (a pip requirement: a path, a
+# git+https:// URL or a wheel) if you set it below.
 # Every <name>.brdfx/ folder and .meas file in the repository is checked: schema, ONNX checker,
 # SHA-256, metadata, and a replay of the reference pairs in onnxruntime (Python) and, as an independent
 # runtime, onnxruntime-node (copy brdfx's examples/node to tools/brdfx-replay to enable that step). `brdfx validate` exits 0 valid, 1 invalid, 2 unusable input.
@@ -6,6 +9,8 @@ name: brdfx-validate
 on:
   push:
   pull_request:
+env:
+  BRDFX_SOURCE: "."
 jobs:
   validate:
     runs-on: ubuntu-latest
@@ -15,10 +20,10 @@ jobs:
       - uses: actions/setup-python@v5
         with:
           python-version: "3.11"
-      - name: Install brdfx (CPU torch first, so pip does not pull a CUDA build)
+      - name: Install brdfx from this repository (CPU torch first, so pip does not pull a CUDA build)
         run: |
           pip install torch --index-url https://download.pytorch.org/whl/cpu
-          pip install brdfx
+          pip install "$BRDFX_SOURCE"
       - name: brdfx validate
         run: |
           shopt -s globstar nullglob

@@ -4,7 +4,7 @@ Dark and Munsell N9 reference-white readings, then one reading per plan pair, ea
 ``OUT.meas.journal`` as it arrives; the Measurement (Eq. 13 applied, raw counts kept, provenance read
 from the device) is written atomically, with a plot ``OUT.meas.png`` beside it. A disconnect, timeout or
 Ctrl-C stops the run (exit 2, or 130 for Ctrl-C) and ``--resume`` continues it. An existing ``OUT.meas``
-is replaced only with ``--overwrite``. ``--plan adaptive:N`` chooses each pair from the readings before it
+is replaced only with ``--force`` (alias ``--overwrite``). ``--plan adaptive:N`` chooses each pair from the readings before it
 (:mod:`brdfx.design`).
 """
 
@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from brdfx.cli.outputs import add_force_option
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
@@ -20,7 +22,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "Take a measurement run with a USB instrument: a dark reading, the Munsell N9 white,\n"
         "then one reading per plan pair; Eq. 13 gives the BRDF. Every reading is journaled to\n"
         "OUTPUT.journal as it arrives, so an interrupted run continues with --resume.\n"
-        "Writes OUTPUT and a plot OUTPUT.png; an existing OUTPUT is kept unless --overwrite.")
+        "Writes OUTPUT and a plot OUTPUT.png; an existing OUTPUT is kept unless --force.")
     parser.epilog = ("examples:\n"
                      "  brdfx devices                  # the instruments found\n"
                      "  brdfx acquire --device sim:gold --plan DS4 -o gold.meas --sample-id G1 --operator Ada\n"
@@ -40,8 +42,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     adaptive.add_argument("--prior", metavar="P", help="the design's prior: loew2012 (default, the 100 published "
                                                        "fits), loew2012/NAME, or a material (its ABC fit)")
     parser.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="the measurement file to write (.meas)")
-    parser.add_argument("--overwrite", action="store_true",
-                        help="replace OUTPUT if it exists (the earlier measurement is lost)")
+    add_force_option(parser, "--overwrite")
     parser.add_argument("--resume", action="store_true",
                         help="continue an interrupted run from OUTPUT.journal (same device, plan and settings)")
     parser.add_argument("--sample-id", metavar="ID", help="the sample's identifier (recorded in the provenance)")
@@ -66,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
 
     from brdfx.acquisition.devices import open_instrument
     from brdfx.acquisition.run import check_output, plan_label, run_acquisition
+    from brdfx.fileio import refuse_existing
     from brdfx.acquisition.virtual.usb_backend import Faults
     from brdfx.cli.progress import progress_bar
     from brdfx.errors import InputError
@@ -83,7 +85,9 @@ def run(args: argparse.Namespace) -> int:
             print(f"brdfx acquire: warning: --fault {kind}@{n} will not happen: the run takes {budget + 2} "
                   f"readings (dark, white and {budget} samples)", file=sys.stderr)
     output = Path(args.output)
-    check_output(output, resume=args.resume, overwrite=args.overwrite)  # before the device is opened
+    check_output(output, resume=args.resume, overwrite=args.force)  # before the device is opened
+    if not args.no_plot:
+        refuse_existing([f"{output}.png"], force=args.force or args.resume)
     integration = None if args.integration_ms is None else round(args.integration_ms * 1000)
     instrument = open_instrument(args.device, seed=args.seed, delay_scale=args.delay_scale, faults=args.fault,
                                  integration_time_us=integration, noise=args.noise,
@@ -92,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with progress_bar(f"acquire {plan_label(plan)}", "reading") as bar:
             result = run_acquisition(instrument, plan, output, device=args.device, sample_id=args.sample_id,
-                                     operator=args.operator, resume=args.resume, overwrite=args.overwrite,
+                                     operator=args.operator, resume=args.resume, overwrite=args.force,
                                      progress=None if interactive else bar)
     finally:
         instrument.close()

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 
+from brdfx.cli.outputs import add_force_option
+
 DIRECTION_COLUMNS = ("wi_x", "wi_y", "wi_z", "wo_x", "wo_y", "wo_z")
 ANGLE_COLUMNS = ("theta_i", "theta_r")
 UNIT_TOLERANCE = 1e-3
@@ -26,6 +28,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wavelength", help="wavelength(s) in nm (spectral models), comma separated")
     parser.add_argument("--input", help="CSV of inputs (columns wi_x..wo_z or theta_i,theta_r[,wavelength_nm])")
     parser.add_argument("-o", "--output", help="write the CSV here instead of printing it")
+    add_force_option(parser)
 
 
 def _numbers(text: str, what: str, count: int | None = None):
@@ -79,9 +82,11 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from brdfx.errors import BrdfxError, InputError
-    from brdfx.fileio import atomic_write_text
+    from brdfx.fileio import atomic_write_text, refuse_existing
     from brdfx.artifact.runtime import load
 
+    if args.output:
+        refuse_existing([args.output], force=args.force)
     try:
         model = load(args.artifact)
     except BrdfxError as exc:  # an artifact that fails validation is unusable input here (exit 2, as export/render)
@@ -96,6 +101,9 @@ def run(args: argparse.Namespace) -> int:
     elif args.wi or args.wo:
         if not (args.wi and args.wo):
             raise InputError("--wi and --wo go together")
+        if model.artifact.signature != "direction":
+            raise InputError(f"{args.artifact}: an {model.artifact.kind} model ({model.artifact.signature} signature) "
+                             f"takes angles: use --theta-i/--theta-r (and --wavelength), not --wi/--wo")
         wi, wo = _numbers(args.wi, "--wi", 3), _numbers(args.wo, "--wo", 3)
         cols = dict(zip(DIRECTION_COLUMNS, np.concatenate([wi, wo])[:, None]))
     elif args.theta_i and args.theta_r:

@@ -2,12 +2,16 @@
 
 Prints the parameters with 1-sigma uncertainties, the convention, the Eq. 4 cost and the Eq. 5 relative
 RMSE in the glossy region, overall and per incident angle; ``--json`` prints one JSON document instead.
-``-o DIR`` also writes the fit as an ABC artifact (``DIR/<name>.brdfx``).
+``-o DIR`` also writes the fit as an ABC artifact (``DIR/<name>.brdfx``, see :func:`artifact_name`). The
+report warns when the data do not determine the fit (a parameter on its bound, the prior needed, σ above
+the value, an ill-conditioned JᵀJ, a large error on the samples the plan left out).
 """
 
 from __future__ import annotations
 
 import argparse
+
+from brdfx.cli.outputs import add_force_option
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -21,15 +25,72 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--spectral", action="store_true",
                         help="fit every wavelength band (kd, A per band; B, C, eta shared) instead of Eq. 2 RGB")
     parser.add_argument("--json", action="store_true", help="print one JSON document")
-    parser.add_argument("-o", "--output", metavar="DIR", help="also write the fit as an ABC artifact into DIR")
+    parser.add_argument("-o", "--output", metavar="DIR",
+                        help="also write the fit as an ABC artifact DIR/NAME[-PLAN][-loew2012][-spectral].brdfx")
+    add_force_option(parser)
 
 
-def artifact_name(material: str) -> str:
-    """A file-safe artifact name for a material argument (``merl/gold-paint`` -> ``merl-gold-paint``)."""
-    from pathlib import Path
+def artifact_name(material: str, plan: str | None, convention: str, spectral: bool) -> str:
+    """The artifact's name: the material's output stem (``merl_nylon``), then the plan (when one is given),
+    the convention (when not the paper's) and ``spectral``: ``gold``, ``gold-DS4``, ``gold-loew2012``."""
+    from brdfx.fileio import file_stem
+    from brdfx.pipeline import material_stem, output_stem
 
-    stem = Path(material).stem if Path(material).suffix else material
-    return "".join(ch if ch.isalnum() or ch in "-_." else "-" for ch in stem).strip(".-") or "fit"
+    parts = [output_stem(material)]
+    if plan:
+        parts.append(material_stem(plan))
+    if convention != "chitnis2024":
+        parts.append(convention)
+    if spectral:
+        parts.append("spectral")
+    return file_stem("-".join(parts))
+
+
+CONDITION_WARNING = 1e8
+"""Warn when the fitted parameters' correlation matrix has a condition number above this."""
+ALL_SAMPLES_WARNING = 1.0
+"""Warn when the glossy Eq. 5 error on all samples (a plan's fit) exceeds this (100 %)."""
+
+
+def fit_warnings(result) -> list[str]:
+    """What makes a fit untrustworthy although the optimiser stopped: one sentence each."""
+    import numpy as np
+
+    from brdfx.fitting.abc import LOG_BOUNDS
+
+    p, unc, out = result.parameters, result.uncertainties, []
+    if not result.success:
+        out.append(f"the optimiser did not converge ({result.message})")
+    on_bound = [f"kd_{c}" for c, v in zip(p.channels, p.kd) if v <= 0.0]
+    on_bound += [f"A_{c}" for c, v in zip(p.channels, p.A) if v <= 0.0]
+    for name, log_value in (("B", np.log(p.B)), ("C", np.log(p.C)), ("eta", np.log(p.eta - 1.0))):
+        lo, hi = LOG_BOUNDS[name]
+        if min(log_value - lo, hi - log_value) < 1e-6 * (hi - lo):
+            on_bound.append(name)
+    if on_bound:
+        out.append(f"{', '.join(on_bound)} on {'its' if len(on_bound) == 1 else 'their'} bound: the data "
+                   f"push past the model's range")
+    if result.metrics.get("prior_used"):
+        out.append("the prior was needed: the data alone leave B, C or eta undetermined, so their values "
+                   "lean toward the start of the search")
+    loose = [k for k, v in zip(result.parameter_names, _values(p)) if np.isfinite(unc[k]) and unc[k] > abs(v)]
+    if loose:
+        out.append(f"the data cannot determine {', '.join(loose)} (1σ larger than the value)")
+    if result.covariance is not None:
+        d = np.sqrt(np.maximum(np.diag(result.covariance), 0.0))
+        if np.all(d > 0):
+            cond = float(np.linalg.cond(result.covariance / np.outer(d, d)))
+            if cond > CONDITION_WARNING:
+                out.append(f"the parameters are nearly interchangeable (correlation condition number {cond:.2g})")
+    every = result.metrics.get("all_samples") or {}
+    if (every.get("glossy_rrmse") or 0.0) > ALL_SAMPLES_WARNING:
+        out.append(f"on all {every['n_samples']} samples the glossy error is {every['glossy_rrmse']:.3g}: the fit "
+                   f"does not describe the material beyond the plan's {result.n_samples} samples")
+    return out
+
+
+def _values(p) -> list[float]:
+    return [*map(float, p.kd), *map(float, p.A), p.B, p.C, p.eta]
 
 
 def format_report(result) -> str:
@@ -49,9 +110,14 @@ def format_report(result) -> str:
     for name, value, sigma in rows:
         lines.append(f"  {name:<{max(width, 9)}}  {value:12.6g}  {sigma:11.3g}")
     m = result.metrics
-    lines.append(f"Eq. 4 cost {result.cost:.4g} (start {result.initial_cost:.4g}); "
-                 f"{'converged' if result.success else 'NOT converged'}: {result.message}; "
+    warnings = fit_warnings(result)
+    lines.append(f"Eq. 4 cost {result.cost:.4g} (start {result.initial_cost:.4g}); optimiser "
+                 f"{'stopped' if result.success else 'did NOT converge'}: {result.message}; "
                  f"{result.iterations} iterations, {result.n_starts} starts, {result.time_s * 1e3:.1f} ms")
+    lines.append("converged: yes, the data determine the fit" if not warnings else
+                 f"converged: NO, the data do not determine this fit ({len(warnings)} warning"
+                 f"{'s' if len(warnings) > 1 else ''}):")
+    lines += [f"  warning: {w}" for w in warnings]
     for label, mm in (("fitted samples", m), ("all samples", m.get("all_samples"))):
         if not mm or mm.get("glossy_rrmse") is None:
             continue
@@ -61,7 +127,7 @@ def format_report(result) -> str:
                                            if v is not None) + ")"
         lines.append(f"Eq. 5 relative RMSE, glossy region, {label} ({mm['n_glossy']} samples): "
                      f"{mm['glossy_rrmse']:.4f}{per_channel}; per incident angle:")
-        angles = list(mm["glossy_rrmse_by_incidence"].items())
+        angles = sorted(mm["glossy_rrmse_by_incidence"].items(), key=lambda kv: float(kv[0]))
         for k in range(0, len(angles), 5):
             lines.append("  " + "  ".join(f"θi {a:>4}°: {v:.4f}" for a, v in angles[k:k + 5]))
     return "\n".join(lines)
@@ -74,21 +140,29 @@ def run(args: argparse.Namespace) -> int:
 
     from brdfx.materials import load as load_material
     from brdfx.errors import InputError, naming
+    from brdfx.fileio import refuse_existing
     from brdfx.fitting.abc import fit_abc
     from brdfx.measurement.plan_file import get_plan
 
     plan = get_plan(args.plan) if args.plan else None
+    target = None
+    if args.output:  # refused before the fit
+        name = artifact_name(args.material, args.plan, args.convention, args.spectral)
+        target = Path(args.output) / f"{name}.brdfx"
+        refuse_existing([target], force=args.force)
     measurement = load_material(args.material)
     with naming(args.material if Path(args.material).exists() else None):
         result = fit_abc(measurement, plan, convention=args.convention, spectral=args.spectral)
     doc = result.to_dict()
-    if args.output:
-        name = artifact_name(args.material)
+    doc["warnings"] = fit_warnings(result)
+    doc["converged"] = not doc["warnings"]
+    if target is not None:
         try:
             Path(args.output).mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"{args.output}: cannot create the output folder ({exc.strerror or exc})") from None
-        doc["artifact"] = str(result.to_artifact(Path(args.output) / f"{name}.brdfx", name=name).path)
+        metrics = {**result.metrics, "uncertainties": doc["uncertainties"], "warnings": doc["warnings"]}
+        doc["artifact"] = str(result.to_artifact(target, name=name, metrics=metrics).path)
     if args.json:
         print(json.dumps(doc, indent=1))
     else:

@@ -7,7 +7,9 @@ import argparse
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sources", action="store_true", help="print each material's source/citation too")
-    parser.add_argument("--kind", choices=["all", "simulated", "merl", "loew2012"], default="all")
+    parser.add_argument("--kind", choices=["all", "simulated", "merl", "loew2012"], default="all",
+                        help="only the simulated prints, the merl/* measurements or the loew2012/* published fits "
+                             "(default all)")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import argparse
 
+from brdfx.cli.outputs import add_force_option
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("artifact", help="an artifact directory (<name>.brdfx)")
@@ -21,6 +23,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wavelengths", metavar="START:STOP:STEP",
                         help="wavelengths in nm for spectral models (default: the model's bands, or 400:700:10 "
                              "for an MLP); refused outside the model's trained range")
+    add_force_option(parser)
 
 
 def _wavelengths(text: str | None):
@@ -44,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
 
     from brdfx.materials import SIMULATED
     from brdfx.errors import InputError
+    from brdfx.fileio import refuse_existing
     from brdfx.software_measurement import software_measurement, write_software_measurement
 
     name = args.artifact
@@ -52,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     kind = "simulated" if name in SIMULATED else name.split("/", 1)[0] if "/" in name else None
     if kind in make and not Path(name).exists():
         raise InputError(f"{name}: brdfx measure takes an artifact folder, not a material; make one with {make[kind]}")
+    refuse_existing([args.output], force=args.force)
     m = software_measurement(args.artifact, args.plan, wavelengths_nm=_wavelengths(args.wavelengths))
     path = write_software_measurement(m, args.output, args.layout)
     what = f"{m.values.shape[1]} wavelengths" if m.is_spectral else "RGB"

@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import importlib.util
 
+from brdfx.cli.outputs import add_force_option
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("source", metavar="NAME|FILE|ARTIFACT",
@@ -30,18 +32,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--compare", action="store_true",
                         help="side-by-side figure: DS1-DS4 fits (Figs. 12/17), or for merl/<name> the reference, "
                              "the DS1 fit and Löw et al.'s fit (Fig. 5), each with its Eq. 5 error")
+    add_force_option(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from brdfx.errors import InputError
-    from brdfx.pipeline import material_stem
+    from brdfx.fileio import refuse_existing
+    from brdfx.pipeline import output_stem
 
     installed = importlib.util.find_spec("mitsuba") is not None
     renderer = args.renderer or ("mitsuba" if installed else "quick")
     if renderer == "mitsuba" and not installed:
         raise InputError("Mitsuba 3 is not installed (pip install 'brdfx[render]'); or use --renderer quick")
     suffix = "-compare.png" if args.compare else ".png"
-    out = args.output or f"{material_stem(args.source)}{suffix}"
+    out = args.output or f"{output_stem(args.source)}{suffix}"
+    beside = [] if renderer == "quick" or args.compare else [Path(out).with_suffix(".exr")]
+    refuse_existing([out, *beside], force=args.force)
     if renderer == "quick":
         if args.compare:
             raise InputError("--compare needs Mitsuba (pip install 'brdfx[render]')")

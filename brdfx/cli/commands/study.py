@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 
+from brdfx.cli.outputs import add_force_option
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("study", choices=["ablation", "merl-vs-published", "acquisition"])
@@ -25,7 +27,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="acquisition: comma-separated numbers of readings (each >= 6)")
     parser.add_argument("--random-plans", type=int, default=3, metavar="N",
                         help="acquisition: random plans per material and budget (their median is scored)")
-    parser.add_argument("--convention", default="chitnis2024", choices=["chitnis2024", "loew2012"])
+    parser.add_argument("--convention", default="chitnis2024", choices=["chitnis2024", "loew2012"],
+                        help="ABC convention of the fits: chitnis2024 (the paper's Eq. 3, default) or loew2012 "
+                             "(the published MERL fits' k = 1/pi)")
+    add_force_option(parser)
     parser.add_argument("--json", action="store_true", help="print the table (ablation) or the summary "
                                                                "(merl-vs-published) as one JSON document")
 
@@ -39,19 +44,22 @@ def run(args: argparse.Namespace) -> int:
     from brdfx.measurement.plan_file import get_plan
 
     out = args.output or f"out/study-{args.study}"
-    study.check_output(out)
     if args.study == "acquisition":
+        import brdfx.studies.acquisition as acquisition_study
+
+        study.check_output(out, list(acquisition_study.ACQUISITION_FILES), force=args.force)
         return _acquisition(args, out)
     if args.study == "ablation":
         if not args.materials:
             raise InputError("study ablation: name at least one material (e.g. gold merl/tungsten-carbide)")
+        study.check_output(out, study.ablation_files(args.materials), force=args.force)
         plans = tuple(p.strip() for p in args.plans.split(",") if p.strip())
         if not plans:
             raise InputError(f"--plans {args.plans!r}: name at least one plan (e.g. DS1,DS2,DS3,DS4)")
         for p in plans:
             get_plan(p)
         studies = study.ablation(args.materials, plans, convention=args.convention, progress=progress_lines())
-        path = study.write_ablation(studies, out)
+        path = study.write_ablation(studies, out, force=args.force)
         rows = study.table_rows(studies)
         if args.json:
             print(json.dumps({"study": "ablation", "output": str(path), "rows": rows}, indent=1))
@@ -61,6 +69,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {path}/ (fit-*.png, rrmse-vs-incidence.png, rrmse-boxplots.png, ablation.md, ablation.csv, "
               f"study.json)")
         return 0
+    study.check_output(out, list(study.COMPARISON_FILES), force=args.force)
     get_plan(args.plan)
     names = [n.split("/", 1)[1] if n.startswith("merl/") else n for n in args.materials]
     if names:
@@ -71,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"no MERL material named {unknown[0]!r} (see 'brdfx materials')")
     summary = study.compare_with_published(names or None, args.plan, convention=args.convention,
                                            progress=progress_lines())
-    path = study.write_comparison(summary, out)
+    path = study.write_comparison(summary, out, force=args.force)
     if args.json:
         print(json.dumps({k: v for k, v in summary.items() if k != "rows"}, indent=1))
     else:
@@ -106,7 +115,7 @@ def _acquisition(args: argparse.Namespace, out: str) -> int:
         open_sample(m)
     summary = acquisition_study.acquisition_study(materials, budgets, random_plans=args.random_plans,
                                                   progress=progress_lines())
-    path = acquisition_study.write_acquisition_study(summary, out)
+    path = acquisition_study.write_acquisition_study(summary, out, force=args.force)
     if args.json:
         print(json.dumps({"curves": summary["curves"], "goals": summary["goals"]}, indent=1))
         return 0

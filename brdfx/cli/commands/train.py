@@ -11,8 +11,8 @@ figures ``fig10_curves.png`` (Fig. 10 at theta_i = -50°), ``fig11_rrmse.png`` (
 ``training.png``, and ``summary.json``. ``--compare-abc`` also fits the spectral ABC on the same
 training angles, exports it (``<name>-spectral-abc.brdfx``) and adds ``compare_abc_mlp.png``;
 ``--reduced-study`` trains and fits both models on fewer incident angles and on DS2-DS4's pairs
-(``reduced_study.png``, ``reduced_study.csv``). The folder is assembled beside the target and renamed
-into place when complete.
+(``reduced_study.png``, ``reduced_study.csv``). The files are made in a folder beside the target and moved
+in when complete; an existing one is replaced only with ``--force``, and other files there are kept.
 """
 
 from __future__ import annotations
@@ -20,8 +20,11 @@ from __future__ import annotations
 import argparse
 import sys
 
+from brdfx.cli.outputs import add_force_option
+
 FIG10_THETA_I_DEG = -50.0
 SUMMARY_FILE = "summary.json"
+FIGURES = ("fig10_curves.png", "fig11_rrmse.png", "training.png")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -39,23 +42,38 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the initial weights and shuffling (default 0)")
     parser.add_argument("--batch-size", type=int, default=256, help="minibatch size (default 256)")
     parser.add_argument("--compare-abc", action="store_true",
-                        help="also fit and export the spectral ABC on the same training angles and compare (minutes)")
+                        help="also fit and export the spectral ABC on the same training angles and compare "
+                             "(about 7 s of CPU more)")
     parser.add_argument("--reduced-study", action="store_true",
-                        help="test error of both models against fewer training angles / DS2-DS4 pairs (long)")
+                        help="test error of both models against fewer training angles / DS2-DS4 pairs "
+                             "(about 12 s of CPU more)")
     parser.add_argument("-o", "--output", help="output folder (default out/<name>-mlp; out/<name>-<model> for others)")
+    add_force_option(parser)
     parser.add_argument("--json", action="store_true", help="print the summary as JSON instead of tables")
 
 
-def _safe_name(name: str) -> str:
-    import re
+def _output_name(material: str, suffix: str = "mlp") -> str:
+    """``<stem>-<suffix>``: the material argument's output stem (a file's own stem, ``virtual.csv`` ->
+    ``virtual-mlp``, whatever its measurement is called); a stem already ending in ``-<suffix>`` is kept."""
+    from brdfx.pipeline import output_stem
 
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "material"
+    stem = output_stem(material)
+    return stem if stem.endswith(f"-{suffix}") else f"{stem}-{suffix}"
 
 
-def _progress(total: int, desc: str):
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="epoch", file=sys.stderr, leave=False)
+def _planned_files(name: str, args: argparse.Namespace, model: str) -> list[str]:
+    """Every top-level entry the run writes into the output folder (checked against --force before training)."""
+    if model != "paper-mlp":
+        return [f"{name}.brdfx", *FIGURES[:2], SUMMARY_FILE] if model != "auto" else [SUMMARY_FILE]
+    files = [f"{name}.brdfx"]
+    if args.compare_abc:
+        files.append(f"{name[:-len('-mlp')]}-spectral-abc.brdfx")
+    files += FIGURES
+    if args.compare_abc:
+        files.append("compare_abc_mlp.png")
+    if args.reduced_study:
+        files += ["reduced_study.png", "reduced_study.csv"]
+    return files + [SUMMARY_FILE]
 
 
 def _status(text: str) -> None:
@@ -111,16 +129,95 @@ def _reduced_csv(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _train(m, split, config, args: argparse.Namespace, name: str):
+    """Train the MLP (and, with --compare-abc, fit the spectral ABC); returns (mlp, abc or None, scores)."""
+    from brdfx.fitting.mlp import train_mlp
+    from brdfx.fitting.spectral import compare_spectral_models, spectral_scores
+
+    from brdfx.cli.progress import progress_bar
+
+    if args.compare_abc:
+        _status(f"training the MLP, then fitting the spectral ABC (Eq. 4) to the same {len(split.train)} pairs")
+    with progress_bar(f"training {name}", "epoch") as bar:
+        def on_epoch(rec: dict) -> None:
+            bar(rec["epoch"], config.epochs, f"train={rec['train_loss']:.3g}, test={rec['test_loss']:.3g}")
+
+        if args.compare_abc:
+            comparison = compare_spectral_models(m, config, split=split, on_epoch=on_epoch)
+            return comparison.mlp, comparison.abc, comparison.scores
+        trained = train_mlp(m, config, split=split, on_epoch=on_epoch)
+        return trained, None, {"mlp": spectral_scores(split.test, trained.predict_measurement(split.test))}
+
+
+def _write_artifacts(tmp, name: str, trained, abc, scores: dict, split) -> list[str]:
+    from brdfx.artifact.document import write_abc_artifact
+    from brdfx.fitting.spectral import score_summary
+
+    _status("writing the MLP artifact (ONNX) ...")
+    metrics = {**trained.loss_metrics(), **score_summary(scores["mlp"])}
+    files = [trained.to_artifact(tmp / f"{name}.brdfx", metrics=metrics).name]
+    if abc is not None:
+        abc_name = f"{name[:-len('-mlp')]}-spectral-abc"
+        abc_metrics = {"cost_eq4": abc.cost, "train_glossy_rrmse": abc.metrics.get("glossy_rrmse"),
+                       "train_incident_angles_deg": [float(a) for a in split.train_angles],
+                       **score_summary(scores["spectral-abc"])}
+        files.append(write_abc_artifact(abc.parameters, tmp / f"{abc_name}.brdfx", name=abc_name,
+                                        metrics=abc_metrics, provenance=trained.provenance).name)
+    return files
+
+
+def _write_figures(tmp, label: str, test, trained, scores: dict, compared: bool, reduced, wavelengths_nm,
+                   config) -> list[str]:
+    """Figs. 10 and 11, the loss curves and, when asked for, the comparison and reduced-data figures."""
+    import brdfx.studies.figures as figs
+    from brdfx.fileio import atomic_write_text
+
+    theta = FIG10_THETA_I_DEG if FIG10_THETA_I_DEG in test.incident_angles else float(test.incident_angles[0])
+    figs.plot_curves(test, lambda ti, tr: trained.predict_grid(ti, tr, wavelengths_nm), theta,
+                     tmp / "fig10_curves.png",
+                     title=f"{label}: measured (points) and MLP-predicted (lines) BRDF at θi = {theta:g}° (test angle)")
+    figs.plot_rrmse_boxes(scores["mlp"], test, tmp / "fig11_rrmse.png",
+                          title=f"{label}: MLP relative RMSE on the test θi, glossy region (one point per θi)")
+    figs.plot_training(trained.history, trained.best_epoch, tmp / "training.png",
+                       title=f"{label}: Eq. 6 loss (γ = {config.gamma:g}/{config.gamma_unit})")
+    files = list(FIGURES)
+    if compared:
+        figs.plot_model_comparison(scores, tmp / "compare_abc_mlp.png",
+                                   title=f"{label}: spectral ABC vs MLP on Table 2's test θi")
+        files.append("compare_abc_mlp.png")
+    if reduced is not None:
+        figs.plot_reduced_study({label: reduced}, tmp / "reduced_study.png")
+        atomic_write_text(tmp / "reduced_study.csv", _reduced_csv(reduced))
+        files += ["reduced_study.png", "reduced_study.csv"]
+    return files
+
+
+def _summary(m, target, files: list[str], trained, abc, scores: dict, reduced, config) -> dict:
+    """``summary.json``: where everything went, the training record and the scores."""
+    summary = {
+        "material": m.name, "output": str(target), "files": files + [SUMMARY_FILE],
+        "mlp": {"artifact": str(target / files[0]),
+                "training": {**trained.model_dict()["training"], "lr_decay": config.lr_decay},
+                "gamma_unit": config.gamma_unit,
+                "loss": trained.loss_metrics(), "history": trained.history},
+        "scores": scores,
+    }
+    if abc is not None:
+        summary["spectral_abc"] = {"artifact": str(target / files[1]), "parameters": abc.parameters.to_dict(),
+                                   "cost_eq4": abc.cost, "seconds": abc.time_s}
+    if reduced is not None:
+        summary["reduced_study"] = reduced
+    return summary
+
+
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    import brdfx.studies.figures as figs
-    from brdfx.artifact.document import write_abc_artifact, write_artifact
-    from brdfx.materials import load as load_material
     from brdfx.errors import naming
-    from brdfx.fileio import atomic_write_text, check_folder_writable
-    from brdfx.fitting.mlp import TrainingConfig, require_spectral, table2_split, train_mlp
-    from brdfx.fitting.spectral import compare_spectral_models, reduced_data_study, score_summary, spectral_scores
+    from brdfx.fileio import check_outputs
+    from brdfx.fitting.mlp import TrainingConfig, require_spectral, table2_split
+    from brdfx.fitting.spectral import reduced_data_study
+    from brdfx.materials import load as load_material
 
     if args.model != "paper-mlp" and (args.compare_abc or args.reduced_study):
         from brdfx.errors import InputError
@@ -134,10 +231,11 @@ def run(args: argparse.Namespace) -> int:
     with naming(source):
         require_spectral(m)
         split = table2_split(m)
-    name = _safe_name(m.name)
     suffix = "mlp" if args.model == "paper-mlp" else args.model
-    target = Path(args.output or Path("out") / f"{name}-{suffix}")
-    check_folder_writable(target, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
+    name = _output_name(args.material, suffix)
+    stem = name[:-len(suffix) - 1]
+    target = Path(args.output or Path("out") / name)
+    check_outputs(target, _planned_files(name, args, args.model), force=args.force)
     cv = None
     if args.model == "auto":
         from brdfx.fitting.selection import cross_validate
@@ -150,28 +248,10 @@ def run(args: argparse.Namespace) -> int:
         _print_cv(cv)
     model_name = cv.choice if cv is not None else args.model
     if model_name != "paper-mlp":
-        return _run_model(args, model_name, m, split, config, target, name, source, cv)
-
-
-    def on_epoch(rec: dict) -> None:
-        bar.update(1)
-        bar.set_postfix(train=f"{rec['train_loss']:.3g}", test=f"{rec['test_loss']:.3g}")
-
-    test = split.test
-    abc = None
-    if args.compare_abc:
-        _status(f"training the MLP, then fitting the spectral ABC (Eq. 4) to the same {len(split.train)} pairs")
-    bar = _progress(config.epochs, f"training {name}")
+        return _run_model(args, model_name, m, split, config, target, stem, source, cv)
+    name = f"{stem}-mlp"
     with naming(source):
-        try:
-            if args.compare_abc:
-                comparison = compare_spectral_models(m, config, split=split, on_epoch=on_epoch)
-                trained, abc, scores = comparison.mlp, comparison.abc, comparison.scores
-            else:
-                trained = train_mlp(m, config, split=split, on_epoch=on_epoch)
-                scores = {"mlp": spectral_scores(test, trained.predict_measurement(test))}
-        finally:
-            bar.close()
+        trained, abc, scores = _train(m, split, config, args, name)
         reduced = None
         if args.reduced_study:
             _status("reduced-data study: training and fitting both models on each subset ...")
@@ -179,56 +259,10 @@ def run(args: argparse.Namespace) -> int:
                 f"  {r['subset']}: {r['n_pairs']} pairs done"))
 
     def build(tmp: Path) -> dict:
-        files = []
-        _status("exporting the MLP to ONNX ...")
-        metrics = {**trained.loss_metrics(), **score_summary(scores["mlp"])}
-        art = write_artifact(tmp / f"{name}-mlp.brdfx", name=f"{name}-mlp", kind="mlp",
-                             onnx_bytes=trained.onnx_bytes(), signature="in-plane", model=trained.model_dict(),
-                             metrics=metrics, provenance=m.provenance)
-        files.append(art.name)
-        if abc is not None:
-            abc_metrics = {"cost_eq4": abc.cost, "train_glossy_rrmse": abc.metrics.get("glossy_rrmse"),
-                           "train_incident_angles_deg": [float(a) for a in split.train_angles],
-                           **score_summary(scores["spectral-abc"])}
-            abc_art = write_abc_artifact(abc.parameters, tmp / f"{name}-spectral-abc.brdfx",
-                                         name=f"{name}-spectral-abc", metrics=abc_metrics, provenance=m.provenance)
-            files.append(abc_art.name)
-
-        def predict_mlp(ti, tr):
-            return trained.predict_grid(ti, tr, m.wavelengths_nm)
-
-        theta_fig10 = FIG10_THETA_I_DEG if FIG10_THETA_I_DEG in test.incident_angles else float(test.incident_angles[0])
-        figs.plot_curves(test, predict_mlp, theta_fig10, tmp / "fig10_curves.png",
-                         title=f"{name}: measured (points) and MLP-predicted (lines) BRDF at θi = {theta_fig10:g}° "
-                               f"(test angle)")
-        figs.plot_rrmse_boxes(scores["mlp"], test, tmp / "fig11_rrmse.png",
-                              title=f"{name}: MLP relative RMSE on the test θi, glossy region (one point per θi)")
-        figs.plot_training(trained.history, trained.best_epoch, tmp / "training.png",
-                           title=f"{name}: Eq. 6 loss (γ = {config.gamma:g}/{config.gamma_unit})")
-        files += ["fig10_curves.png", "fig11_rrmse.png", "training.png"]
-        if abc is not None:
-            figs.plot_model_comparison(scores, tmp / "compare_abc_mlp.png",
-                                       title=f"{name}: spectral ABC vs MLP on Table 2's test θi")
-            files.append("compare_abc_mlp.png")
-        if reduced is not None:
-            figs.plot_reduced_study({name: reduced}, tmp / "reduced_study.png")
-            atomic_write_text(tmp / "reduced_study.csv", _reduced_csv(reduced))
-            files += ["reduced_study.png", "reduced_study.csv"]
-        summary = {
-            "material": m.name, "output": str(target), "files": files + [SUMMARY_FILE],
-            "mlp": {"artifact": str(target / art.name),
-                    "training": {**trained.model_dict()["training"], "lr_decay": config.lr_decay},
-                    "gamma_unit": config.gamma_unit,
-                    "loss": trained.loss_metrics(), "history": trained.history},
-            "scores": scores,
-        }
-        if abc is not None:
-            summary["spectral_abc"] = {"artifact": str(target / f"{name}-spectral-abc.brdfx"),
-                                       "parameters": abc.parameters.to_dict(), "cost_eq4": abc.cost,
-                                       "seconds": abc.time_s}
-        if reduced is not None:
-            summary["reduced_study"] = reduced
-        return _save_summary(tmp, summary, cv)
+        files = _write_artifacts(tmp, name, trained, abc, scores, split)
+        files += _write_figures(tmp, stem, split.test, trained, scores, abc is not None, reduced,
+                                m.wavelengths_nm, config)
+        return _save_summary(tmp, _summary(m, target, files, trained, abc, scores, reduced, config), cv)
 
     return _write_and_report(target, build, args, _print_tables)
 
@@ -249,9 +283,9 @@ def _write_and_report(target, build, args, print_tables) -> int:
     """Assemble the output folder with ``build`` and print its summary (JSON or tables)."""
     import json
 
-    from brdfx.fileio import write_folder
+    from brdfx.fileio import write_into
 
-    summary = write_folder(target, build, marker=SUMMARY_FILE, what="a 'brdfx train' output folder")
+    summary = write_into(target, build, force=args.force)
     if args.json:
         print(json.dumps(summary, indent=1))
     else:

@@ -7,7 +7,8 @@ import argparse
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("paths", nargs="+", metavar="PATH",
-                        help="artifact directories (<name>.brdfx; a file inside one stands for it) or .meas files")
+                        help="artifact directories (<name>.brdfx; a file inside one stands for it), .meas files, or "
+                             "JSON documents on their own (an artifact.json's schema only, e.g. schemas/examples/)")
     parser.add_argument("--format", choices=["text", "json"], default="text", help="report format (default text)")
 
 
