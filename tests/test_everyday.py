@@ -35,7 +35,7 @@ SYNTHETIC = """
 import numpy as np
 from brdfx.measurement.core import Measurement
 from brdfx.model.abc import ABCParameters, evaluate_inplane
-from brdfx.model.plans import get_plan
+from brdfx.measurement.plan_file import get_plan
 
 def synthetic():
     lam = np.arange(400.0, 701.0, 50.0)
