@@ -27,14 +27,25 @@ makes one cheap pass over the batch (see ``benchmarks/bench_onnx.py``):
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import onnx
-from onnx import TensorProto, helper, numpy_helper
 
 from brdfx.model.abc import CONVENTIONS, ABCParameters
 from brdfx.artifact.format import IR_VERSION, OPSET
 
-FLOAT = TensorProto.FLOAT
+if TYPE_CHECKING:
+    import onnx
+
+FLOAT = 1
+"""``onnx.TensorProto.FLOAT``, a fixed value of the ONNX format (onnx itself is imported where a graph is
+built: importing it costs half a second, which ``brdfx fit`` without ``-o`` need not pay)."""
+
+
+def _helper():
+    from onnx import helper
+
+    return helper
 
 
 class _Graph:
@@ -51,13 +62,15 @@ class _Graph:
 
     def const(self, value, stem: str = "c", dtype=np.float32) -> str:
         name = self._name(stem)
+        from onnx import numpy_helper
+
         self.initializers.append(numpy_helper.from_array(np.asarray(value, dtype=dtype), name))
         return name
 
     def op(self, op_type: str, *inputs: str, outputs: int = 1, out: str | list[str] | None = None,
            **attrs) -> str | list[str]:
         names = [out] if isinstance(out, str) else (out or [self._name(op_type.lower()) for _ in range(outputs)])
-        self.nodes.append(helper.make_node(op_type, list(inputs), names, **attrs))
+        self.nodes.append(_helper().make_node(op_type, list(inputs), names, **attrs))
         return names[0] if len(names) == 1 else names
 
 
@@ -115,14 +128,14 @@ def _lobe_scale(params: ABCParameters) -> float:
 
 
 def _model(g: _Graph, inputs: list, output: onnx.ValueInfoProto, doc: str, graph_name: str = "abc_brdf") -> onnx.ModelProto:
-    graph = helper.make_graph(g.nodes, graph_name, inputs, [output], initializer=g.initializers, doc_string=doc)
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="brdfx",
+    graph = _helper().make_graph(g.nodes, graph_name, inputs, [output], initializer=g.initializers, doc_string=doc)
+    model = _helper().make_model(graph, opset_imports=[_helper().make_opsetid("", OPSET)], producer_name="brdfx",
                               ir_version=IR_VERSION)
     return model  # checked once, by write_artifact (onnx.checker, full_check)
 
 
 def _direction_inputs() -> list:
-    return [helper.make_tensor_value_info("wi", FLOAT, ["N", 3]), helper.make_tensor_value_info("wo", FLOAT, ["N", 3])]
+    return [_helper().make_tensor_value_info("wi", FLOAT, ["N", 3]), _helper().make_tensor_value_info("wo", FLOAT, ["N", 3])]
 
 
 def build_abc_rgb(params: ABCParameters) -> onnx.ModelProto:
@@ -132,7 +145,7 @@ def build_abc_rgb(params: ABCParameters) -> onnx.ModelProto:
     # f = [mask, lobe]^T @ [[kd/pi], [scale * A]]  -> [N, C]
     table = np.stack([params.kd / np.pi, _lobe_scale(params) * params.A])
     g.op("Gemm", g.op("Concat", mask, lobe, axis=0), g.const(table, "kd_A"), transA=1, out="f")
-    out = helper.make_tensor_value_info("f", FLOAT, ["N", params.n_channels])
+    out = _helper().make_tensor_value_info("f", FLOAT, ["N", params.n_channels])
     return _model(g, _direction_inputs(), out,
                   f"ABC BRDF (Eq. 3), convention {params.convention}, f in 1/sr, channels {','.join(params.channels)}")
 
@@ -163,7 +176,7 @@ def spectral_abc_row(g: _Graph, params: ABCParameters) -> tuple[str, str]:
 
 def spectral_inputs() -> list:
     """The direction signature's inputs of a spectral model: wi, wo [N, 3], wavelength_nm [N]."""
-    return _direction_inputs() + [helper.make_tensor_value_info("wavelength_nm", FLOAT, ["N"])]
+    return _direction_inputs() + [_helper().make_tensor_value_info("wavelength_nm", FLOAT, ["N"])]
 
 
 def build_abc_spectral(params: ABCParameters) -> onnx.ModelProto:
@@ -173,7 +186,7 @@ def build_abc_spectral(params: ABCParameters) -> onnx.ModelProto:
     g = _Graph()
     row, _ = spectral_abc_row(g, params)
     g.op("Transpose", row, perm=[1, 0], out="f")
-    out = helper.make_tensor_value_info("f", FLOAT, ["N", 1])
+    out = _helper().make_tensor_value_info("f", FLOAT, ["N", 1])
     return _model(g, spectral_inputs(), out,
                   f"spectral ABC BRDF (Eq. 3), convention {params.convention}, f in 1/sr, "
                   f"{len(wl)} wavelengths {wl[0]:g}-{wl[-1]:g} nm, linear interpolation, clamped outside")

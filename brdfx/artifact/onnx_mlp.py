@@ -9,14 +9,15 @@ Gemm + Tanh layers, a final Gemm to z and f = s · exp(z). Building it takes mil
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import onnx
-from onnx import TensorProto, helper
 
 from brdfx.artifact.format import IR_VERSION, OPSET
-from brdfx.artifact.onnx_abc import _Graph
+from brdfx.artifact.onnx_abc import FLOAT, _Graph, _helper
 
-FLOAT = TensorProto.FLOAT
+if TYPE_CHECKING:
+    import onnx
 
 
 def build_mlp_graph(layers: list[tuple[np.ndarray, np.ndarray]], output_scale: float, *, inputs: tuple[str, ...],
@@ -35,6 +36,7 @@ def build_mlp_graph(layers: list[tuple[np.ndarray, np.ndarray]], output_scale: f
         if k < len(layers) - 1:
             h = g.op("Tanh", h)
     g.op("Mul", g.op("Exp", h), _named(g, output_scale, "output_scale"), out=output)
+    helper = _helper()
     graph = helper.make_graph(g.nodes, "spectral_mlp", [helper.make_tensor_value_info(n, FLOAT, ["N"]) for n in inputs],
                               [helper.make_tensor_value_info(output, FLOAT, ["N", 1])], initializer=g.initializers)
     return helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="brdfx",
