@@ -202,7 +202,10 @@ class Model:
 def trained_angle_limit(artifact) -> float | None:
     """The largest |theta_i| an MLP was trained or tested on (the split its artifact records), beyond which
     it is not evaluated; None for a model without one (ABC kinds hold everywhere)."""
-    split = artifact.document["model"].get("training", {}).get("split", {})
+    training = artifact.document["model"].get("training") if artifact.kind == "mlp" else None
+    split = training.get("split") if isinstance(training, dict) else None
+    if not isinstance(split, dict):  # a hand-made artifact may record no split
+        return None
     angles = [*split.get("train_incident_angles_deg", []), *split.get("test_incident_angles_deg", [])]
     return max(abs(a) for a in angles) if angles else None
 
