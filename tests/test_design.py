@@ -148,7 +148,20 @@ def test_adaptive_run_resumes_by_replaying_the_same_choices(tmp_path, capsys):
     assert _adaptive(tmp_path, "--fault", "disconnect@9") == 2
     state = read_journal(tmp_path / "ny.meas.journal")
     assert len(state.samples) == 7 and state.samples[-1]["decision"]["source"] == "gain"
+    # a journal whose readings the rule would not have chosen is refused (the journal of a complete run is
+    # removed, so this is checked on the interrupted one)
+    journal = tmp_path / "ny.meas.journal"
+    original = journal.read_text()
+    lines = original.splitlines()
+    bad = json.loads(lines[-1])
+    bad["theta_r"] += 1.0
+    journal.write_text("\n".join(lines[:-1] + [json.dumps(bad)]) + "\n")
+    capsys.readouterr()
+    assert _adaptive(tmp_path, "--resume") == 2
+    assert "the adaptive rule now chooses" in capsys.readouterr().err
+    journal.write_text(original)
     assert _adaptive(tmp_path, "--resume") == 0
+    assert not journal.exists()
     done = Measurement.load(tmp_path / "ny.meas").to_document()
     ref = Measurement.load(tmp_path / "ref.meas").to_document()
     for doc in (done, ref):
@@ -160,14 +173,6 @@ def test_adaptive_run_resumes_by_replaying_the_same_choices(tmp_path, capsys):
     assert [x["source"] for x in d["decisions"]] == ["seed"] * 6 + ["gain"] * 3
     assert all(x["predicted_rrmse"] > 0 for x in d["decisions"][6:])
     assert _within_limits(np.stack([done["theta_i_deg"], done["theta_r_deg"]], axis=1))
-    # a journal whose readings the rule would not have chosen is refused
-    lines = (tmp_path / "ny.meas.journal").read_text().splitlines()
-    bad = json.loads(lines[-3])
-    bad["theta_r"] += 1.0
-    (tmp_path / "ny.meas.journal").write_text("\n".join(lines[:-3] + [json.dumps(bad)]) + "\n")
-    capsys.readouterr()
-    assert _adaptive(tmp_path, "--resume") == 2
-    assert "the adaptive rule now chooses" in capsys.readouterr().err
 
 
 def test_ds1_free_adaptive_acquire_fit_export_usd(tmp_path, capsys):

@@ -237,7 +237,7 @@ def test_fit_writes_an_artifact(tmp_path, capsys):
     from brdfx.artifact.document import load_artifact
 
     assert main(["fit", "merl/pvc", "--plan", "DS3", "-o", str(tmp_path)]) == 0
-    art = load_artifact(tmp_path / "merl-pvc.brdfx")
+    art = load_artifact(tmp_path / "merl_pvc-DS3.brdfx")  # the source prefix and the plan in the name
     assert art.abc_parameters().B == pytest.approx(json.loads(json.dumps(art.document["model"]["parameters"]))["B"])
     assert art.metrics["plan"] == "DS3"
 

@@ -121,7 +121,7 @@ class FittedModel:
     """One trained spectral model: its name (one of :data:`MODELS`), the fitted object, the training time."""
 
     name: str
-    model: object  # brdfx.fitting.mlp.TrainedMLP | brdfx.fitting.abc.FitResult | brdfx.fitting.hybrid.HybridFit
+    model: object  # brdfx.fitting.mlp.MLPResult | brdfx.fitting.abc.FitResult | brdfx.fitting.hybrid.HybridFit
     seconds: float
 
     def predict(self, measurement: Measurement) -> np.ndarray:
