@@ -77,16 +77,24 @@ def validate_measurement(path: Path) -> Report:
 def validate_document(path: Path) -> Report:
     """A JSON document on its own (e.g. ``schemas/examples/*/*/*.json``): a measurement document as a ``.meas``
     file, an artifact document as an ``artifact.json`` (finite JSON, version, kind, schema) without a graph."""
-    from brdfx.artifact.document import MAX_DOCUMENT_BYTES, check_document, parse_json, read_limited
+    from brdfx.artifact.document import check_document, read_limited
+    from brdfx.artifact.format import MAX_DOCUMENT_BYTES
+    from brdfx.errors import as_invalid_artifact
+    from brdfx.jsonio import parse_object
 
     with as_invalid_artifact():
         raw = read_limited(path, MAX_DOCUMENT_BYTES, str(path))
         try:
-            doc = parse_json(raw.decode("utf-8"), str(path))
+            doc = parse_object(raw.decode("utf-8"), str(path))
         except UnicodeDecodeError:
             raise InputError(f"{path}: not UTF-8 text") from None
         if doc.get("kind") == "measurement":
             return validate_measurement(path)
+        if "type" in doc and "kind" not in doc:  # one record (line) of an acquisition journal
+            from brdfx.documents import check_schema
+
+            check_schema(doc, "journal-record", str(path))
+            return Report(str(path), kind="journal record", checks=["json", "schema"])
         check_document(doc, str(path))
     return Report(str(path), kind=f"{doc['kind']} document", checks=["json", "version", "schema"])
 
