@@ -25,6 +25,8 @@ _API: dict[str, tuple[str, str | None]] = {
     "materials": ("brdfx.materials", None),
     "fit_abc": ("brdfx.fitting.abc", "fit_abc"),
     "FitResult": ("brdfx.fitting.abc", "FitResult"),
+    "train_mlp": ("brdfx.fitting.mlp", "train_mlp"),
+    "MLPResult": ("brdfx.fitting.mlp", "MLPResult"),
     "ABCParameters": ("brdfx.model.abc", "ABCParameters"),
     "export": ("brdfx.converters", "export"),
     "load": ("brdfx.artifact.runtime", "load"),

@@ -60,7 +60,7 @@ def mlp_artifact(tmp_path_factory):
     import brdfx.fitting.mlp as mlp
 
     result = mlp.train_mlp(synthetic(), mlp.TrainingConfig(epochs=1, batch_size=2048))
-    return result, result.to_artifact(tmp_path_factory.mktemp("mlp") / "synthetic-mlp.brdfx")
+    return result, result.to_artifact(tmp_path_factory.mktemp("mlp") / "synthetic-mlp.brdfx").path
 
 
 # -- one output policy --------------------------------------------------------------------------------

@@ -44,6 +44,7 @@ from typing import Callable
 
 import numpy as np
 
+from brdfx.artifact.document import Artifact, load_artifact, write_artifact
 from brdfx.errors import InputError
 from brdfx.measurement.core import Measurement
 
@@ -272,15 +273,17 @@ class MLPResult:
         """The network as an in-plane-signature ONNX model (see :func:`export_onnx`)."""
         return export_onnx(self.network)
 
-    def to_artifact(self, path: str | os.PathLike, *, name: str | None = None, metrics: dict | None = None) -> Path:
+    def to_artifact(self, path: str | os.PathLike, *, name: str | None = None,
+                    metrics: dict | None = None) -> Artifact:
         """Write the network as an ``mlp`` artifact at ``path`` (``<name>.brdfx``; name: the folder's stem),
-        with the training measurement's provenance; ``metrics`` default to :meth:`loss_metrics`."""
-        from brdfx.artifact.document import write_artifact
-
+        validated on write, with the training measurement's provenance; ``metrics`` default to
+        :meth:`loss_metrics`. Returns the loaded :class:`~brdfx.artifact.document.Artifact`."""
         path = Path(path)
-        return write_artifact(path, name=name or path.stem, kind="mlp", onnx_bytes=self.onnx_bytes(),
-                              signature="in-plane", model=self.model_dict(),
-                              metrics=self.loss_metrics() if metrics is None else metrics, provenance=self.provenance)
+        written = write_artifact(path, name=name or path.stem, kind="mlp", onnx_bytes=self.onnx_bytes(),
+                                 signature="in-plane", model=self.model_dict(),
+                                 metrics=self.loss_metrics() if metrics is None else metrics,
+                                 provenance=self.provenance)
+        return load_artifact(written)
 
 
 def _check_float32_range(measurement: Measurement, train: Measurement) -> None:

@@ -155,7 +155,7 @@ def _write_artifacts(tmp, name: str, trained, abc, scores: dict, split) -> list[
 
     _status("writing the MLP artifact (ONNX) ...")
     metrics = {**trained.loss_metrics(), **score_summary(scores["mlp"])}
-    files = [trained.to_artifact(tmp / f"{name}.brdfx", metrics=metrics).name]
+    files = [trained.to_artifact(tmp / f"{name}.brdfx", metrics=metrics).path.name]
     if abc is not None:
         abc_name = f"{name[:-len('-mlp')]}-spectral-abc"
         abc_metrics = {"cost_eq4": abc.cost, "train_glossy_rrmse": abc.metrics.get("glossy_rrmse"),
