@@ -29,8 +29,10 @@ MAX_ANGLE_DEG = 90.0
 """In-plane angles beyond ±MAX_ANGLE_DEG (or not finite) are refused."""
 CHUNK_ROWS = 32768
 """Most rows per ``session.run`` (cache-sized intermediate tensors)."""
-SPLIT_ROWS = 2048
-"""Fewest rows a batch must have to be split over the threads (below it, thread hand-off costs more)."""
+SPLIT_ROWS = 32768
+"""Fewest rows a batch must have to be split over the threads. Measured on 2 idle cores (RGB ABC graph):
+a second thread costs 0.64x at 1e4 rows and 0.84x at 2e4 (hand-off and the GIL outweigh ~0.2 ms of
+work), gains 1.09x at 4e4, 1.3x at 6.5e4 and 1.4x from 2e5 rows."""
 
 
 class Model:
@@ -76,6 +78,11 @@ class Model:
 
     def _float32(self, name: str, value) -> np.ndarray:
         """``value`` as float32, refused (one line) unless every element is a finite float32 number."""
+        if isinstance(value, np.ndarray) and value.dtype == np.float32:  # the renderer's case: no copy
+            if not np.isfinite(value).all():
+                raise InputError(f"{self.artifact.name}: input {name} holds {value[~np.isfinite(value)].flat[0]:g} "
+                                 f"(finite float32 numbers needed)")
+            return value
         try:
             wide = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError, OverflowError):
@@ -152,8 +159,7 @@ class Model:
         if self.artifact.signature != "direction":
             raise InputError(f"{self.artifact.name}: an {self.artifact.signature} model takes angles, not directions "
                              f"(use evaluate_inplane)")
-        wi = np.atleast_2d(np.asarray(wi, dtype=np.float64))
-        wo = np.atleast_2d(np.asarray(wo, dtype=np.float64))
+        wi, wo = np.atleast_2d(wi), np.atleast_2d(wo)
         if "wavelength_nm" in self.input_names:
             if wavelength_nm is None:
                 raise InputError(f"{self.artifact.name}: a spectral model needs wavelength_nm")
