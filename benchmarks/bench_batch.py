@@ -179,7 +179,7 @@ def main() -> None:
             subprocess.run(BRDFX + ["export", m, "--format", "all", "-o", str(root / "procs" / str(i))], env=env,
                            check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         t_procs = time.perf_counter() - start
-        print(f"\nexport --format all over 20 materials (fresh processes, cold fit cache)")
+        print("\nexport --format all over 20 materials (fresh processes, cold fit cache)")
         print(f"  one process, in-process loop      {t_in:6.2f} s")
         print(f"  brdfx batch export (CLI)          {t_cli:6.2f} s   {t_cli / t_in:.2f}x in-process (target <= 1.5x)")
         print(f"  one brdfx export per material     {t_procs:6.2f} s   batch {t_procs / t_cli:.1f}x faster (target >= 6x)")

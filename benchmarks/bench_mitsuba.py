@@ -43,8 +43,8 @@ def main() -> None:
         rows.append((backend, seconds, args.size * args.size * args.spp / seconds))
     base = rows[0][1]
     print(f"{args.material}, preview scene {args.size}x{args.size}, {args.spp} spp, {args.variant}")
-    print(f"| backend | time (s) | samples/s | time / native |")
-    print(f"|---|---|---|---|")
+    print("| backend | time (s) | samples/s | time / native |")
+    print("|---|---|---|---|")
     for backend, seconds, rate in rows:
         print(f"| {backend} | {seconds:.2f} | {rate / 1e6:.2f} M | {seconds / base:.2f} |")
     diff = np.abs(images["onnx"] - images["native"]).mean() / max(images["native"].mean(), 1e-12)

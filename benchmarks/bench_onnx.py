@@ -223,7 +223,6 @@ def main() -> None:
               f"{'x numpy':>8s} {'fused 1t':>9s} {'fused 2t':>9s} {'of bound':>9s}")
         for n in args.batches:
             wi, wo = hemisphere(rng, n), hemisphere(rng, n)
-            reps = args.repeats if n >= 100_000 else 20 * args.repeats
             variants = {"numpy": lambda: evaluate(params, wi, wo),
                         "naive": lambda: naive.run(None, {"wi": wi, "wo": wo}),
                         "today": lambda: previous(wi, wo), "brdfx": lambda: model.evaluate_directions(wi, wo),
