@@ -136,7 +136,7 @@ def test_spectral_sphere_matches_the_numpy_albedo_integral(artifacts, backend):
 
 
 def test_traverse_exposes_the_parameters(artifacts):
-    bm.set_variant("llvm_ad_rgb")
+    mi = bm.set_variant("llvm_ad_rgb")
     bsdf = mi.load_dict({"type": "brdfx", "filename": str(artifacts["rgb"])})
     params = mi.traverse(bsdf)
     assert {"kd", "A", "B", "C", "eta"} <= set(params.keys())
@@ -172,7 +172,7 @@ def mlp_artifact(tmp_path_factory):
 
 
 def test_an_inplane_model_is_refused_with_what_to_do(mlp_artifact, capsys, tmp_path):
-    bm.set_variant("llvm_ad_rgb")
+    mi = bm.set_variant("llvm_ad_rgb")
     with pytest.raises(Exception, match="brdfx measure .* then 'brdfx fit .* --spectral"):
         mi.load_dict({"type": "brdfx", "filename": str(mlp_artifact)})
     assert main(["render", str(mlp_artifact), "-o", str(tmp_path / "x.png")]) == 2
@@ -226,7 +226,7 @@ L_DIR, V_DIR = np.array([-0.4, 0.1, np.sqrt(0.83)]), np.array([0.38, -0.05, np.s
 
 @pytest.mark.parametrize("backend", ["native", "onnx"])
 def test_a_spectral_artifact_in_an_rgb_variant_is_its_eq2_rgb(artifacts, backend):
-    bm.set_variant("llvm_ad_rgb")
+    mi = bm.set_variant("llvm_ad_rgb")
     got = _eval(mi, mi.load_dict({"type": "brdfx", "filename": str(artifacts["spectral"]), "backend": backend}),
                 L_DIR, V_DIR)
     want = spectral_to_linear_srgb(evaluate(SPECTRAL, L_DIR[None], V_DIR[None])[0], LAM) * L_DIR[2]
@@ -245,7 +245,7 @@ def test_an_unbounded_rgb_artifact_is_upsampled_without_clipping(tmp_path):
 
 
 def test_eval_is_differentiable_in_the_traversed_parameters(artifacts):
-    bm.set_variant("llvm_ad_rgb")
+    mi = bm.set_variant("llvm_ad_rgb")
     import drjit as dr
 
     bsdf = mi.load_dict({"type": "brdfx", "filename": str(artifacts["rgb"])})
