@@ -25,6 +25,18 @@ from typing import TypeVar
 from brdfx.errors import InputError
 
 
+def read_text(path: str | os.PathLike, what: str, *, missing: str = "no such file") -> str:
+    """A UTF-8 text file's content (``what`` names it in errors, e.g. "the journal"); one-line InputErrors,
+    ``missing`` when it does not exist."""
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{path}: {missing}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read {what} ({exc.__class__.__name__})") from None
+
+
 def read_csv_rows(path: str | os.PathLike, what: str) -> list[list[str]]:
     """The rows of a UTF-8 CSV file (``what`` names it in errors, e.g. "plan"); one-line InputErrors."""
     path = Path(path)

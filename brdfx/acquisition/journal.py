@@ -23,6 +23,7 @@ import numpy as np
 
 from brdfx.documents import check_schema
 from brdfx.errors import InputError
+from brdfx.fileio import read_text
 from brdfx.jsonio import parse_json
 
 FORMAT = "brdfx-acquisition-journal"
@@ -54,12 +55,7 @@ def read_journal(path: str | os.PathLike) -> JournalState:
     numpy (finite; bands as many as the header's wavelengths), sample indices against the plan's pairs.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: no journal to resume (start the run without --resume)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read the journal ({exc.__class__.__name__})") from None
+    text = read_text(path, "the journal", missing="no journal to resume (start the run without --resume)")
     lines = text.split("\n")
     if lines and lines[-1] != "":
         lines = lines[:-1]  # a record cut short by a crash: never acknowledged, taken again

@@ -20,7 +20,7 @@ import numpy as np
 
 from brdfx.cache import eq2_matrices
 from brdfx.errors import BrdfxError, InputError
-from brdfx.fileio import atomic_write_text
+from brdfx.fileio import atomic_write_text, read_text
 from brdfx.model.colour import spectral_to_linear_srgb
 from brdfx.documents import check_schema, check_schema_version
 from brdfx.jsonio import parse_json
@@ -194,14 +194,7 @@ class Measurement:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Measurement":
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise InputError(f"{path}: no such file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"{path}: cannot read ({exc.__class__.__name__})") from None
-        return cls.from_document(parse_json(text, str(path)), str(path))
+        return cls.from_document(parse_json(read_text(path, "the measurement"), str(path)), str(path))
 
 
 def _structure_view(doc: dict) -> dict:
