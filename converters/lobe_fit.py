@@ -42,6 +42,7 @@ form of the MaterialX nodegraph fallback's lobe).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -115,18 +116,26 @@ class SurfaceFit:
 
 # --- directional albedo -------------------------------------------------------------------------------
 
+def _read_only(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
+
+
+@lru_cache(maxsize=None)
 def view_cosines(n: int = VIEW_NODES) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Legendre view cosines mu in (0, 1) and their disk weights (2 mu d mu, summing to 1)."""
+    """Gauss-Legendre view cosines mu in (0, 1) and their disk weights (2 mu d mu, summing to 1), read-only."""
     x, w = np.polynomial.legendre.leggauss(n)
     mu = 0.5 * (x + 1.0)
-    return mu, w * mu
+    return _read_only(mu, w * mu)
 
 
+@lru_cache(maxsize=None)
 def _unit_square(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(t, phi, weight) of a tensor Gauss-Legendre rule on t in (0, 1) x phi in (0, pi), weights summing to 1."""
     x, w = np.polynomial.legendre.leggauss(n)
     t, phi = np.meshgrid(0.5 * (x + 1.0), 0.5 * np.pi * (x + 1.0), indexing="ij")
-    return t.reshape(-1), phi.reshape(-1), (np.outer(w, w) / 4.0).reshape(-1)
+    return _read_only(t.reshape(-1), phi.reshape(-1), (np.outer(w, w) / 4.0).reshape(-1))
 
 
 def _reflect(mu: np.ndarray, cos_h: np.ndarray, phi: np.ndarray):
@@ -180,14 +189,18 @@ def _ggx_kernel(alpha2: float, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 @dataclass(frozen=True)
 class _GGXAlbedo:
     """Single-scattering GGX albedos [K] at view cosines mu: white (E1), Schlick weight (E5), and the
-    half-vector samples for any other Fresnel; E_avg the white lobe's hemispherical average."""
+    half-vector samples for any other Fresnel (the kernel's non-zero entries, view by view); E_avg the
+    white lobe's hemispherical average."""
 
     mu: np.ndarray
     E1: np.ndarray
     E5: np.ndarray
     E_avg: float
-    vh: np.ndarray
-    kernel: np.ndarray  # of :func:`_ggx_kernel`
+    starts: np.ndarray  # where each view's samples start (every view above the horizon has some: h = n)
+    weight: np.ndarray
+    c: np.ndarray  # v.h, and the powers of it the dielectric Fresnel needs
+    c2: np.ndarray
+    two_c4_plus_1: np.ndarray
 
     @classmethod
     def of(cls, roughness: float, mu: np.ndarray) -> "_GGXAlbedo":
@@ -196,7 +209,11 @@ class _GGXAlbedo:
         mu_avg, w_avg = view_cosines()
         E1 = kernel.sum(axis=1)
         E_avg = float((E1 if np.array_equal(mu, mu_avg) else _ggx_kernel(alpha2, mu_avg)[1].sum(axis=1)) @ w_avg)
-        return cls(mu, E1, (kernel * (1.0 - np.clip(vh, 0.0, 1.0)) ** 5).sum(axis=1), E_avg, vh, kernel)
+        view, sample = np.nonzero(kernel)
+        c = np.clip(vh[view, sample], 0.0, 1.0)
+        c2 = c * c
+        return cls(mu, E1, (kernel * (1.0 - np.clip(vh, 0.0, 1.0)) ** 5).sum(axis=1), E_avg,
+                   np.searchsorted(view, np.arange(len(mu))), kernel[view, sample], c, c2, 2.0 * c2 * c2 + 1.0)
 
     def compensation(self, F_avg: np.ndarray) -> np.ndarray:
         """Kulla-Conty multiple-scattering factor 1 + F_ms (1 - E1)/E1 [K, ...] for average Fresnel F_avg."""
@@ -213,15 +230,42 @@ class _GGXAlbedo:
         return ss * self.compensation(C + (1.0 - C) / 21.0)
 
     def dielectric(self, ior: float) -> np.ndarray:
-        """E_diel [K] for the dielectric Fresnel of index ior (average over the hemisphere: 2 int F mu dmu)."""
+        """E_diel [K] for the dielectric Fresnel of index ior > 1 (average over the hemisphere: 2 int F mu dmu).
+
+        Eq. 8 as the ONNX graph writes it (:mod:`brdfx.artifact.onnx_abc`), F = e^2 (2c^4 + (e - 2) c^2 + 1) /
+        (p (c e + p))^2 with e = ior^2 - 1, p = g + c, g = sqrt(e + c^2), on the kept powers of c = v.h: the
+        fit evaluates it for some fifty indices, and this form takes a quarter of :func:`fresnel`'s time.
+        """
         mu_avg, w_avg = view_cosines()
         F_avg = float(fresnel(mu_avg, ior) @ w_avg)
-        return (self.kernel * fresnel(self.vh, ior)).sum(axis=1) * self.compensation(np.asarray(F_avg))
+        e = float(ior) ** 2 - 1.0
+        p = np.sqrt(self.c2 + e)
+        p += self.c
+        den = self.c * e
+        den += p
+        den *= p
+        den *= den
+        F = self.c2 * (e - 2.0)
+        F += self.two_c4_plus_1
+        F /= den
+        F *= self.weight
+        return e * e * np.add.reduceat(F, self.starts) * self.compensation(np.asarray(F_avg))
+
+
+@lru_cache(maxsize=8)
+def _default_views_ggx(roughness: float) -> _GGXAlbedo:
+    return _GGXAlbedo.of(roughness, view_cosines()[0])
+
+
+def _ggx_albedo(roughness: float, mu: np.ndarray) -> _GGXAlbedo:
+    """:meth:`_GGXAlbedo.of`, kept for the last few roughness values at the default view cosines (a fit,
+    its albedo and its BRDF use the same one)."""
+    return _default_views_ggx(float(roughness)) if np.array_equal(mu, view_cosines()[0]) else _GGXAlbedo.of(roughness, mu)
 
 
 def surface_albedo(fit: SurfaceFit, mu: np.ndarray) -> np.ndarray:
     """E(mu) [K, 3] of the metallic-workflow surface (module doc)."""
-    ggx = _GGXAlbedo.of(fit.roughness, mu)
+    ggx = _ggx_albedo(fit.roughness, mu)
     e_d = ggx.dielectric(fit.ior)[:, None]
     return fit.metallic * ggx.metal(fit.base_color) + (1.0 - fit.metallic) * (e_d + (1.0 - e_d) * fit.base_color)
 
@@ -277,27 +321,83 @@ def _fit_grid() -> tuple[np.ndarray, np.ndarray]:
     return ti, tr
 
 
-def _solve(eta: float, roughness: float, geo: _Geometry, cos_i, sqrt_w, target, start):
-    """The colours minimising Eq. 4 at this roughness, per channel (diffuse in [0, 1], specular >= 0);
-    (coef [2, C], cost)."""
-    from scipy.optimize import least_squares
+SOLVE_ITERATIONS, STEP_TOLERANCE = 100, 1e-10
+"""Most Levenberg-Marquardt steps of :func:`_solve`; a problem is done once its step is below STEP_TOLERANCE
+(relative) or no longer lowers its cost by more than 1e-15 (relative)."""
 
-    d, s = _basis(eta, roughness, geo)
-    coef = np.zeros((2, target.shape[1]))
-    cost = 0.0
-    for ch in range(target.shape[1]):
-        def residuals(x):
-            return sqrt_w * (np.log1p(cos_i * (d * x[0] + s * x[1])) - target[:, ch])
 
-        def jacobian(x):
-            q = sqrt_w * cos_i / (1.0 + cos_i * (d * x[0] + s * x[1]))
-            return np.stack([q * d, q * s], axis=1)
+def _linear_start(a: np.ndarray, b: np.ndarray, sqrt_w: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Start colours [K, 2] for :func:`_solve`: the least-squares fit of a x0 + b x1 to y = expm1(target),
+    weighted by the derivative of log1p there (the problem linearised at the data), moved onto the
+    bounds (and the other unknown re-solved) where it falls outside."""
+    w2 = (sqrt_w / (1.0 + y)) ** 2
+    m00, m01, m11 = w2 @ (a * a), np.einsum("kp,kp->k", w2 * a, b), np.einsum("kp,kp->k", w2, b * b)
+    r0, r1 = (w2 * y) @ a, np.einsum("kp,kp->k", w2 * y, b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x0 = np.clip(np.nan_to_num((r0 * m11 - r1 * m01) / (m00 * m11 - m01 * m01)), 0.0, 1.0)
+        x1 = np.clip(np.nan_to_num((r1 - m01 * x0) / m11), 0.0, None)
+        x0 = np.clip(np.nan_to_num((r0 - m01 * x1) / m00), 0.0, 1.0)
+    return np.stack([x0, x1], axis=-1)
 
-        x0 = np.clip(start[:, ch], 1e-9, [1.0 - 1e-9, 10.0])
-        res = least_squares(residuals, x0, jac=jacobian, bounds=([0.0, 0.0], [1.0, np.inf]), method="trf")
-        coef[:, ch] = res.x
-        cost += 2.0 * res.cost
-    return coef, cost
+
+SOLVE_ITERATIONS, STEP_TOLERANCE = 100, 1e-10
+"""Most Levenberg-Marquardt steps of :func:`_solve`; a problem is done once its step is below STEP_TOLERANCE
+(relative) or no longer lowers its cost by more than 1e-15 (relative)."""
+
+
+def _solve(a: np.ndarray, b: np.ndarray, sqrt_w: np.ndarray, target: np.ndarray):
+    """The colours minimising Eq. 4 for every roughness row of ``b`` and every channel: (coef [R, 2, C], cost [R]).
+
+    The lobe of colours (x0, x1) predicts cos_i f = a x0 + b x1 (a = cos_i / pi, b = cos_i times the
+    specular column, [R, P]); each (roughness, channel) is a 2-unknown bounded least-squares problem
+    (x0 in [0, 1], x1 >= 0) on the log-compressed residuals sqrt_w (log1p(a x0 + b x1) - target), solved
+    by a projected Levenberg-Marquardt iteration over all R x C problems at once, each dropping out when
+    done (analytic Jacobian; an unknown on its bound whose gradient points outwards stays there).
+    """
+    rows, channels = b.shape[0], target.shape[1]
+    b = np.repeat(b, channels, axis=0)  # problem k = (roughness k // C, channel k % C)
+    tgt = np.tile(target.T, (rows, 1))
+
+    def residuals(x, k):
+        pred = a * x[:, :1] + b[k] * x[:, 1:]
+        return pred, sqrt_w * (np.log1p(pred) - tgt[k])
+
+    x = _linear_start(a, b, sqrt_w, np.expm1(tgt))
+    everything = np.arange(len(b))
+    pred, res = residuals(x, everything)
+    cost = np.einsum("kp,kp->k", res, res)
+    lam = np.full(len(b), 1e-3)
+    k = everything
+    for _ in range(SOLVE_ITERATIONS):
+        bk = b[k]
+        q = sqrt_w / (1.0 + pred[k])
+        qr, q2 = q * res[k], q * q
+        q2b = q2 * bk
+        g0, g1 = qr @ a, np.einsum("kp,kp->k", qr, bk)
+        h00, h01, h11 = q2 @ (a * a), q2b @ a, np.einsum("kp,kp->k", q2b, bk)
+        free0 = ~(((x[k, 0] <= 0.0) & (g0 > 0)) | ((x[k, 0] >= 1.0) & (g0 < 0)))
+        free1 = ~((x[k, 1] <= 0.0) & (g1 > 0))
+        a00, a11 = h00 * (1.0 + lam[k]), h11 * (1.0 + lam[k])
+        det = a00 * a11 - h01 * h01
+        with np.errstate(divide="ignore", invalid="ignore"):
+            both = free0 & free1 & (det > 0)
+            d0 = np.where(both, (h01 * g1 - a11 * g0) / det, np.where(free0 & ~free1, -g0 / a00, 0.0))
+            d1 = np.where(both, (h01 * g0 - a00 * g1) / det, np.where(free1 & ~free0, -g1 / a11, 0.0))
+        trial = np.clip(x[k] + np.nan_to_num(np.stack([d0, d1], axis=-1)), 0.0, [1.0, np.inf])
+        moving = np.abs(trial - x[k]).max(axis=-1) > STEP_TOLERANCE * np.maximum(1.0, np.abs(x[k]).max(axis=-1))
+        k, trial = k[moving], trial[moving]
+        if not len(k):
+            break
+        trial_pred, trial_res = residuals(trial, k)
+        trial_cost = np.einsum("kp,kp->k", trial_res, trial_res)
+        better = trial_cost < cost[k]
+        gain = cost[k] - trial_cost
+        accepted = k[better]
+        x[accepted], pred[accepted], res[accepted] = trial[better], trial_pred[better], trial_res[better]
+        cost[accepted] = trial_cost[better]
+        lam[k] = np.where(better, lam[k] / 3.0, lam[k] * 4.0)
+        k = k[~better | (gain > 1e-15 * cost[k])]
+    return x.reshape(rows, channels, 2).swapaxes(1, 2), cost.reshape(rows, channels).sum(axis=1)
 
 
 def fit_lobe_shape(params: ABCParameters) -> LobeFit:
@@ -311,17 +411,17 @@ def fit_lobe_shape(params: ABCParameters) -> LobeFit:
     cos_i = np.cos(np.radians(ti))
     sqrt_w, target = np.sqrt(eq4_weights(tr)), np.log1p(cos_i[:, None] * ref)
     eta = float(params.eta)
-    start = np.stack([np.clip(np.pi * params.kd, 0.0, 1.0), np.full(len(params.kd), 0.5)])
+    diffuse = cos_i * _basis(eta, 1.0, geo)[0]
 
-    def cost(r: float) -> float:
-        return _solve(eta, r, geo, cos_i, sqrt_w, target, start)[1]
+    def solve(roughness: np.ndarray):
+        return _solve(diffuse, np.stack([cos_i * _basis(eta, r, geo)[1] for r in roughness]), sqrt_w, target)
 
     grid = np.geomspace(0.01, 1.0, 21)
-    i = int(np.argmin([cost(r) for r in grid]))
-    res = minimize_scalar(cost, bounds=(grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]), method="bounded",
-                          options={"xatol": 1e-4})
+    i = int(np.argmin(solve(grid)[1]))
+    res = minimize_scalar(lambda r: float(solve([r])[1][0]), bounds=(grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]),
+                          method="bounded", options={"xatol": 1e-4})
     r = float(res.x)
-    coef, _ = _solve(eta, r, geo, cos_i, sqrt_w, target, start)
+    coef = solve([r])[0][0]
     fit = LobeFit("lobe", coef[0], coef[1], r, eta, 0.0, 0.0)
     pred = evaluate_preview(fit, l, v)
     glossy = glossy_rrmse_by_incidence(ti, tr, pred, ref)["overall"]
@@ -339,27 +439,53 @@ SPLIT_WEIGHT, MEAN_WEIGHT = 0.3, 4.0
 """Weights of the base/specular split and of the disk mean against the total albedo curve in the albedo cost."""
 
 
-def _albedo_cost(metal: np.ndarray, w: np.ndarray, kd: np.ndarray, lobe: np.ndarray, m: float, e_d: np.ndarray):
-    """(cost, C [3]): the best base colour per channel on :data:`COLOR_GRID` for metalness m and E_diel e_d [K].
+class _AlbedoCost:
+    """The albedo cost of a candidate (metalness m, E_diel(mu) e_d [K]) and its best base colour per channel on
+    :data:`COLOR_GRID`, relative to the ABC model's albedo (kd [C], lobe L(mu) [K, C], view weights w [K]).
 
-    ``metal`` is E_metal [K, G] on the colour grid. Per channel, relative to the ABC model's albedo: the
-    squared error of the total albedo curve plus :data:`SPLIT_WEIGHT` times those of its base and
-    specular parts (kd and L(mu)), disk-weighted over the view cosines, plus :data:`MEAN_WEIGHT` times
-    the squared error of the disk mean (what a sphere under uniform light shows).
+    Per channel, the squared error of the total albedo curve plus :data:`SPLIT_WEIGHT` times those of its
+    base and specular parts (kd and L(mu)), disk-weighted over the view cosines, plus :data:`MEAN_WEIGHT`
+    times the squared error of the disk mean (what a sphere under uniform light shows). With the base
+    part (1 - m) C (1 - e_d) and the specular part m E_metal(C) + (1 - m) e_d, every term is a weighted
+    sum over the views of products of E_metal [K, G] (``metal``, on the colour grid), e_d, L and 1, so
+    the sums over the views of the products that do not involve e_d are taken once here, and a
+    candidate costs a few operations per grid colour.
     """
-    base = (1.0 - m) * COLOR_GRID[None] * (1.0 - e_d)[:, None]  # [K, G]
-    spec = m * metal + (1.0 - m) * e_d[:, None]
-    total, colours = 0.0, np.zeros(len(kd))
-    for ch in range(len(kd)):
-        target = lobe[:, ch:ch + 1]
-        scale = max(float(w @ (kd[ch] + target[:, 0]) ** 2), 1e-12)
-        error = base + spec - kd[ch] - target
-        cost = (w @ (error ** 2 + SPLIT_WEIGHT * ((base - kd[ch]) ** 2 + (spec - target) ** 2))
-                + MEAN_WEIGHT * (w @ error) ** 2) / scale
-        j = int(np.argmin(cost))
-        total += float(cost[j])
-        colours[ch] = COLOR_GRID[j]
-    return total, colours
+
+    def __init__(self, metal: np.ndarray, w: np.ndarray, kd: np.ndarray, lobe: np.ndarray):
+        self.w, self.kd, self.lobe = w, kd, lobe
+        self.sum_w = float(w.sum())
+        self.metal = metal
+        self.sum_m, self.sum_mm = w @ metal, w @ (metal * metal)  # [G]
+        self.sum_mt = (w[:, None] * lobe).T @ metal  # [C, G]
+        self.sum_t, self.sum_tt = w @ lobe, w @ (lobe * lobe)  # [C]
+        self.scale = np.maximum(w @ (kd[None] + lobe) ** 2, 1e-12)
+
+    def __call__(self, m: np.ndarray | float, e_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(cost summed over the channels [M], base colour [M, C]) for metalnesses m [M] (or one) and E_diel e_d [K]."""
+        w, c = self.w, COLOR_GRID[None]
+        m = np.atleast_1d(np.asarray(m, dtype=np.float64))[:, None]
+        u = 1.0 - m
+        s_e, s_ee = float(w @ e_d), float(w @ (e_d * e_d))
+        s_b, s_bb, s_be = self.sum_w - s_e, self.sum_w - 2.0 * s_e + s_ee, s_e - s_ee  # b = 1 - e_d
+        s_me = (w * e_d) @ self.metal  # [G]
+        s_bm = self.sum_m - s_me
+        s_et = (w * e_d) @ self.lobe  # [C]
+        total, colours = np.zeros(len(m)), np.zeros((len(m), len(self.kd)))
+        for ch, kd in enumerate(self.kd):
+            s_t, s_tt, s_bt = self.sum_t[ch], self.sum_tt[ch], self.sum_t[ch] - s_et[ch]
+            # D1 = base - kd, D2 = spec - L: the two parts' errors; the total error is D1 + D2  [M, G]
+            d1 = u * c * s_b - kd * self.sum_w
+            d1d1 = (u * c) ** 2 * s_bb - 2.0 * u * c * kd * s_b + kd * kd * self.sum_w
+            d2 = m * self.sum_m + u * s_e - s_t
+            d2d2 = (m * m * self.sum_mm + u * u * s_ee + s_tt + 2.0 * m * u * s_me - 2.0 * m * self.sum_mt[ch]
+                    - 2.0 * u * s_et[ch])
+            d1d2 = u * c * (m * s_bm + u * s_be - s_bt) - kd * d2
+            cost = ((1.0 + SPLIT_WEIGHT) * (d1d1 + d2d2) + 2.0 * d1d2 + MEAN_WEIGHT * (d1 + d2) ** 2) / self.scale[ch]
+            j = np.argmin(cost, axis=1)
+            total += cost[np.arange(len(m)), j]
+            colours[:, ch] = COLOR_GRID[j]
+        return total, colours
 
 
 def fit_surface(params: ABCParameters) -> SurfaceFit:
@@ -370,19 +496,20 @@ def fit_surface(params: ABCParameters) -> SurfaceFit:
     r = shape.roughness
     mu, w = view_cosines()
     kd, lobe = abc_albedo(params, mu)
-    ggx = _GGXAlbedo.of(r, mu)
-    metal = ggx.metal(COLOR_GRID)
-    e_diel = {n: ggx.dielectric(n) for n in IOR_GRID}
-    best = min(((_albedo_cost(metal, w, kd, lobe, m, e_diel[n])[0], m, n) for m in METALLIC_GRID for n in IOR_GRID))
+    ggx = _ggx_albedo(r, mu)
+    albedo_cost = _AlbedoCost(ggx.metal(COLOR_GRID), w, kd, lobe)
+    grid = np.stack([albedo_cost(METALLIC_GRID, ggx.dielectric(n))[0] for n in IOR_GRID], axis=1)  # [m, n]
+    i, j = np.unravel_index(np.argmin(grid), grid.shape)
+    best = (float(grid[i, j]), float(METALLIC_GRID[i]), float(IOR_GRID[j]))
 
     def cost(x):
         m, n = float(np.clip(x[0], 0.0, 1.0)), float(np.clip(x[1], IOR_MIN, IOR_MAX))
-        return _albedo_cost(metal, w, kd, lobe, m, ggx.dielectric(n))[0]
+        return float(albedo_cost(m, ggx.dielectric(n))[0][0])
 
     res = minimize(cost, [best[1], best[2]], method="Nelder-Mead", bounds=[(0.0, 1.0), (IOR_MIN, IOR_MAX)],
                    options={"xatol": 1e-4, "fatol": 1e-9})
     m, n = (best[1], best[2]) if res.fun > best[0] else (float(res.x[0]), float(res.x[1]))
-    _, colours = _albedo_cost(metal, w, kd, lobe, m, ggx.dielectric(n))
+    colours = albedo_cost(m, ggx.dielectric(n))[1][0]
     fit = SurfaceFit(colours, m, r, n, kd + lobe.T @ w, np.zeros(3), 0.0, 0.0)
     albedo_fit = surface_albedo(fit, mu).T @ w
     ti, tr = _fit_grid()
@@ -398,7 +525,7 @@ def evaluate_surface(fit: SurfaceFit, l: np.ndarray, v: np.ndarray) -> np.ndarra
     m = preview_specular(fit.roughness, g)[:, None]
     schlick = fit.base_color + (1.0 - fit.base_color) * ((1.0 - np.clip(g.vh, 0.0, 1.0)) ** 5)[:, None]
     mu, _ = view_cosines()
-    e_d = np.interp(np.clip(g.nv, 0.0, 1.0), mu, _GGXAlbedo.of(fit.roughness, mu).dielectric(fit.ior))[:, None]
+    e_d = np.interp(np.clip(g.nv, 0.0, 1.0), mu, _ggx_albedo(fit.roughness, mu).dielectric(fit.ior))[:, None]
     dielectric = m * fresnel(g.vh, fit.ior)[:, None] + np.where(g.above, 1.0 / np.pi, 0.0)[:, None] * (
         1.0 - e_d) * fit.base_color
     return fit.metallic * m * schlick + (1.0 - fit.metallic) * dielectric
