@@ -7,7 +7,9 @@ resolved from the installed files and never fetched.
 
 from __future__ import annotations
 
+import hashlib
 import json
+from collections import OrderedDict
 from functools import lru_cache
 from importlib import resources
 
@@ -44,9 +46,31 @@ def validator(name: str):
     return Draft202012Validator(schema, registry=_registry())
 
 
+_PASSED: OrderedDict[tuple[str, str], None] = OrderedDict()
+"""(schema, SHA-256 of the canonical JSON) of the last documents that validated: writing an artifact,
+loading it back and exporting it check one document three times, and a check costs ~10 ms."""
+PASSED_KEPT = 256
+
+
+def _canonical_digest(doc: object) -> str | None:
+    try:
+        text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
+    except (TypeError, ValueError):  # not plain JSON data: validated every time
+        return None
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
 def schema_errors(doc: object, name: str) -> list[str]:
     """Every validation error of ``doc`` against schema ``name``, as 'path: message' lines."""
+    key = (name, _canonical_digest(doc))
+    if key in _PASSED:
+        _PASSED.move_to_end(key)
+        return []
     errors = sorted(validator(name).iter_errors(doc), key=lambda e: list(e.absolute_path))
+    if not errors and key[1] is not None:
+        _PASSED[key] = None
+        while len(_PASSED) > PASSED_KEPT:
+            _PASSED.popitem(last=False)
     return [f"{'/'.join(str(p) for p in e.absolute_path) or '(document)'}: {e.message[:200]}" for e in errors]
 
 

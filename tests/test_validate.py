@@ -68,6 +68,20 @@ def test_schema_examples(path):
     assert (not errors) == (path.parent.name == "valid"), errors
 
 
+def test_a_document_that_passed_is_not_validated_again_and_a_changed_one_is(monkeypatch):
+    path = next(p for p in EXAMPLES if p.parent.parent.name == "abc-artifact" and p.parent.name == "valid")
+    doc = parse_object(path.read_text(), str(path))
+    real = schemas_registry.validator
+    calls = []
+    monkeypatch.setattr(schemas_registry, "validator", lambda name: calls.append(name) or real(name))
+    monkeypatch.setattr(schemas_registry, "_PASSED", type(schemas_registry._PASSED)())
+    assert schemas_registry.schema_errors(doc, "abc-artifact") == [] and len(calls) == 1
+    assert schemas_registry.schema_errors(copy.deepcopy(doc), "abc-artifact") == [] and len(calls) == 1
+    doc["kind"] = "mlp"  # the same document, changed after it passed
+    assert schemas_registry.schema_errors(doc, "abc-artifact") and len(calls) == 2
+    assert schemas_registry.schema_errors(doc, "abc-artifact") and len(calls) == 3  # failures are not kept
+
+
 def bundled(name: str) -> dict:
     """Schema ``name`` with every other brdfx schema embedded under $defs (2020-12 bundling, no network)."""
     schemas = {p.name[: -len(".schema.json")]: json.loads(p.read_text()) for p in SCHEMAS.glob("*.schema.json")}
