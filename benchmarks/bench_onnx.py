@@ -211,7 +211,7 @@ def main() -> None:
     rng = np.random.default_rng(0)
     previous = previous_runtime(2)
     options = ort.SessionOptions()
-    options.intra_op_num_threads = 2
+    options.intra_op_num_threads = 1  # a spinning thread pool of its own would slow whichever variant runs next
     naive = ort.InferenceSession(naive_graph(params).SerializeToString(), options, providers=["CPUExecutionProvider"])
     with tempfile.TemporaryDirectory() as tmp:
         fused = fused_loop(params, Path(tmp))

@@ -171,7 +171,8 @@ class Model:
         else:
             n = self._rows(wi=wi, wo=wo)
         if wi.ndim == 2 and wo.ndim == 2 and wi.shape[1:] == wo.shape[1:]:
-            wi, wo = (np.ascontiguousarray(np.broadcast_to(a, (n, *a.shape[1:]))) for a in (wi, wo))
+            wi, wo = (np.ascontiguousarray(a if len(a) == n else np.broadcast_to(a, (n, *a.shape[1:])))
+                      for a in (wi, wo))
         inputs = {"wi": wi, "wo": wo}
         if "wavelength_nm" in self.input_names:
             inputs["wavelength_nm"] = wl
