@@ -11,8 +11,9 @@ approach. Issue 3: >= 25 M evaluations/s at batch 1M and >= 10x the numpy model
 
 "Today" is the frozen artifact ``tests/fixtures/artifacts/v1.0.0/alum-bronze.brdfx`` (the previous
 builder's graph: two 8x3 selection Gemms; one Max fewer than its last version, which clamped v.H) run
-the way the previous :mod:`brdfx.artifact.runtime` did: one single-threaded ``session.run`` up to 65,536 rows,
-above that 64K-row chunks on 2 threads. ``naive_graph`` is a straightforward graph built the obvious
+the way the previous :mod:`brdfx.artifact.runtime` did: a session with every onnxruntime graph rewrite
+and no memory pattern, one single-threaded ``session.run`` up to 65,536 rows, above that 64K-row chunks
+on 2 threads. ``naive_graph`` is a straightforward graph built the obvious
 way with ``onnx.helper`` ([N, 1] columns, 1 - n.h formed as 1 - Hz/|H|, Pow, textbook Fresnel), which
 the precision test of ``tests/test_onnx_abc.py`` also uses to prove it can fail. Times are the best of
 ``--repeats`` runs; the machine may be shared, so figures vary between runs, ratios less.
@@ -160,9 +161,17 @@ def previous_runtime(threads: int = 2):
     """The previous graph evaluated the way the previous ``brdfx.load(...).evaluate`` did."""
     from concurrent.futures import ThreadPoolExecutor
 
+    import onnxruntime as ort
+
     from brdfx.artifact.document import _session
 
-    session = _session(PREVIOUS_GRAPH.read_bytes(), 1)
+    _session(PREVIOUS_GRAPH.read_bytes(), 1)  # registers the process-wide capped arena, as before
+    options = ort.SessionOptions()  # the previous session options: every graph rewrite, no memory pattern
+    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    options.enable_mem_pattern = False
+    options.add_session_config_entry("session.use_env_allocators", "1")
+    options.intra_op_num_threads = 1
+    session = ort.InferenceSession(PREVIOUS_GRAPH.read_bytes(), options, providers=["CPUExecutionProvider"])
     pool = ThreadPoolExecutor(threads)
 
     def run(wi, wo):
@@ -181,13 +190,16 @@ def previous_runtime(threads: int = 2):
 
 
 def race(variants: dict, repeats: int) -> dict[str, float]:
-    """Best time of each variant over ``repeats`` rounds that run every variant in turn (so a busy spell of
-    the shared machine slows all of them, not one)."""
+    """Best time of each variant over ``repeats`` rounds that run every variant in turn, in a new random
+    order each round (so a busy spell of the shared machine, or what one variant leaves in the caches,
+    slows all of them, not one)."""
     best = {k: float("inf") for k in variants}
     for fn in variants.values():
         fn()
+    order = np.random.default_rng(1)
     for _ in range(repeats):
-        for k, fn in variants.items():
+        for k in order.permutation(list(variants)):
+            fn = variants[k]
             start = time.perf_counter()
             fn()
             best[k] = min(best[k], time.perf_counter() - start)

@@ -90,8 +90,10 @@ def test_runtime_evaluates_like_the_float64_model(abc_dir):
 def test_batches_run_in_chunks_on_every_thread(abc_dir, threads, n, monkeypatch):
     model = brdfx.load(abc_dir, threads=threads)
     chunks = []
-    run = model._run
+    run, run_into = model._run, model._run_into
     monkeypatch.setattr(model, "_run", lambda feed, rows: chunks.append(rows) or run(feed, rows))
+    monkeypatch.setattr(model, "_run_into", lambda binding, chunk, part: chunks.append(len(part)) or
+                        run_into(binding, chunk, part))
     rng = np.random.default_rng(5)
     wi, wo = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
     wi /= np.linalg.norm(wi, axis=1, keepdims=True)
@@ -100,9 +102,21 @@ def test_batches_run_in_chunks_on_every_thread(abc_dir, threads, n, monkeypatch)
     assert f.shape == (n, 3) and f.dtype == np.float32
     whole = artifact.run_session(model.session, {"wi": wi, "wo": wo})  # one session.run over the batch
     np.testing.assert_allclose(f, whole, rtol=1e-6)  # a chunk's SIMD tail may round its last rows differently
-    # at least one chunk per thread from SPLIT_ROWS rows up, none larger than CHUNK_ROWS
+    # as many chunks per thread from SPLIT_ROWS rows up, none larger than CHUNK_ROWS
     assert sum(chunks) == n and max(chunks) <= runtime.CHUNK_ROWS
-    assert len(chunks) == (1 if n < runtime.SPLIT_ROWS else max(threads, -(-n // runtime.CHUNK_ROWS)))
+    parts = 1 if n < runtime.SPLIT_ROWS else threads
+    assert len(chunks) == parts * -(-n // (parts * runtime.CHUNK_ROWS))
+
+
+@pytest.mark.parametrize("n", [100, 3 * runtime.CHUNK_ROWS + 7])
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_float32_batches_with_a_non_finite_value_are_refused_in_one_piece_or_in_chunks(abc_dir, n, bad):
+    model = brdfx.load(abc_dir, threads=2)
+    wi = np.tile(np.float32([0.0, 0.0, 1.0]), (n, 1))
+    wo = wi.copy()
+    wo[n - 2, 1] = bad  # in the last chunk of the second thread's part
+    with pytest.raises(BrdfxError, match=f"input wo holds {bad:g} \\(finite float32 numbers needed\\)"):
+        model.evaluate_directions(wi, wo)
 
 
 def test_spectral_artifact_refuses_wavelengths_outside_its_table(tmp_path):

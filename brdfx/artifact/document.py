@@ -440,10 +440,13 @@ _capped_arena = False
 def _session(onnx_bytes: bytes, threads: int | None = None):
     """An onnxruntime CPU session over in-memory bytes (never a path, so nothing beside it is read).
 
-    No memory pattern (nothing is preallocated from inferred shapes) and the process-wide CPU arena
-    capped at :data:`SESSION_MEMORY_BYTES`: a graph that needs more fails in ``run`` with one line
-    instead of exhausting the machine. Callers check the graph policy first
-    (:func:`brdfx.artifact.graph_policy.check_graph_policy`).
+    The process-wide CPU arena is capped at :data:`SESSION_MEMORY_BYTES`: a graph that needs more fails
+    in ``run`` with one line instead of exhausting the machine. Callers check the graph policy first
+    (:func:`brdfx.artifact.graph_policy.check_graph_policy`). The graph runs as written (brdfx writes
+    its graphs already in the form onnxruntime runs fastest; its rewrites moved the ABC graph's rows
+    back to [N, 1] columns): measured on 2 cores, 5-8 % faster for the ABC graph and no slower for the
+    MLP. The memory pattern (one arena block per run, planned once per batch shape) lets two threads
+    run chunks without contending for the shared arena at every intermediate (``benchmarks/bench_onnx.py``).
     """
     import onnxruntime as ort
 
@@ -453,9 +456,9 @@ def _session(onnx_bytes: bytes, threads: int | None = None):
         ort.create_and_register_allocator(memory, ort.OrtArenaCfg(SESSION_MEMORY_BYTES, 1, -1, -1))
         _capped_arena = True
     options = ort.SessionOptions()
-    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
     options.log_severity_level = 4  # fatal only: failures reach the user once, as a one-line BrdfxError
-    options.enable_mem_pattern = False
+    options.enable_mem_pattern = True
     options.add_session_config_entry("session.use_env_allocators", "1")
     if threads:
         options.intra_op_num_threads = threads

@@ -8,14 +8,13 @@ clamp to the nearest tabulated wavelength).
 
 A batch runs in chunks spread over ``threads`` worker threads, each ``session.run`` single-threaded:
 at most :data:`CHUNK_ROWS` rows per chunk, so a chunk's intermediate tensors stay in the core's cache,
-and at least one chunk per thread from :data:`SPLIT_ROWS` rows up, so every thread joins at every batch
-size worth splitting (see ``benchmarks/bench_onnx.py``).
+and from :data:`SPLIT_ROWS` rows up the batch is split into one contiguous part per thread, every chunk
+written straight into the result (see ``benchmarks/bench_onnx.py``).
 """
 
 from __future__ import annotations
 
 import os
-import threading
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -71,17 +70,23 @@ class Model:
         if "wavelength_nm" in feed:
             self._check_wavelengths(feed["wavelength_nm"])
         rows = n.pop()
-        chunks = max(-(-rows // CHUNK_ROWS), self.threads if rows >= SPLIT_ROWS else 1)
+        parts = self.threads if rows >= SPLIT_ROWS else 1
+        chunks = parts * -(-rows // (parts * CHUNK_ROWS))  # as many per thread
         if chunks == 1:
+            for name, value in feed.items():
+                self._check_finite(name, value)
             return self._run(feed, rows)
-        return self._run_chunked(feed, rows, -(-rows // chunks))
+        return self._run_chunked(feed, rows, -(-rows // chunks), parts)
+
+    def _check_finite(self, name: str, value: np.ndarray) -> None:
+        if not np.isfinite(value).all():
+            raise InputError(f"{self.artifact.name}: input {name} holds {value[~np.isfinite(value)].flat[0]:g} "
+                             f"(finite float32 numbers needed)")
 
     def _float32(self, name: str, value) -> np.ndarray:
-        """``value`` as float32, refused (one line) unless every element is a finite float32 number."""
-        if isinstance(value, np.ndarray) and value.dtype == np.float32:  # the renderer's case: no copy
-            if not np.isfinite(value).all():
-                raise InputError(f"{self.artifact.name}: input {name} holds {value[~np.isfinite(value)].flat[0]:g} "
-                                 f"(finite float32 numbers needed)")
+        """``value`` as float32, refused (one line) unless every element is a float32 number; a float32 array
+        is taken as it is (the renderer's case: no copy) and checked finite chunk by chunk as it runs."""
+        if isinstance(value, np.ndarray) and value.dtype == np.float32:
             return value
         try:
             wide = np.asarray(value, dtype=np.float64)
@@ -105,31 +110,40 @@ class Model:
                                 f"{rows} rows (the signature says [N, {self.channels}])")
         return f
 
-    def _run_chunked(self, feed: dict[str, np.ndarray], rows: int, size: int) -> np.ndarray:
-        """Chunks of ``size`` rows taken in turn by the calling thread and ``threads - 1`` pool threads."""
+    def _run_chunked(self, feed: dict[str, np.ndarray], rows: int, size: int, parts: int) -> np.ndarray:
+        """Chunks of ``size`` rows in ``parts`` contiguous runs of as many chunks (the calling thread takes the
+        first, pool threads the others), each chunk's output written in place (an IO binding)."""
         out = np.empty((rows, self.channels), dtype=np.float32)
-        starts = iter(range(0, rows, size))
-        lock = threading.Lock()
+        per_part = -(-rows // size) // parts
+        edges = [min(rows, k * per_part * size) for k in range(parts)] + [rows]
 
-        def work() -> None:
-            while True:
-                with lock:
-                    start = next(starts, None)
-                if start is None:
-                    return
-                stop = min(start + size, rows)
-                out[start:stop] = self._run({k: v[start:stop] for k, v in feed.items()}, stop - start)
+        def work(lo: int, hi: int) -> None:
+            binding = self.session.io_binding()
+            for start in range(lo, hi, size):
+                stop = min(start + size, hi)
+                self._run_into(binding, {k: v[start:stop] for k, v in feed.items()}, out[start:stop])
 
-        helpers = min(self.threads, -(-rows // size)) - 1
-        if helpers and self._pool is None:
+        if parts > 1 and self._pool is None:
             self._pool = ThreadPoolExecutor(self.threads - 1, thread_name_prefix="brdfx-eval")
-        running = [self._pool.submit(work) for _ in range(helpers)]
+        running = [self._pool.submit(work, edges[k], edges[k + 1]) for k in range(1, parts)]
         try:
-            work()
+            work(edges[0], edges[1])
         finally:
             for future in running:
                 future.result()
         return out
+
+    def _run_into(self, binding, chunk: dict[str, np.ndarray], part: np.ndarray) -> None:
+        """One chunk through an IO binding, its output ``f`` written into ``part`` (rows of the result)."""
+        for name, value in chunk.items():
+            self._check_finite(name, value)  # (which also brings the chunk into the cache)
+            binding.bind_cpu_input(name, value)
+        binding.bind_output("f", "cpu", 0, np.float32, list(part.shape), part.ctypes.data)
+        try:
+            self.session.run_with_iobinding(binding)
+        except Exception as exc:  # onnxruntime's Fail / RuntimeException / InvalidArgument
+            raise GraphRunError(f"{self.artifact.path}: onnxruntime cannot evaluate the graph: "
+                                f"{' '.join(str(exc).split())[:300]}") from None
 
     def _check_wavelengths(self, wavelength_nm: np.ndarray) -> None:
         span = self.artifact.wavelength_range_nm
