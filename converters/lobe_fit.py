@@ -321,11 +321,6 @@ def _fit_grid() -> tuple[np.ndarray, np.ndarray]:
     return ti, tr
 
 
-SOLVE_ITERATIONS, STEP_TOLERANCE = 100, 1e-10
-"""Most Levenberg-Marquardt steps of :func:`_solve`; a problem is done once its step is below STEP_TOLERANCE
-(relative) or no longer lowers its cost by more than 1e-15 (relative)."""
-
-
 def _linear_start(a: np.ndarray, b: np.ndarray, sqrt_w: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Start colours [K, 2] for :func:`_solve`: the least-squares fit of a x0 + b x1 to y = expm1(target),
     weighted by the derivative of log1p there (the problem linearised at the data), moved onto the
@@ -340,12 +335,14 @@ def _linear_start(a: np.ndarray, b: np.ndarray, sqrt_w: np.ndarray, y: np.ndarra
     return np.stack([x0, x1], axis=-1)
 
 
-SOLVE_ITERATIONS, STEP_TOLERANCE = 100, 1e-10
-"""Most Levenberg-Marquardt steps of :func:`_solve`; a problem is done once its step is below STEP_TOLERANCE
-(relative) or no longer lowers its cost by more than 1e-15 (relative)."""
+SOLVE_ITERATIONS, STEP_TOLERANCE, GRID_STEP_TOLERANCE = 100, 1e-10, 1e-6
+"""Most Levenberg-Marquardt steps of :func:`_solve`; a problem is done once its step is below the tolerance
+(relative; STEP_TOLERANCE, or GRID_STEP_TOLERANCE where only the cost is needed to pick the roughness
+bracket) or no longer lowers its cost by more than 1e-15 (relative)."""
 
 
-def _solve(a: np.ndarray, b: np.ndarray, sqrt_w: np.ndarray, target: np.ndarray):
+def _solve(a: np.ndarray, b: np.ndarray, sqrt_w: np.ndarray, target: np.ndarray,
+           tolerance: float = STEP_TOLERANCE):
     """The colours minimising Eq. 4 for every roughness row of ``b`` and every channel: (coef [R, 2, C], cost [R]).
 
     The lobe of colours (x0, x1) predicts cos_i f = a x0 + b x1 (a = cos_i / pi, b = cos_i times the
@@ -384,7 +381,7 @@ def _solve(a: np.ndarray, b: np.ndarray, sqrt_w: np.ndarray, target: np.ndarray)
             d0 = np.where(both, (h01 * g1 - a11 * g0) / det, np.where(free0 & ~free1, -g0 / a00, 0.0))
             d1 = np.where(both, (h01 * g0 - a00 * g1) / det, np.where(free1 & ~free0, -g1 / a11, 0.0))
         trial = np.clip(x[k] + np.nan_to_num(np.stack([d0, d1], axis=-1)), 0.0, [1.0, np.inf])
-        moving = np.abs(trial - x[k]).max(axis=-1) > STEP_TOLERANCE * np.maximum(1.0, np.abs(x[k]).max(axis=-1))
+        moving = np.abs(trial - x[k]).max(axis=-1) > tolerance * np.maximum(1.0, np.abs(x[k]).max(axis=-1))
         k, trial = k[moving], trial[moving]
         if not len(k):
             break
@@ -413,11 +410,12 @@ def fit_lobe_shape(params: ABCParameters) -> LobeFit:
     eta = float(params.eta)
     diffuse = cos_i * _basis(eta, 1.0, geo)[0]
 
-    def solve(roughness: np.ndarray):
-        return _solve(diffuse, np.stack([cos_i * _basis(eta, r, geo)[1] for r in roughness]), sqrt_w, target)
+    def solve(roughness: np.ndarray, tolerance: float = STEP_TOLERANCE):
+        return _solve(diffuse, np.stack([cos_i * _basis(eta, r, geo)[1] for r in roughness]), sqrt_w, target,
+                      tolerance)
 
     grid = np.geomspace(0.01, 1.0, 21)
-    i = int(np.argmin(solve(grid)[1]))
+    i = int(np.argmin(solve(grid, GRID_STEP_TOLERANCE)[1]))
     res = minimize_scalar(lambda r: float(solve([r])[1][0]), bounds=(grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]),
                           method="bounded", options={"xatol": 1e-4})
     r = float(res.x)
@@ -463,29 +461,25 @@ class _AlbedoCost:
 
     def __call__(self, m: np.ndarray | float, e_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(cost summed over the channels [M], base colour [M, C]) for metalnesses m [M] (or one) and E_diel e_d [K]."""
-        w, c = self.w, COLOR_GRID[None]
-        m = np.atleast_1d(np.asarray(m, dtype=np.float64))[:, None]
+        w, c = self.w, COLOR_GRID[None, None]  # [1, 1, G]
+        m = np.atleast_1d(np.asarray(m, dtype=np.float64))[:, None, None]  # [M, 1, 1]
         u = 1.0 - m
+        kd, s_t, s_tt = self.kd[:, None], self.sum_t[:, None], self.sum_tt[:, None]  # [C, 1]
         s_e, s_ee = float(w @ e_d), float(w @ (e_d * e_d))
         s_b, s_bb, s_be = self.sum_w - s_e, self.sum_w - 2.0 * s_e + s_ee, s_e - s_ee  # b = 1 - e_d
         s_me = (w * e_d) @ self.metal  # [G]
         s_bm = self.sum_m - s_me
-        s_et = (w * e_d) @ self.lobe  # [C]
-        total, colours = np.zeros(len(m)), np.zeros((len(m), len(self.kd)))
-        for ch, kd in enumerate(self.kd):
-            s_t, s_tt, s_bt = self.sum_t[ch], self.sum_tt[ch], self.sum_t[ch] - s_et[ch]
-            # D1 = base - kd, D2 = spec - L: the two parts' errors; the total error is D1 + D2  [M, G]
-            d1 = u * c * s_b - kd * self.sum_w
-            d1d1 = (u * c) ** 2 * s_bb - 2.0 * u * c * kd * s_b + kd * kd * self.sum_w
-            d2 = m * self.sum_m + u * s_e - s_t
-            d2d2 = (m * m * self.sum_mm + u * u * s_ee + s_tt + 2.0 * m * u * s_me - 2.0 * m * self.sum_mt[ch]
-                    - 2.0 * u * s_et[ch])
-            d1d2 = u * c * (m * s_bm + u * s_be - s_bt) - kd * d2
-            cost = ((1.0 + SPLIT_WEIGHT) * (d1d1 + d2d2) + 2.0 * d1d2 + MEAN_WEIGHT * (d1 + d2) ** 2) / self.scale[ch]
-            j = np.argmin(cost, axis=1)
-            total += cost[np.arange(len(m)), j]
-            colours[:, ch] = COLOR_GRID[j]
-        return total, colours
+        s_et = ((w * e_d) @ self.lobe)[:, None]  # [C, 1]
+        s_bt = s_t - s_et
+        # D1 = base - kd, D2 = spec - L: the two parts' errors; the total error is D1 + D2  [M, C, G]
+        d1 = u * c * s_b - kd * self.sum_w
+        d1d1 = (u * c) ** 2 * s_bb - 2.0 * u * c * kd * s_b + kd * kd * self.sum_w
+        d2 = m * self.sum_m + u * s_e - s_t
+        d2d2 = m * m * self.sum_mm + u * u * s_ee + s_tt + 2.0 * m * u * s_me - 2.0 * m * self.sum_mt - 2.0 * u * s_et
+        d1d2 = u * c * (m * s_bm + u * s_be - s_bt) - kd * d2
+        cost = ((1.0 + SPLIT_WEIGHT) * (d1d1 + d2d2) + 2.0 * d1d2 + MEAN_WEIGHT * (d1 + d2) ** 2) / self.scale[:, None]
+        j = np.argmin(cost, axis=2)  # [M, C]
+        return np.take_along_axis(cost, j[..., None], axis=2)[..., 0].sum(axis=1), COLOR_GRID[j]
 
 
 def fit_surface(params: ABCParameters) -> SurfaceFit:

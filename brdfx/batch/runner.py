@@ -53,11 +53,19 @@ def _folder_name(out: Path, material: Material, digest: str) -> str:
 
 def local_cluster(n_workers: int | None = None, **kwargs):
     """The embedded default: ``LocalCluster`` with one single-threaded worker process per core (its HTTP
-    server, which shows the dashboard when bokeh is installed, on a free port)."""
+    server, which shows the dashboard when bokeh is installed, on a free port).
+
+    Its nannies do not set Dask's default ``MALLOC_TRIM_THRESHOLD_=65536`` (hand freed memory back to the
+    OS at once): that also pins glibc's mmap threshold at 128 KiB, so every numpy temporary of a fit or a
+    surface fit (0.2-2 MB) became an mmap, page faults and an munmap; measured, a worker's
+    ``export --format all`` of a MERL material took 0.45 s instead of 0.30 s, a third of it system time.
+    """
+    import dask
     from distributed import LocalCluster
 
-    return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                        dashboard_address=":0", **kwargs)
+    with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}):
+        return LocalCluster(n_workers=n_workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                            dashboard_address=":0", **kwargs)
 
 
 def _client(scheduler: str | None, n_workers: int | None):
