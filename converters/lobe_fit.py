@@ -492,18 +492,19 @@ def fit_surface(params: ABCParameters) -> SurfaceFit:
     kd, lobe = abc_albedo(params, mu)
     ggx = _ggx_albedo(r, mu)
     albedo_cost = _AlbedoCost(ggx.metal(COLOR_GRID), w, kd, lobe)
-    grid = np.stack([albedo_cost(METALLIC_GRID, ggx.dielectric(n))[0] for n in IOR_GRID], axis=1)  # [m, n]
+    dielectric = lru_cache(maxsize=None)(ggx.dielectric)  # the search often returns to the bound IOR_MIN
+    grid = np.stack([albedo_cost(METALLIC_GRID, dielectric(float(n)))[0] for n in IOR_GRID], axis=1)  # [m, n]
     i, j = np.unravel_index(np.argmin(grid), grid.shape)
     best = (float(grid[i, j]), float(METALLIC_GRID[i]), float(IOR_GRID[j]))
 
     def cost(x):
         m, n = float(np.clip(x[0], 0.0, 1.0)), float(np.clip(x[1], IOR_MIN, IOR_MAX))
-        return float(albedo_cost(m, ggx.dielectric(n))[0][0])
+        return float(albedo_cost(m, dielectric(n))[0][0])
 
     res = minimize(cost, [best[1], best[2]], method="Nelder-Mead", bounds=[(0.0, 1.0), (IOR_MIN, IOR_MAX)],
                    options={"xatol": 1e-4, "fatol": 1e-9})
     m, n = (best[1], best[2]) if res.fun > best[0] else (float(res.x[0]), float(res.x[1]))
-    colours = albedo_cost(m, ggx.dielectric(n))[1][0]
+    colours = albedo_cost(m, dielectric(n))[1][0]
     fit = SurfaceFit(colours, m, r, n, kd + lobe.T @ w, np.zeros(3), 0.0, 0.0)
     albedo_fit = surface_albedo(fit, mu).T @ w
     ti, tr = _fit_grid()
