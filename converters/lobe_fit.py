@@ -21,8 +21,9 @@ directional albedo, under other light its lobe shape):
 1. *Lobe shape* -> roughness: GGX (D G1 G1 with the ABC model's own Fresnel, so that only the lobe
    shapes are compared) + Lambert fitted to the ABC model in-plane by the paper's Eq. 4 (log-compressed,
    cosine- and |sin theta_r|-weighted, theta_i, theta_r in -60..60 deg at 2 deg), as Objective A fits
-   the ABC model itself; the colours are solved per roughness (bounded least squares, analytic
-   Jacobian), the roughness by a log-grid search refined by a bounded 1-D minimisation.
+   the ABC model itself; the colours are solved per roughness (bounded least squares by a projected
+   Levenberg-Marquardt iteration with the analytic Jacobian, all roughness values of the grid and all
+   channels at once), the roughness by a log-grid search refined by a bounded 1-D minimisation.
 2. *Albedo* -> m, n, C: the ABC model's diffuse albedo kd and lobe albedo L(mu) (Eq. 3 integrated over
    the hemisphere by a deterministic quadrature in half-vector space, see :func:`abc_albedo`) against
    the candidate's base part (1 - m) C (1 - E_diel) and specular part m E_metal + (1 - m) E_diel, at 24
