@@ -137,6 +137,9 @@ def test_cli_on_a_scheduler_address(client, mixed, tmp_path, capsys, monkeypatch
     out, err = capsys.readouterr()
     assert code == 1  # one material failed
     assert "5 materials: 3 done, 1 duplicate, 1 failed" in out and f"workers at {address}" in err
+    # stderr is not a terminal here: no bar (no carriage returns), the failure still has its line
+    failed = [line for line in err.splitlines() if line.startswith("failed  ")]
+    assert "\r" not in err and len(failed) == 1 and "broken.csv" in failed[0]
     assert "broken.csv" in out.split("worst first")[1].splitlines()[1]
     monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", address)  # the same cluster, named by the environment
     assert main(["batch", "fit", str(mixed / "bronze.meas"), "-o", str(tmp_path / "env"), "--no-thumbnails"]) == 0
@@ -146,3 +149,17 @@ def test_cli_on_a_scheduler_address(client, mixed, tmp_path, capsys, monkeypatch
     assert err.count("\n") == 1 and "matches no file and no built-in material" in err
     assert main(["batch", "validate", str(mixed), "--epochs", "3", "-o", str(tmp_path)]) == 2
     assert "takes no --epochs" in capsys.readouterr().err
+
+
+def test_the_embedded_cluster_leaves_glibc_free_to_reuse_memory(monkeypatch):
+    """Dask's nannies set MALLOC_TRIM_THRESHOLD_=65536 by default, which fixes glibc's mmap threshold at
+    128 KiB (every numpy temporary of a fit an mmap + page faults): brdfx's embedded cluster does not."""
+    from brdfx.batch.runner import local_cluster
+
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    import dask
+
+    assert dask.config.get("distributed.nanny.pre-spawn-environ")["MALLOC_TRIM_THRESHOLD_"] == 65536
+    with local_cluster(1) as cluster, distributed.Client(cluster) as c:
+        seen = c.run(lambda: (os.environ.get("MALLOC_TRIM_THRESHOLD_"), os.environ.get("OMP_NUM_THREADS")))
+    assert list(seen.values()) == [(None, "1")]  # Dask's other worker settings kept

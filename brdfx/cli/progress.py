@@ -11,27 +11,43 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 
-@contextmanager
-def progress_bar(desc: str, unit: str) -> Iterator[Callable[[int, int], None]]:
-    """A ``callback(done, total, note=None)`` that moves a tqdm bar on stderr (``note`` beside it); the
-    bar is removed at the end."""
-    if not sys.stderr.isatty():
-        yield lambda done, total, note=None: None
-        return
-    from tqdm import tqdm
+class _Silent:
+    """The progress of a job whose stderr is a log: no bar; lines still go out."""
 
-    bar = tqdm(unit=unit, desc=desc, file=sys.stderr, dynamic_ncols=True, leave=False)
+    def __call__(self, done: int, total: int, note: str | None = None) -> None:
+        pass
 
-    def update(done: int, total: int, note: str | None = None) -> None:
-        bar.total = total
-        bar.n = done
+    def write(self, line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+
+
+class _Bar(_Silent):
+    def __init__(self, desc: str, unit: str):
+        from tqdm import tqdm
+
+        self.bar = tqdm(unit=unit, desc=desc, file=sys.stderr, dynamic_ncols=True, leave=False)
+
+    def __call__(self, done: int, total: int, note: str | None = None) -> None:
+        self.bar.total = total
+        self.bar.n = done
         if note is not None:
-            bar.set_postfix_str(note, refresh=False)
-        bar.refresh()
+            self.bar.set_postfix_str(note, refresh=False)
+        self.bar.refresh()
+
+    def write(self, line: str) -> None:
+        self.bar.write(line, file=sys.stderr)
+
+
+@contextmanager
+def progress_bar(desc: str, unit: str) -> Iterator[_Silent]:
+    """A ``callback(done, total, note=None)`` that moves a tqdm bar on stderr (``note`` beside it), with
+    ``callback.write(line)`` for a line above the bar; the bar is removed at the end."""
+    progress = _Bar(desc, unit) if sys.stderr.isatty() else _Silent()
     try:
-        yield update
+        yield progress
     finally:
-        bar.close()
+        if isinstance(progress, _Bar):
+            progress.bar.close()
 
 
 def progress_lines(prefix: str = "") -> Callable[[str], None]:

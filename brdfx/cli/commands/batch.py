@@ -63,22 +63,22 @@ def _options(args: argparse.Namespace) -> dict:
 
 def run(args: argparse.Namespace) -> int:
     import json
-
-    from tqdm import tqdm
+    from contextlib import ExitStack
 
     from brdfx.batch import run as run_batch
     from brdfx.cli.exit_codes import INVALID, OK
-
+    from brdfx.cli.progress import progress_bar
     from brdfx.errors import InputError
 
     for flag, value in (("--workers", args.workers), ("--group", args.group)):
         if value is not None and value < 1:
             raise InputError(f"{flag} {value}: need at least 1")
     options = _options(args)
-    bar = None
+    bars = ExitStack()
+    progress, counts = None, {"done": 0, "total": 0}
 
     def on_start(client, total: int, pending: int) -> None:
-        nonlocal bar
+        nonlocal progress
         import importlib.util
 
         info = client.scheduler_info()
@@ -89,22 +89,22 @@ def run(args: argparse.Namespace) -> int:
         workers = len(info.get("workers", {}))
         print(f"brdfx batch {args.task}: {total} distinct materials ({total - pending} already done) on {workers} Dask "
               f"workers at {client.scheduler.address}" + (f"; dashboard {link}" if link else ""), file=sys.stderr)
-        bar = tqdm(total=total, initial=total - pending, desc=f"batch {args.task}", unit="material", file=sys.stderr)
+        progress = bars.enter_context(progress_bar(f"batch {args.task}", "material"))
+        counts.update(done=total - pending, total=total)
+        progress(counts["done"], total)
 
     def on_row(row: dict) -> None:
-        if bar is not None and row["status"] != "skipped":
-            bar.update(1)
+        if progress is not None and row["status"] != "skipped":
+            counts["done"] += 1
+            progress(counts["done"], counts["total"])
             if row["status"] == "failed":
                 error = row["error"] if row["error"].startswith(row["material"]) else f"{row['material']}: {row['error']}"
-                bar.write(f"failed  {error}", file=sys.stderr)
+                progress.write(f"failed  {error}")
 
-    try:
+    with bars:
         rows = run_batch(args.sources, args.task, output=args.output, options=options, scheduler=args.scheduler,
                          n_workers=args.workers, group=args.group, thumbnails=not args.no_thumbnails,
                          on_start=on_start, on_row=on_row)
-    finally:
-        if bar is not None:
-            bar.close()
     if args.json:
         print(json.dumps(rows, indent=1))
     else:
