@@ -203,3 +203,25 @@ def test_acquisition_study_writes_curves_and_scores_on_the_dense_data(tmp_path, 
     methods = {(c["method"], c["readings"]) for c in doc["curves"]}
     assert {("adaptive", 6), ("adaptive", 12), ("static", 12), ("random", 12), ("DS2", 169)} <= methods
     assert doc["goals"]["median_12_vs_DS2"]["DS2"] == pytest.approx(row["errors"]["DS2"]["169"])
+
+
+def test_acquisition_study_on_a_dask_cluster_gives_the_rows_of_one_process(tmp_path, capsys):
+    """The study's materials as Dask tasks (brdfx study acquisition's default for several materials): the
+    same rows, in the same order, as the serial loop (each material's random plans seeded by its place)."""
+    distributed = pytest.importorskip("distributed")
+    from brdfx.studies.acquisition import acquisition_study
+
+    materials, budgets = ["merl/nylon", "gold"], (6, 8)
+    serial = acquisition_study(materials, budgets, random_plans=1)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        lines = []
+        parallel = acquisition_study(materials, budgets, random_plans=1, client=client, progress=lines.append)
+        assert main(["study", "acquisition", *materials, "--budgets", "6,8", "--random-plans", "1", "-o",
+                     str(tmp_path / "cli"), "--scheduler", client.scheduler.address]) == 0
+        err = capsys.readouterr().err
+        assert f"2 materials on 2 Dask workers at {client.scheduler.address}" in err
+        assert json.loads((tmp_path / "cli" / "study.json").read_text())["rows"] == json.loads(json.dumps(serial["rows"]))
+    assert [r["material"] for r in parallel["rows"]] == materials
+    assert json.dumps(parallel["rows"]) == json.dumps(serial["rows"]) and parallel["curves"] == serial["curves"]
+    assert sorted(line.split("]")[0] for line in lines) == ["[1/2", "[2/2"]

@@ -68,8 +68,9 @@ def local_cluster(n_workers: int | None = None, **kwargs):
                             dashboard_address=":0", **kwargs)
 
 
-def _client(scheduler: str | None, n_workers: int | None):
-    """(client, owned resources to close) for a scheduler address, Dask's configured one, or a LocalCluster."""
+def open_client(scheduler: str | None = None, n_workers: int | None = None):
+    """(client, owned resources to close) for a scheduler address, ``DASK_SCHEDULER_ADDRESS``, Dask's
+    configured one, or else :func:`local_cluster`."""
     import dask
     from distributed import Client
 
@@ -136,7 +137,7 @@ def run(sources: str | list[str], task: str, client=None, *, output: str | os.Pa
     try:
         if pending:
             if client is None:
-                client, owned = _client(scheduler, n_workers)
+                client, owned = open_client(scheduler, n_workers)
             if on_start is not None:
                 on_start(client, len(first), len(pending))
         for i in first.values():

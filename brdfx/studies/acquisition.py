@@ -83,47 +83,86 @@ def _adaptive(rule: AdaptiveRule, read, dense: Measurement, budgets: tuple[int, 
         pairs, values = np.vstack([pairs, p]), np.vstack([values, read(p)])
 
 
+_GREEDY: dict[tuple[str, int], np.ndarray] = {}
+"""Greedy designs by (prior name, readings), kept per process: the materials of a fold share one."""
+
+
+def _design(material: str, folds: int, readings: int) -> tuple[Prior, np.ndarray]:
+    """The prior of ``material`` (:func:`study_prior`) and its greedy design of ``readings``."""
+    prior = study_prior(material, folds)
+    key = (prior.name, readings)
+    if key not in _GREEDY:
+        _GREEDY[key] = greedy_design(prior, readings, candidates=candidate_pairs())
+    return prior, _GREEDY[key]
+
+
+def study_material(material: str, index: int, budgets: tuple[int, ...], random_plans: int = RANDOM_PLANS,
+                   folds: int = FOLDS, seed: int = 0, design: tuple[Prior, np.ndarray] | None = None) -> dict:
+    """One material's row of the study: every method's glossy Eq. 5 per budget (``index``, the material's
+    place in the study, seeds its random plans, so a row does not depend on where or when it runs);
+    ``design``: its (prior, greedy design) when already made (:func:`_design`)."""
+    prior, greedy = design or _design(material, folds, max(budgets))
+    dense = brdfx.materials.load(material).to_rgb()
+    read = _reader(material)
+    row = {"material": material, "prior": prior.name, "errors": {}}
+    for plan in BUILTIN_PLANS:
+        r = fit_abc(dense, plan)
+        row["errors"][plan] = {PLAN_READINGS[plan]: r.metrics.get("all_samples", r.metrics)["glossy_rrmse"]}
+    rule = AdaptiveRule(prior, max(budgets), seed=order_for_travel(greedy[:SEED_READINGS]))
+    row["errors"]["adaptive"] = _adaptive(rule, read, dense, budgets)
+    values = read(greedy)
+    row["errors"]["static"] = {n: _score(greedy[:n], values[:n], dense) for n in budgets}
+    rng = np.random.default_rng([seed, index])
+    candidates = candidate_pairs()
+    row["errors"]["random"] = {}
+    for n in budgets:
+        scores = []
+        for _ in range(random_plans):
+            pick = _distinct_random(candidates, n, rng)
+            scores.append(_score(pick, read(pick), dense))
+        row["errors"]["random"][n] = float(np.median(scores))
+    return row
+
+
 def acquisition_study(materials: list[str], budgets: tuple[int, ...] = BUDGETS, *, random_plans: int = RANDOM_PLANS,
-                      folds: int = FOLDS, seed: int = 0, progress: Callable[[str], None] | None = None) -> dict:
+                      folds: int = FOLDS, seed: int = 0, progress: Callable[[str], None] | None = None,
+                      client=None) -> dict:
     """Every method's glossy Eq. 5 per material and budget, the median/p80 curves and the goals;
-    ``progress(line)`` after each material."""
+    ``progress(line)`` after each material. With a ``dask.distributed.Client`` the materials run on its
+    workers (:func:`study_material` per material; the same rows as in one process, in the same order)."""
     budgets = tuple(sorted(set(int(b) for b in budgets)))
     if not materials or not budgets or budgets[0] < SEED_READINGS:
         raise InputError(f"study acquisition: name materials and budgets of at least {SEED_READINGS} readings "
                          f"(the adaptive rule's seed)")
     emit = progress or (lambda line: None)
-    designs: dict[str, tuple[Prior, np.ndarray]] = {}
-    candidates = candidate_pairs()
-    rows = []
+    rows: list[dict | None] = [None] * len(materials)
     t0 = time.perf_counter()
-    for k, material in enumerate(materials, start=1):
-        prior = study_prior(material, folds)
-        if prior.name not in designs:
-            designs[prior.name] = (prior, greedy_design(prior, max(budgets), candidates=candidates))
-        prior, greedy = designs[prior.name]
-        dense = brdfx.materials.load(material).to_rgb()
-        read = _reader(material)
-        row = {"material": material, "prior": prior.name, "errors": {}}
-        for plan in BUILTIN_PLANS:
-            r = fit_abc(dense, plan)
-            row["errors"][plan] = {PLAN_READINGS[plan]: r.metrics.get("all_samples", r.metrics)["glossy_rrmse"]}
-        rule = AdaptiveRule(prior, max(budgets), seed=order_for_travel(greedy[:SEED_READINGS]))
-        row["errors"]["adaptive"] = _adaptive(rule, read, dense, budgets)
-        values = read(greedy)
-        row["errors"]["static"] = {n: _score(greedy[:n], values[:n], dense) for n in budgets}
-        rng = np.random.default_rng([seed, k])
-        row["errors"]["random"] = {}
-        for n in budgets:
-            scores = []
-            for _ in range(random_plans):
-                pick = _distinct_random(candidates, n, rng)
-                scores.append(_score(pick, read(pick), dense))
-            row["errors"]["random"][n] = float(np.median(scores))
-        rows.append(row)
-        e = row["errors"]
-        emit(f"[{k}/{len(materials)}] {material}: adaptive@{budgets[-1]} {e['adaptive'].get(budgets[-1], np.nan):.4f} "
-             f"static {e['static'][budgets[-1]]:.4f} random {e['random'][budgets[-1]]:.4f} DS1 {e['DS1'][909]:.4f} "
-             f"({time.perf_counter() - t0:.0f} s)")
+
+    def done(k: int, row: dict) -> None:
+        rows[k] = row
+        e, n = row["errors"], budgets[-1]
+        emit(f"[{sum(r is not None for r in rows)}/{len(materials)}] {row['material']}: adaptive@{n} "
+             f"{e['adaptive'].get(n, np.nan):.4f} static {e['static'][n]:.4f} random {e['random'][n]:.4f} "
+             f"DS1 {e['DS1'][909]:.4f} ({time.perf_counter() - t0:.0f} s)")
+
+    if client is None:
+        for k, material in enumerate(materials):
+            done(k, study_material(material, k + 1, budgets, random_plans, folds, seed))
+    else:
+        from distributed import as_completed
+
+        # one greedy design per prior (~1.6 s each), made once on the cluster and handed to its materials
+        priors = [study_prior(m, folds).name for m in materials]
+        designs = {name: client.submit(_design, materials[priors.index(name)], folds, max(budgets), pure=False)
+                   for name in dict.fromkeys(priors)}
+        futures = [client.submit(study_material, m, k + 1, budgets, random_plans, folds, seed, designs[priors[k]],
+                                 pure=False) for k, m in enumerate(materials)]
+        order = {f.key: k for k, f in enumerate(futures)}
+        try:
+            for future in as_completed(futures):
+                done(order[future.key], future.result())
+        finally:  # released before the caller closes the cluster (else Dask warns of lost results)
+            client.cancel(futures + list(designs.values()))
     return summarise(rows, budgets)
 
 

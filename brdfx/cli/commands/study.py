@@ -5,7 +5,8 @@
 * ``brdfx study merl-vs-published [NAME...] [-o DIR]``: how many MERL materials a DS1 in-plane fit
   matches at least as well as the published full-data loew2012 fit (Eq. 5 glossy, and Eq. 4).
 * ``brdfx study acquisition [NAME...] [-o DIR]``: glossy Eq. 5 against the number of readings for the
-  adaptive rule, the static design, random plans and DS1-DS4 (default: the prints and all 100 MERL).
+  adaptive rule, the static design, random plans and DS1-DS4 (default: the prints and all 100 MERL), one
+  material per Dask task on the embedded local cluster (as ``brdfx batch``), or ``--scheduler``'s.
 """
 
 from __future__ import annotations
@@ -27,6 +28,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="acquisition: comma-separated numbers of readings (each >= 6)")
     parser.add_argument("--random-plans", type=int, default=3, metavar="N",
                         help="acquisition: random plans per material and budget (their median is scored)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="acquisition: run the materials on this Dask scheduler, e.g. tcp://host:8786 (default: "
+                             "DASK_SCHEDULER_ADDRESS, else a local cluster when there are several materials)")
+    parser.add_argument("--workers", type=int, metavar="N",
+                        help="acquisition: local cluster worker processes (default: one per core; 1 runs every "
+                             "material in this process)")
     parser.add_argument("--convention", default="chitnis2024", choices=["chitnis2024", "loew2012"],
                         help="ABC convention of the fits: chitnis2024 (the paper's Eq. 3, default) or loew2012 "
                              "(the published MERL fits' k = 1/pi)")
@@ -91,6 +98,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _acquisition(args: argparse.Namespace, out: str) -> int:
     import json
+    import os
+    import sys
+    from contextlib import ExitStack
 
     import brdfx.studies.acquisition as acquisition_study
     from brdfx.cli.progress import progress_lines
@@ -113,8 +123,23 @@ def _acquisition(args: argparse.Namespace, out: str) -> int:
 
     for m in materials:   # every name checked before the first fit
         open_sample(m)
-    summary = acquisition_study.acquisition_study(materials, budgets, random_plans=args.random_plans,
-                                                  progress=progress_lines())
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers {args.workers}: need at least 1")
+    remote = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
+    local = len(materials) > 1 and (args.workers or os.cpu_count() or 1) > 1
+    with ExitStack() as owned:
+        client = None
+        if remote or local:
+            from brdfx.batch.runner import open_client
+
+            client, resources = open_client(args.scheduler, args.workers)
+            for resource in resources:
+                owned.callback(resource.close)
+            print(f"brdfx study acquisition: {len(materials)} materials on "
+                  f"{len(client.scheduler_info().get('workers', {}))} Dask workers at {client.scheduler.address}",
+                  file=sys.stderr)
+        summary = acquisition_study.acquisition_study(materials, budgets, random_plans=args.random_plans,
+                                                      progress=progress_lines(), client=client)
     path = acquisition_study.write_acquisition_study(summary, out, force=args.force)
     if args.json:
         print(json.dumps({"curves": summary["curves"], "goals": summary["goals"]}, indent=1))
