@@ -97,3 +97,14 @@ def test_a_failed_folder_write_leaves_no_new_parent_folders(tmp_path):
     with pytest.raises(BrdfxError, match="build failed"):
         write_folder(tmp_path / "new" / "deeper" / "study", build, marker="study.json", what="a study folder")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_without_dask_batch_names_the_extra_and_the_study_runs_in_one_process(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if the batch extra were not installed
+    assert main(["batch", "fit", "gold", "-o", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "pip install 'brdfx[batch]'" in err
+    assert main(["study", "acquisition", "gold", "cn", "--budgets", "6", "--random-plans", "1", "-o",
+                 str(tmp_path / "s")]) == 0
+    err = capsys.readouterr().err
+    assert "Dask workers" not in err and "[2/2] cn" in err

@@ -68,9 +68,20 @@ def local_cluster(n_workers: int | None = None, **kwargs):
                             dashboard_address=":0", **kwargs)
 
 
+def dask_installed() -> bool:
+    """True when ``dask.distributed`` can be imported (the ``batch`` extra)."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
 def open_client(scheduler: str | None = None, n_workers: int | None = None):
     """(client, owned resources to close) for a scheduler address, ``DASK_SCHEDULER_ADDRESS``, Dask's
     configured one, or else :func:`local_cluster`."""
+    if not dask_installed():
+        raise InputError("this needs Dask, which is not installed: pip install 'brdfx[batch]'")
     import dask
     from distributed import Client
 

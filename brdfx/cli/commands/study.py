@@ -125,13 +125,13 @@ def _acquisition(args: argparse.Namespace, out: str) -> int:
         open_sample(m)
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers {args.workers}: need at least 1")
+    from brdfx.batch.runner import dask_installed, open_client
+
     remote = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
-    local = len(materials) > 1 and (args.workers or os.cpu_count() or 1) > 1
+    local = len(materials) > 1 and (args.workers or os.cpu_count() or 1) > 1 and dask_installed()
     with ExitStack() as owned:
         client = None
         if remote or local:
-            from brdfx.batch.runner import open_client
-
             client, resources = open_client(args.scheduler, args.workers)
             for resource in resources:
                 owned.callback(resource.close)
