@@ -128,23 +128,21 @@ class VirtualGoniospectrophotometer(VirtualDevice):
             travel = self.bench.move(ti, tr)
             self._ok(request, delay_s=travel / ARM_SPEED_DEG_S + SETTLE_S)
 
-    def _select_target(self, request: gsp.Frame) -> None:
+    def _set_byte(self, request: gsp.Frame, attribute: str, allowed: tuple[int, ...], delay_s: float) -> None:
+        """A one-byte setting: refused (OUT_OF_RANGE) unless in ``allowed``; the bench follows it."""
         if self._expect(request, 1):
-            if request.payload[0] not in (gsp.TARGET_SAMPLE, gsp.TARGET_WHITE):
+            if request.payload[0] not in allowed:
                 self._fail(request, gsp.OUT_OF_RANGE)
                 return
-            self.target = request.payload[0]
+            setattr(self, attribute, request.payload[0])
             self._update_bench()
-            self._ok(request, delay_s=TARGET_CHANGE_S)
+            self._ok(request, delay_s=delay_s)
+
+    def _select_target(self, request: gsp.Frame) -> None:
+        self._set_byte(request, "target", (gsp.TARGET_SAMPLE, gsp.TARGET_WHITE), TARGET_CHANGE_S)
 
     def _shutter(self, request: gsp.Frame) -> None:
-        if self._expect(request, 1):
-            if request.payload[0] not in (0, 1):
-                self._fail(request, gsp.OUT_OF_RANGE)
-                return
-            self.shutter_open = request.payload[0]
-            self._update_bench()
-            self._ok(request, delay_s=SHUTTER_S)
+        self._set_byte(request, "shutter_open", (0, 1), SHUTTER_S)
 
     def _read_spectrum(self, request: gsp.Frame) -> None:
         if self._expect(request, 0):
