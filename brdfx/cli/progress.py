@@ -20,6 +20,9 @@ class _Silent:
     def write(self, line: str) -> None:
         print(line, file=sys.stderr, flush=True)
 
+    def close(self) -> None:
+        pass
+
 
 class _Bar(_Silent):
     def __init__(self, desc: str, unit: str):
@@ -37,6 +40,9 @@ class _Bar(_Silent):
     def write(self, line: str) -> None:
         self.bar.write(line, file=sys.stderr)
 
+    def close(self) -> None:
+        self.bar.close()
+
 
 @contextmanager
 def progress_bar(desc: str, unit: str) -> Iterator[_Silent]:
@@ -46,8 +52,7 @@ def progress_bar(desc: str, unit: str) -> Iterator[_Silent]:
     try:
         yield progress
     finally:
-        if isinstance(progress, _Bar):
-            progress.bar.close()
+        progress.close()
 
 
 def progress_lines(prefix: str = "") -> Callable[[str], None]:
