@@ -187,21 +187,21 @@ def _ggx_kernel(alpha2: float, mu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return vh, np.where((nl > 0) & (vh > 0), g2 * vh / (mu[:, None] * cos_h[None]), 0.0) * w
 
 
+FRESNEL_NODES = np.linspace(0.0, 1.0, 2048) ** 2
+"""Nodes in c = v.h of the piecewise-linear Fresnel table (dense near grazing, where F of an index near 1
+turns steeply to 1); the tabulated E_diel is within 2e-5 (relative) of the quadrature over every sample."""
+
+
 @dataclass(frozen=True)
 class _GGXAlbedo:
     """Single-scattering GGX albedos [K] at view cosines mu: white (E1), Schlick weight (E5), and the
-    half-vector samples for any other Fresnel (the kernel's non-zero entries, view by view); E_avg the
-    white lobe's hemispherical average."""
+    weights of the Fresnel table for any other Fresnel; E_avg the white lobe's hemispherical average."""
 
     mu: np.ndarray
     E1: np.ndarray
     E5: np.ndarray
     E_avg: float
-    starts: np.ndarray  # where each view's samples start (every view above the horizon has some: h = n)
-    weight: np.ndarray
-    c: np.ndarray  # v.h, and the powers of it the dielectric Fresnel needs
-    c2: np.ndarray
-    two_c4_plus_1: np.ndarray
+    fresnel_table: np.ndarray  # [K, nodes]: sum_j table[k, j] F(FRESNEL_NODES[j]) = int F dl at view k
 
     @classmethod
     def of(cls, roughness: float, mu: np.ndarray) -> "_GGXAlbedo":
@@ -210,11 +210,15 @@ class _GGXAlbedo:
         mu_avg, w_avg = view_cosines()
         E1 = kernel.sum(axis=1)
         E_avg = float((E1 if np.array_equal(mu, mu_avg) else _ggx_kernel(alpha2, mu_avg)[1].sum(axis=1)) @ w_avg)
-        view, sample = np.nonzero(kernel)
-        c = np.clip(vh[view, sample], 0.0, 1.0)
-        c2 = c * c
-        return cls(mu, E1, (kernel * (1.0 - np.clip(vh, 0.0, 1.0)) ** 5).sum(axis=1), E_avg,
-                   np.searchsorted(view, np.arange(len(mu))), kernel[view, sample], c, c2, 2.0 * c2 * c2 + 1.0)
+        c = np.clip(vh, 0.0, 1.0)
+        # each sample's weight shared by the two nodes around its c (linear interpolation; c_j = (j / (J - 1))^2)
+        nodes = len(FRESNEL_NODES)
+        j = np.minimum((np.sqrt(c) * (nodes - 1)).astype(np.intp), nodes - 2)
+        upper = kernel * (c - FRESNEL_NODES[j]) / (FRESNEL_NODES[j + 1] - FRESNEL_NODES[j])
+        cell = np.arange(len(mu))[:, None] * nodes + j
+        table = np.bincount(np.concatenate([cell.ravel(), cell.ravel() + 1]),
+                            np.concatenate([(kernel - upper).ravel(), upper.ravel()]), len(mu) * nodes)
+        return cls(mu, E1, (kernel * (1.0 - c) ** 5).sum(axis=1), E_avg, table.reshape(len(mu), nodes))
 
     def compensation(self, F_avg: np.ndarray) -> np.ndarray:
         """Kulla-Conty multiple-scattering factor 1 + F_ms (1 - E1)/E1 [K, ...] for average Fresnel F_avg."""
@@ -231,26 +235,11 @@ class _GGXAlbedo:
         return ss * self.compensation(C + (1.0 - C) / 21.0)
 
     def dielectric(self, ior: float) -> np.ndarray:
-        """E_diel [K] for the dielectric Fresnel of index ior > 1 (average over the hemisphere: 2 int F mu dmu).
-
-        Eq. 8 as the ONNX graph writes it (:mod:`brdfx.artifact.onnx_abc`), F = e^2 (2c^4 + (e - 2) c^2 + 1) /
-        (p (c e + p))^2 with e = ior^2 - 1, p = g + c, g = sqrt(e + c^2), on the kept powers of c = v.h: the
-        fit evaluates it for some fifty indices, and this form takes a quarter of :func:`fresnel`'s time.
-        """
+        """E_diel [K] for the dielectric Fresnel (Eq. 8) of index ior > 1, by the Fresnel table (the fit
+        evaluates it for some twenty indices); F_avg = 2 int F mu dmu."""
         mu_avg, w_avg = view_cosines()
         F_avg = float(fresnel(mu_avg, ior) @ w_avg)
-        e = float(ior) ** 2 - 1.0
-        p = np.sqrt(self.c2 + e)
-        p += self.c
-        den = self.c * e
-        den += p
-        den *= p
-        den *= den
-        F = self.c2 * (e - 2.0)
-        F += self.two_c4_plus_1
-        F /= den
-        F *= self.weight
-        return e * e * np.add.reduceat(F, self.starts) * self.compensation(np.asarray(F_avg))
+        return (self.fresnel_table @ fresnel(FRESNEL_NODES, ior)) * self.compensation(np.asarray(F_avg))
 
 
 @lru_cache(maxsize=8)
@@ -320,6 +309,18 @@ def _fit_grid() -> tuple[np.ndarray, np.ndarray]:
     a = np.arange(-FIT_RANGE_DEG, FIT_RANGE_DEG + FIT_STEP_DEG / 2, FIT_STEP_DEG)
     ti, tr = (x.reshape(-1) for x in np.meshgrid(a, a, indexing="ij"))
     return ti, tr
+
+
+def _half_fit_grid() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The samples of :func:`_fit_grid` that carry Eq. 4 cost, one of each mirror pair, and their multiplicity.
+
+    An isotropic BRDF and the Eq. 4 weights (cos theta_i, |sin theta_r|) are the same at (theta_i, theta_r)
+    and (-theta_i, -theta_r), so the cost over the grid is twice that over the half theta_i > 0, or
+    theta_i = 0 and theta_r > 0; the samples at theta_r = 0 have weight 0.
+    """
+    ti, tr = _fit_grid()
+    half = ((ti > 0) | ((ti == 0) & (tr > 0))) & (tr != 0)
+    return ti[half], tr[half], np.full(int(half.sum()), 2.0)
 
 
 def _linear_start(a: np.ndarray, b: np.ndarray, sqrt_w: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -402,12 +403,11 @@ def fit_lobe_shape(params: ABCParameters) -> LobeFit:
     """Step 1 of the module doc: the GGX + Lambert lobe fitted to the RGB ABC ``params`` in-plane by Eq. 4."""
     from scipy.optimize import minimize_scalar
 
-    ti, tr = _fit_grid()
+    ti, tr, twice = _half_fit_grid()
     l, v = inplane_directions(ti, tr)
     geo = _Geometry.of(l, v)
-    ref = evaluate(params, l, v)
     cos_i = np.cos(np.radians(ti))
-    sqrt_w, target = np.sqrt(eq4_weights(tr)), np.log1p(cos_i[:, None] * ref)
+    sqrt_w, target = np.sqrt(twice * eq4_weights(tr)), np.log1p(cos_i[:, None] * evaluate(params, l, v))
     eta = float(params.eta)
     diffuse = cos_i * _basis(eta, 1.0, geo)[0]
 
@@ -422,7 +422,9 @@ def fit_lobe_shape(params: ABCParameters) -> LobeFit:
     r = float(res.x)
     coef = solve([r])[0][0]
     fit = LobeFit("lobe", coef[0], coef[1], r, eta, 0.0, 0.0)
-    pred = evaluate_preview(fit, l, v)
+    ti, tr = _fit_grid()
+    l, v = inplane_directions(ti, tr)
+    ref, pred = evaluate(params, l, v), evaluate_preview(fit, l, v)
     glossy = glossy_rrmse_by_incidence(ti, tr, pred, ref)["overall"]
     return LobeFit("lobe", coef[0], coef[1], r, eta, float(glossy), relative_rmse(pred, ref))
 
@@ -462,6 +464,21 @@ class _AlbedoCost:
 
     def __call__(self, m: np.ndarray | float, e_d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(cost summed over the channels [M], base colour [M, C]) for metalnesses m [M] (or one) and E_diel e_d [K]."""
+        cost = self._costs(m, e_d)
+        j = np.argmin(cost, axis=2)  # [M, C]
+        return np.take_along_axis(cost, j[..., None], axis=2)[..., 0].sum(axis=1), COLOR_GRID[j]
+
+    def best_costs(self, m: np.ndarray, e_d: np.ndarray) -> np.ndarray:
+        """The cost of ``__call__`` [M] (without the colours) for many metalnesses m [M] at one e_d: every
+        term is a quadratic in m, so the costs at m = 0, 1/2, 1 give all the others."""
+        c0, c_half, c1 = self._costs(np.array([0.0, 0.5, 1.0]), e_d)
+        quadratic = 2.0 * (c1 - 2.0 * c_half + c0)
+        m = np.asarray(m, dtype=np.float64)[:, None, None]
+        cost = c0 + m * (c1 - c0 - quadratic) + (m * m) * quadratic
+        return cost.min(axis=2).sum(axis=1)
+
+    def _costs(self, m: np.ndarray | float, e_d: np.ndarray) -> np.ndarray:
+        """The cost of every (metalness [M], channel [C], grid colour [G])."""
         w, c = self.w, COLOR_GRID[None, None]  # [1, 1, G]
         m = np.atleast_1d(np.asarray(m, dtype=np.float64))[:, None, None]  # [M, 1, 1]
         u = 1.0 - m
@@ -478,9 +495,7 @@ class _AlbedoCost:
         d2 = m * self.sum_m + u * s_e - s_t
         d2d2 = m * m * self.sum_mm + u * u * s_ee + s_tt + 2.0 * m * u * s_me - 2.0 * m * self.sum_mt - 2.0 * u * s_et
         d1d2 = u * c * (m * s_bm + u * s_be - s_bt) - kd * d2
-        cost = ((1.0 + SPLIT_WEIGHT) * (d1d1 + d2d2) + 2.0 * d1d2 + MEAN_WEIGHT * (d1 + d2) ** 2) / self.scale[:, None]
-        j = np.argmin(cost, axis=2)  # [M, C]
-        return np.take_along_axis(cost, j[..., None], axis=2)[..., 0].sum(axis=1), COLOR_GRID[j]
+        return ((1.0 + SPLIT_WEIGHT) * (d1d1 + d2d2) + 2.0 * d1d2 + MEAN_WEIGHT * (d1 + d2) ** 2) / self.scale[:, None]
 
 
 def fit_surface(params: ABCParameters) -> SurfaceFit:
@@ -494,7 +509,7 @@ def fit_surface(params: ABCParameters) -> SurfaceFit:
     ggx = _ggx_albedo(r, mu)
     albedo_cost = _AlbedoCost(ggx.metal(COLOR_GRID), w, kd, lobe)
     dielectric = lru_cache(maxsize=None)(ggx.dielectric)  # the search often returns to the bound IOR_MIN
-    grid = np.stack([albedo_cost(METALLIC_GRID, dielectric(float(n)))[0] for n in IOR_GRID], axis=1)  # [m, n]
+    grid = np.stack([albedo_cost.best_costs(METALLIC_GRID, dielectric(float(n))) for n in IOR_GRID], axis=1)  # [m, n]
     i, j = np.unravel_index(np.argmin(grid), grid.shape)
     best = (float(grid[i, j]), float(METALLIC_GRID[i]), float(IOR_GRID[j]))
 

@@ -1,6 +1,7 @@
 """The fallback surface fit's fast numerics (converters/lobe_fit.py) against straightforward references:
-the colour solve against scipy's bounded least squares, the dielectric albedo against the quadrature
-with brdfx.model.abc.fresnel, the albedo cost against its definition written out per view."""
+the colour solve against scipy's bounded least squares, the dielectric albedo (a Fresnel table) against
+the quadrature with brdfx.model.abc.fresnel over every sample, the albedo cost against its definition
+written out per view, the lobe shape's half grid against the whole grid."""
 
 import numpy as np
 import pytest
@@ -42,7 +43,7 @@ def test_dielectric_albedo_is_the_quadrature_of_the_model_fresnel(roughness):
     ggx = lobe_fit._GGXAlbedo.of(roughness, mu)
     for ior in (lobe_fit.IOR_MIN, 1.5, lobe_fit.IOR_MAX):
         ref = (kernel * fresnel(vh, ior)).sum(axis=1) * ggx.compensation(np.asarray(float(fresnel(mu, ior) @ w)))
-        np.testing.assert_allclose(ggx.dielectric(ior), ref, rtol=1e-12)
+        np.testing.assert_allclose(ggx.dielectric(ior), ref, rtol=3e-5)  # the Fresnel table's interpolation
 
 
 def test_albedo_cost_is_its_definition_per_view():
@@ -65,3 +66,28 @@ def test_albedo_cost_is_its_definition_per_view():
             colours.append(lobe_fit.COLOR_GRID[np.argmin(per_colour)])
         got, got_colours = cost(m, e_d)
         assert got[0] == pytest.approx(total, rel=1e-10) and list(got_colours[0]) == colours
+
+
+def test_best_costs_of_many_metalnesses_equal_the_cost_of_each():
+    params = published.loew2012_parameters("gold-metallic-paint")
+    mu, w = lobe_fit.view_cosines()
+    kd, lobe = lobe_fit.abc_albedo(params, mu)
+    ggx = lobe_fit._GGXAlbedo.of(0.15, mu)
+    cost = lobe_fit._AlbedoCost(ggx.metal(lobe_fit.COLOR_GRID), w, kd, lobe)
+    e_d = ggx.dielectric(1.6)
+    many = cost.best_costs(lobe_fit.METALLIC_GRID, e_d)
+    np.testing.assert_allclose(many, cost(lobe_fit.METALLIC_GRID, e_d)[0], rtol=1e-12)
+
+
+def test_lobe_shape_on_the_half_grid_is_the_fit_over_the_whole_grid():
+    params = published.loew2012_parameters("blue-acrylic")
+    ti, tr = lobe_fit._fit_grid()
+    half_ti, half_tr, twice = lobe_fit._half_fit_grid()
+    l, v = inplane_directions(ti, tr)
+    hl, hv = inplane_directions(half_ti, half_tr)
+    cos_i, half_cos = np.cos(np.radians(ti)), np.cos(np.radians(half_ti))
+    whole = np.sum(eq4_weights(tr)[:, None] * np.log1p(cos_i[:, None] * evaluate(params, l, v)) ** 2)
+    half = np.sum((twice * eq4_weights(half_tr))[:, None]
+                  * np.log1p(half_cos[:, None] * evaluate(params, hl, hv)) ** 2)
+    assert half == pytest.approx(whole, rel=1e-12)
+    assert len(half_ti) < len(ti) / 2
