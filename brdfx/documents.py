@@ -34,16 +34,56 @@ def _registry():
         (schema["$id"], Resource.from_contents(schema)) for schema in _schemas().values())
 
 
+def inlined(schema: dict) -> dict:
+    """``schema`` with every ``$ref`` replaced by the schema it names (from the local registry), so that a
+    validation looks nothing up: a check of an artifact took ~11 ms, most of it resolving the ``$ref`` of
+    every number. A reference met again inside its own expansion (a recursive definition) stays a ``$ref``,
+    to ``#/$defs/<n>`` of the result; siblings of a ``$ref`` are kept beside it in an ``allOf``."""
+    from urllib.parse import urljoin
+
+    resolver = _registry().resolver()
+    recursive: dict[str, str] = {}
+    defs: dict[str, object] = {}
+
+    def expand(node: object, base: str, open_refs: tuple[str, ...]) -> object:
+        if isinstance(node, list):
+            return [expand(x, base, open_refs) for x in node]
+        if not isinstance(node, dict):
+            return node
+        base = urljoin(base, node["$id"]) if isinstance(node.get("$id"), str) else base
+        out = {k: expand(v, base, open_refs) for k, v in node.items()
+               if k not in ("$ref", "$id", "$schema", "$defs")}
+        if "$ref" not in node:
+            return out
+        uri = urljoin(base, node["$ref"])
+        if uri in open_refs or uri in recursive:
+            target = {"$ref": f"#/$defs/{recursive.setdefault(uri, str(len(recursive)))}"}
+            if uri not in open_refs and recursive[uri] not in defs:
+                defs[recursive[uri]] = expand(resolver.lookup(uri).contents, uri.split("#")[0], (*open_refs, uri))
+        else:
+            target = expand(resolver.lookup(uri).contents, uri.split("#")[0], (*open_refs, uri))
+            if uri in recursive:  # met inside its own expansion: the expansion is the definition
+                defs[recursive[uri]] = target
+                target = {"$ref": f"#/$defs/{recursive[uri]}"}
+        if not out:
+            return target
+        return {**out, "allOf": [target, *out.get("allOf", [])]}
+
+    flat = expand(schema, schema.get("$id", ""), ())
+    return {"$schema": schema["$schema"], **flat, **({"$defs": defs} if defs else {})}
+
+
 @lru_cache(maxsize=None)
 def validator(name: str):
-    """A draft 2020-12 validator for schema ``name`` (e.g. ``measurement``) using the local registry."""
+    """A draft 2020-12 validator for schema ``name`` (e.g. ``measurement``), its references resolved from the
+    local registry once (:func:`inlined`)."""
     from jsonschema import Draft202012Validator
 
     try:
         schema = _schemas()[name]
     except KeyError:
         raise InputError(f"no schema named {name!r}") from None
-    return Draft202012Validator(schema, registry=_registry())
+    return Draft202012Validator(inlined(schema))
 
 
 _PASSED: OrderedDict[tuple[str, str], None] = OrderedDict()

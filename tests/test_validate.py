@@ -82,6 +82,21 @@ def test_a_document_that_passed_is_not_validated_again_and_a_changed_one_is(monk
     assert schemas_registry.schema_errors(doc, "abc-artifact") and len(calls) == 3  # failures are not kept
 
 
+@pytest.mark.parametrize("name", sorted({p.parent.parent.name for p in EXAMPLES}))
+def test_the_inlined_schema_reports_what_the_referencing_one_does(name):
+    from jsonschema import Draft202012Validator
+
+    schema = json.loads((SCHEMAS / f"{name}.schema.json").read_text())
+    referencing = Draft202012Validator(schema, registry=schemas_registry._registry())
+    inlined = schemas_registry.validator(name)
+    assert "$ref" not in json.dumps(inlined.schema).replace('"$ref": "#/$defs/', "")  # only recursive refs stay
+    for path in sorted((SCHEMAS / "examples" / name).glob("*/*.json")):
+        doc = json.loads(path.read_text())
+        found = sorted((list(e.absolute_path), e.message) for e in inlined.iter_errors(doc))
+        assert found == sorted((list(e.absolute_path), e.message) for e in referencing.iter_errors(doc)), path.name
+        assert bool(found) == (path.parent.name == "invalid")
+
+
 def bundled(name: str) -> dict:
     """Schema ``name`` with every other brdfx schema embedded under $defs (2020-12 bundling, no network)."""
     schemas = {p.name[: -len(".schema.json")]: json.loads(p.read_text()) for p in SCHEMAS.glob("*.schema.json")}
