@@ -409,10 +409,10 @@ def fit_lobe_shape(params: ABCParameters) -> LobeFit:
     cos_i = np.cos(np.radians(ti))
     sqrt_w, target = np.sqrt(twice * eq4_weights(tr)), np.log1p(cos_i[:, None] * evaluate(params, l, v))
     eta = float(params.eta)
-    diffuse = cos_i * _basis(eta, 1.0, geo)[0]
+    diffuse, fresnel_eta = cos_i * _basis(eta, 1.0, geo)[0], cos_i * fresnel(geo.vh, eta)
 
-    def solve(roughness: np.ndarray, tolerance: float = STEP_TOLERANCE):
-        return _solve(diffuse, np.stack([cos_i * _basis(eta, r, geo)[1] for r in roughness]), sqrt_w, target,
+    def solve(roughness: np.ndarray, tolerance: float = STEP_TOLERANCE):  # _basis's specular column, its Fresnel once
+        return _solve(diffuse, np.stack([fresnel_eta * preview_specular(r, geo) for r in roughness]), sqrt_w, target,
                       tolerance)
 
     grid = np.geomspace(0.01, 1.0, 21)
