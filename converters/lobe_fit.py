@@ -211,13 +211,15 @@ class _GGXAlbedo:
         E1 = kernel.sum(axis=1)
         E_avg = float((E1 if np.array_equal(mu, mu_avg) else _ggx_kernel(alpha2, mu_avg)[1].sum(axis=1)) @ w_avg)
         c = np.clip(vh, 0.0, 1.0)
-        # each sample's weight shared by the two nodes around its c (linear interpolation; c_j = (j / (J - 1))^2)
+        # each sample's weight shared by the nodes j, j + 1 around its c by linear interpolation: with
+        # c_j = (j / (J - 1))^2 and s = sqrt(c) (J - 1), the share of node j + 1 is (s^2 - j^2) / (2 j + 1)
         nodes = len(FRESNEL_NODES)
-        j = np.minimum((np.sqrt(c) * (nodes - 1)).astype(np.intp), nodes - 2)
-        upper = kernel * (c - FRESNEL_NODES[j]) / (FRESNEL_NODES[j + 1] - FRESNEL_NODES[j])
-        cell = np.arange(len(mu))[:, None] * nodes + j
-        table = np.bincount(np.concatenate([cell.ravel(), cell.ravel() + 1]),
-                            np.concatenate([(kernel - upper).ravel(), upper.ravel()]), len(mu) * nodes)
+        s = np.sqrt(c) * (nodes - 1)
+        j = np.minimum(s.astype(np.intp), nodes - 2)
+        upper = kernel * (s * s - j * j) / (2 * j + 1)
+        cell = (np.arange(len(mu))[:, None] * nodes + j).ravel()
+        table = np.bincount(cell, (kernel - upper).ravel(), len(mu) * nodes)
+        table[1:] += np.bincount(cell, upper.ravel(), len(mu) * nodes)[:-1]
         return cls(mu, E1, (kernel * (1.0 - c) ** 5).sum(axis=1), E_avg, table.reshape(len(mu), nodes))
 
     def compensation(self, F_avg: np.ndarray) -> np.ndarray:
