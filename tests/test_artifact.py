@@ -89,11 +89,11 @@ def test_runtime_evaluates_like_the_float64_model(abc_dir):
                                         (2, runtime.SPLIT_ROWS + 1), (3, 10_001), (1, runtime.CHUNK_ROWS + 1)])
 def test_batches_run_in_chunks_on_every_thread(abc_dir, threads, n, monkeypatch):
     model = brdfx.load(abc_dir, threads=threads)
-    chunks = []
+    chunks, sessions = [], set()
     run, run_into = model._run, model._run_into
-    monkeypatch.setattr(model, "_run", lambda feed, rows: chunks.append(rows) or run(feed, rows))
-    monkeypatch.setattr(model, "_run_into", lambda binding, chunk, part: chunks.append(len(part)) or
-                        run_into(binding, chunk, part))
+    monkeypatch.setattr(model, "_run", lambda feed, rows: chunks.append(rows) or sessions.add(0) or run(feed, rows))
+    monkeypatch.setattr(model, "_run_into", lambda session, binding, chunk, part: chunks.append(len(part)) or
+                        sessions.add(id(session)) or run_into(session, binding, chunk, part))
     rng = np.random.default_rng(5)
     wi, wo = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
     wi /= np.linalg.norm(wi, axis=1, keepdims=True)
@@ -106,6 +106,7 @@ def test_batches_run_in_chunks_on_every_thread(abc_dir, threads, n, monkeypatch)
     assert sum(chunks) == n and max(chunks) <= runtime.CHUNK_ROWS
     parts = 1 if n < runtime.SPLIT_ROWS else threads
     assert len(chunks) == parts * -(-n // (parts * runtime.CHUNK_ROWS))
+    assert len(sessions) == parts  # a session for each thread
 
 
 @pytest.mark.parametrize("n", [100, 3 * runtime.CHUNK_ROWS + 7])

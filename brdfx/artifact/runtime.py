@@ -6,10 +6,11 @@ provider. Inputs must be finite float32 numbers (in-plane angles within ±90°) 
 spectral models refuse wavelengths outside the range they are defined on (the graph itself would
 clamp to the nearest tabulated wavelength).
 
-A batch runs in chunks spread over ``threads`` worker threads, each ``session.run`` single-threaded:
-at most :data:`CHUNK_ROWS` rows per chunk, so a chunk's intermediate tensors stay in the core's cache,
-and from :data:`SPLIT_ROWS` rows up the batch is split into one contiguous part per thread, every chunk
-written straight into the result (see ``benchmarks/bench_onnx.py``).
+A batch runs in chunks spread over ``threads`` worker threads, each with a single-threaded session of
+its own (two threads sharing one session scale 1.5x on 2 cores, with one each 1.9x): at most
+:data:`CHUNK_ROWS` rows per chunk, so a chunk's intermediate tensors stay in the core's cache, and from
+:data:`SPLIT_ROWS` rows up the batch is split into one contiguous part per thread, every chunk written
+straight into the result (see ``benchmarks/bench_onnx.py``).
 """
 
 from __future__ import annotations
@@ -43,6 +44,7 @@ class Model:
         with as_invalid_artifact():
             self.session = _session(artifact.onnx_bytes, 1)
         self._pool: ThreadPoolExecutor | None = None
+        self._sessions = [self.session]  # part k of a split batch runs on session k (made when first needed)
         self.input_names = [i.name for i in self.session.get_inputs()]
         expected = [t["name"] for t in artifact.document["signature"]["inputs"]]
         if self.input_names != expected:
@@ -112,36 +114,39 @@ class Model:
 
     def _run_chunked(self, feed: dict[str, np.ndarray], rows: int, size: int, parts: int) -> np.ndarray:
         """Chunks of ``size`` rows in ``parts`` contiguous runs of as many chunks (the calling thread takes the
-        first, pool threads the others), each chunk's output written in place (an IO binding)."""
+        first, pool threads the others, each on its own session), each chunk's output written in place (an
+        IO binding of the signature's shape [rows, C])."""
         out = np.empty((rows, self.channels), dtype=np.float32)
         per_part = -(-rows // size) // parts
         edges = [min(rows, k * per_part * size) for k in range(parts)] + [rows]
+        with as_invalid_artifact():
+            self._sessions += [_session(self.artifact.onnx_bytes, 1) for _ in range(parts - len(self._sessions))]
 
-        def work(lo: int, hi: int) -> None:
-            binding = self.session.io_binding()
+        def work(session, lo: int, hi: int) -> None:
+            binding = session.io_binding()
             for start in range(lo, hi, size):
                 stop = min(start + size, hi)
-                self._run_into(binding, {k: v[start:stop] for k, v in feed.items()}, out[start:stop])
+                self._run_into(session, binding, {k: v[start:stop] for k, v in feed.items()}, out[start:stop])
 
         if parts > 1 and self._pool is None:
             self._pool = ThreadPoolExecutor(self.threads - 1, thread_name_prefix="brdfx-eval")
-        running = [self._pool.submit(work, edges[k], edges[k + 1]) for k in range(1, parts)]
+        running = [self._pool.submit(work, self._sessions[k], edges[k], edges[k + 1]) for k in range(1, parts)]
         try:
-            work(edges[0], edges[1])
+            work(self.session, edges[0], edges[1])
         finally:
             for future in running:
                 future.result()
         return out
 
-    def _run_into(self, binding, chunk: dict[str, np.ndarray], part: np.ndarray) -> None:
+    def _run_into(self, session, binding, chunk: dict[str, np.ndarray], part: np.ndarray) -> None:
         """One chunk through an IO binding, its output ``f`` written into ``part`` (rows of the result)."""
         for name, value in chunk.items():
             self._check_finite(name, value)  # (which also brings the chunk into the cache)
             binding.bind_cpu_input(name, value)
         binding.bind_output("f", "cpu", 0, np.float32, list(part.shape), part.ctypes.data)
         try:
-            self.session.run_with_iobinding(binding)
-        except Exception as exc:  # onnxruntime's Fail / RuntimeException / InvalidArgument
+            session.run_with_iobinding(binding)
+        except Exception as exc:  # onnxruntime's Fail / RuntimeException / InvalidArgument (a wrong shape too)
             raise GraphRunError(f"{self.artifact.path}: onnxruntime cannot evaluate the graph: "
                                 f"{' '.join(str(exc).split())[:300]}") from None
 
