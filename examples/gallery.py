@@ -4,7 +4,7 @@
 
 Each material is fitted with the ABC model once (cached, see brdfx.pipeline; the prints per band, rendered
 in llvm_ad_spectral), rendered by ``brdfx.mitsuba.scene.render`` in the preview scene to
-``<OUT_DIR>/<name>.png`` (160 px, 128 spp; the linear EXRs are removed), and all tiles are combined with
+``<OUT_DIR>/<name>.png`` (160 px, 512 spp; the linear EXRs are removed), and all tiles are combined with
 their names into ``<OUT_DIR>/gallery.png``.
 """
 
@@ -20,7 +20,7 @@ from brdfx.mitsuba.scene import render
 MATERIALS = ["gold", "gonio", "cn", "mag", "merl/blue-acrylic", "merl/gold-metallic-paint", "merl/red-fabric",
              "merl/chrome-steel", "loew2012/gold-metallic-paint"]
 SIZE = 160
-SPP = 128
+SPP = 512
 
 
 def combine(tiles: list[Path], labels: list[str], out: Path) -> Path:
