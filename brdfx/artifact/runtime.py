@@ -7,7 +7,7 @@ spectral models refuse wavelengths outside the range they are defined on (the gr
 clamp to the nearest tabulated wavelength).
 
 A batch runs in chunks spread over ``threads`` worker threads, each with a single-threaded session of
-its own (two threads sharing one session scale 1.5x on 2 cores, with one each 1.9x): at most
+its own (two threads sharing one session scale 1.5-1.7x on 2 cores, with one each 1.9x): at most
 :data:`CHUNK_ROWS` rows per chunk, so a chunk's intermediate tensors stay in the core's cache, and from
 :data:`SPLIT_ROWS` rows up the batch is split into one contiguous part per thread, every chunk written
 straight into the result (see ``benchmarks/bench_onnx.py``).
