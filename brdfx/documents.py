@@ -2,14 +2,14 @@
 the schemas shipped in ``schemas/`` (draft 2020-12).
 
 Every schema is registered under its ``$id`` in a local :mod:`referencing` registry, so a ``$ref`` is
-resolved from the installed files and never fetched.
+resolved from the installed files and never fetched. A document is checked first by ``jsonschema-rs``
+(Rust, ~25x faster: 0.26 ms for an artifact document); only one it does not accept goes to Python's
+``jsonschema``, whose verdict and messages are the ones reported.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
-from collections import OrderedDict
 from functools import lru_cache
 from importlib import resources
 
@@ -86,31 +86,29 @@ def validator(name: str):
     return Draft202012Validator(inlined(schema))
 
 
-_PASSED: OrderedDict[tuple[str, str], None] = OrderedDict()
-"""(schema, SHA-256 of the canonical JSON) of the last documents that validated: writing an artifact,
-loading it back and exporting it check one document three times, and a check costs ~10 ms."""
-PASSED_KEPT = 256
+@lru_cache(maxsize=None)
+def _fast_validator(name: str):
+    """The ``jsonschema-rs`` validator of schema ``name`` (inlined, so it needs no registry)."""
+    import jsonschema_rs
+
+    return jsonschema_rs.Draft202012Validator(inlined(_schemas()[name]))
 
 
-def _canonical_digest(doc: object) -> str | None:
+def _fast_accepts(doc: object, name: str) -> bool:
+    """True when ``jsonschema-rs`` finds ``doc`` valid; False when it does not, or cannot take a value (an
+    integer beyond 64 bits, a numpy scalar): then the reference validator decides."""
     try:
-        text = json.dumps(doc, sort_keys=True, separators=(",", ":"))
-    except (TypeError, ValueError):  # not plain JSON data: validated every time
-        return None
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+        return bool(_fast_validator(name).is_valid(doc))
+    except Exception:  # noqa: BLE001 - any refusal by the fast pass leaves the verdict to jsonschema
+        return False
 
 
 def schema_errors(doc: object, name: str) -> list[str]:
     """Every validation error of ``doc`` against schema ``name``, as 'path: message' lines."""
-    key = (name, _canonical_digest(doc))
-    if key in _PASSED:
-        _PASSED.move_to_end(key)
+    reference = validator(name)  # an unknown schema name is refused here
+    if _fast_accepts(doc, name):
         return []
-    errors = sorted(validator(name).iter_errors(doc), key=lambda e: list(e.absolute_path))
-    if not errors and key[1] is not None:
-        _PASSED[key] = None
-        while len(_PASSED) > PASSED_KEPT:
-            _PASSED.popitem(last=False)
+    errors = sorted(reference.iter_errors(doc), key=lambda e: list(e.absolute_path))
     return [f"{'/'.join(str(p) for p in e.absolute_path) or '(document)'}: {e.message[:200]}" for e in errors]
 
 

@@ -68,22 +68,21 @@ def test_schema_examples(path):
     assert (not errors) == (path.parent.name == "valid"), errors
 
 
-def test_a_document_that_passed_is_not_validated_again_and_a_changed_one_is(monkeypatch):
+def test_what_the_fast_pass_cannot_take_is_decided_by_the_reference_validator():
     path = next(p for p in EXAMPLES if p.parent.parent.name == "abc-artifact" and p.parent.name == "valid")
     doc = parse_object(path.read_text(), str(path))
-    real = schemas_registry.validator
-    calls = []
-    monkeypatch.setattr(schemas_registry, "validator", lambda name: calls.append(name) or real(name))
-    monkeypatch.setattr(schemas_registry, "_PASSED", type(schemas_registry._PASSED)())
-    assert schemas_registry.schema_errors(doc, "abc-artifact") == [] and len(calls) == 1
-    assert schemas_registry.schema_errors(copy.deepcopy(doc), "abc-artifact") == [] and len(calls) == 1
-    doc["kind"] = "mlp"  # the same document, changed after it passed
-    assert schemas_registry.schema_errors(doc, "abc-artifact") and len(calls) == 2
-    assert schemas_registry.schema_errors(doc, "abc-artifact") and len(calls) == 3  # failures are not kept
+    assert schemas_registry._fast_accepts(doc, "abc-artifact")
+    doc["metrics"]["scalar"] = np.int64(3)  # not a JSON number to jsonschema-rs, a number to jsonschema
+    assert not schemas_registry._fast_accepts(doc, "abc-artifact")
+    assert schemas_registry.schema_errors(doc, "abc-artifact") == []
+    doc["metrics"]["scalar"] = 10 ** 301  # beyond the schema's bound: refused by both, in jsonschema's words
+    assert not schemas_registry._fast_accepts(doc, "abc-artifact")
+    assert schemas_registry.schema_errors(doc, "abc-artifact") == [
+        "metrics/scalar: " + next(schemas_registry.validator("abc-artifact").iter_errors(doc)).message[:200]]
 
 
 @pytest.mark.parametrize("name", sorted({p.parent.parent.name for p in EXAMPLES}))
-def test_the_inlined_schema_reports_what_the_referencing_one_does(name):
+def test_the_inlined_schema_reports_what_the_referencing_one_does_and_the_fast_pass_agrees(name):
     from jsonschema import Draft202012Validator
 
     schema = json.loads((SCHEMAS / f"{name}.schema.json").read_text())
@@ -95,6 +94,7 @@ def test_the_inlined_schema_reports_what_the_referencing_one_does(name):
         found = sorted((list(e.absolute_path), e.message) for e in inlined.iter_errors(doc))
         assert found == sorted((list(e.absolute_path), e.message) for e in referencing.iter_errors(doc)), path.name
         assert bool(found) == (path.parent.name == "invalid")
+        assert schemas_registry._fast_accepts(doc, name) == (not found), path.name  # jsonschema-rs agrees
 
 
 def bundled(name: str) -> dict:
