@@ -358,47 +358,49 @@ def _solve(a: np.ndarray, b: np.ndarray, sqrt_w: np.ndarray, target: np.ndarray,
     rows, channels = b.shape[0], target.shape[1]
     b = np.repeat(b, channels, axis=0)  # problem k = (roughness k // C, channel k % C)
     tgt = np.tile(target.T, (rows, 1))
+    a2 = a * a
 
-    def residuals(x, k):
-        pred = a * x[:, :1] + b[k] * x[:, 1:]
-        return pred, sqrt_w * (np.log1p(pred) - tgt[k])
+    def residuals(x, b, tgt):
+        pred = a * x[:, :1] + b * x[:, 1:]
+        return pred, sqrt_w * (np.log1p(pred) - tgt)
 
     x = _linear_start(a, b, sqrt_w, np.expm1(tgt))
-    everything = np.arange(len(b))
-    pred, res = residuals(x, everything)
+    pred, res = residuals(x, b, tgt)
     cost = np.einsum("kp,kp->k", res, res)
-    lam = np.full(len(b), 1e-3)
-    k = everything
+    x_out, cost_out = x, cost  # every problem's result; the loop works on the rows of the problems still open
+    k, lam = np.arange(len(b)), np.full(len(b), 1e-3)
     for _ in range(SOLVE_ITERATIONS):
-        bk = b[k]
-        q = sqrt_w / (1.0 + pred[k])
-        qr, q2 = q * res[k], q * q
-        q2b = q2 * bk
-        g0, g1 = qr @ a, np.einsum("kp,kp->k", qr, bk)
-        h00, h01, h11 = q2 @ (a * a), q2b @ a, np.einsum("kp,kp->k", q2b, bk)
-        free0 = ~(((x[k, 0] <= 0.0) & (g0 > 0)) | ((x[k, 0] >= 1.0) & (g0 < 0)))
-        free1 = ~((x[k, 1] <= 0.0) & (g1 > 0))
-        a00, a11 = h00 * (1.0 + lam[k]), h11 * (1.0 + lam[k])
+        q = sqrt_w / (1.0 + pred)
+        qr, q2 = q * res, q * q
+        q2b = q2 * b
+        g0, g1 = qr @ a, np.einsum("kp,kp->k", qr, b)
+        h00, h01, h11 = q2 @ a2, q2b @ a, np.einsum("kp,kp->k", q2b, b)
+        free0 = ~(((x[:, 0] <= 0.0) & (g0 > 0)) | ((x[:, 0] >= 1.0) & (g0 < 0)))
+        free1 = ~((x[:, 1] <= 0.0) & (g1 > 0))
+        a00, a11 = h00 * (1.0 + lam), h11 * (1.0 + lam)
         det = a00 * a11 - h01 * h01
         with np.errstate(divide="ignore", invalid="ignore"):
             both = free0 & free1 & (det > 0)
             d0 = np.where(both, (h01 * g1 - a11 * g0) / det, np.where(free0 & ~free1, -g0 / a00, 0.0))
             d1 = np.where(both, (h01 * g0 - a00 * g1) / det, np.where(free1 & ~free0, -g1 / a11, 0.0))
-        trial = np.clip(x[k] + np.nan_to_num(np.stack([d0, d1], axis=-1)), 0.0, [1.0, np.inf])
-        moving = np.abs(trial - x[k]).max(axis=-1) > tolerance * np.maximum(1.0, np.abs(x[k]).max(axis=-1))
-        k, trial = k[moving], trial[moving]
+        trial = np.clip(x + np.nan_to_num(np.stack([d0, d1], axis=-1)), 0.0, [1.0, np.inf])
+        moving = np.abs(trial - x).max(axis=-1) > tolerance * np.maximum(1.0, np.abs(x).max(axis=-1))
+        if not moving.all():
+            k, trial, x, b, tgt, pred, res, cost, lam = (v[moving] for v in (k, trial, x, b, tgt, pred, res, cost, lam))
         if not len(k):
             break
-        trial_pred, trial_res = residuals(trial, k)
+        trial_pred, trial_res = residuals(trial, b, tgt)
         trial_cost = np.einsum("kp,kp->k", trial_res, trial_res)
-        better = trial_cost < cost[k]
-        gain = cost[k] - trial_cost
-        accepted = k[better]
-        x[accepted], pred[accepted], res[accepted] = trial[better], trial_pred[better], trial_res[better]
-        cost[accepted] = trial_cost[better]
-        lam[k] = np.where(better, lam[k] / 3.0, lam[k] * 4.0)
-        k = k[~better | (gain > 1e-15 * cost[k])]
-    return x.reshape(rows, channels, 2).swapaxes(1, 2), cost.reshape(rows, channels).sum(axis=1)
+        better = trial_cost < cost
+        gain = cost - trial_cost
+        x[better], pred[better], res[better] = trial[better], trial_pred[better], trial_res[better]
+        cost[better] = trial_cost[better]
+        x_out[k[better]], cost_out[k[better]] = x[better], cost[better]
+        lam = np.where(better, lam / 3.0, lam * 4.0)
+        still = ~better | (gain > 1e-15 * cost)
+        if not still.all():
+            k, x, b, tgt, pred, res, cost, lam = (v[still] for v in (k, x, b, tgt, pred, res, cost, lam))
+    return x_out.reshape(rows, channels, 2).swapaxes(1, 2), cost_out.reshape(rows, channels).sum(axis=1)
 
 
 def fit_lobe_shape(params: ABCParameters) -> LobeFit:
