@@ -1,6 +1,6 @@
 """``brdfx batch`` on the default local cluster against one process, and a projection to a large cluster.
 
-    .venv/bin/python benchmarks/bench_batch.py [--small 20] [--large 100]
+    .venv/bin/python benchmarks/bench_batch.py [--small 20] [--large 100] [--repeats 3]
 
 Targets (issue 15), measured in one run on this machine (2 cores, shared with other work, so absolute
 times vary between runs; each variant starts from an empty fit cache, so every fit is done):
@@ -11,7 +11,8 @@ times vary between runs; each variant starts from an empty fit cache, so every f
   up and registered) <= 3 s, reported separately.
 * ``brdfx batch export --format all`` over 20 materials (a fresh process, start-up included) <= 1.5x the
   in-process time for the same work (one fresh process exporting the 20 with
-  :func:`brdfx.converters.export`) and >= 6x faster than one ``brdfx export`` process per material.
+  :func:`brdfx.converters.export`) and >= 6x faster than one ``brdfx export`` process per material; each
+  variant the best of ``--repeats`` rounds that run the three in turn (every ratio printed too).
 * The per-material overhead of the batch (scheduler round trip plus transfer of the task and its row,
   measured with the real payloads and a step that does nothing) and the projected throughput of a
   100-worker cluster for 1e4 and 1e6 materials.
@@ -130,6 +131,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--small", type=int, default=20)
     parser.add_argument("--large", type=int, default=100)
+    parser.add_argument("--repeats", type=int, default=3, help="rounds of the --format all comparison (best of)")
     args = parser.parse_args()
     materials = expand_sources(["merl/*"])[:args.large]
     names = [m.source for m in materials]
@@ -166,23 +168,37 @@ def main() -> None:
               f"{arrivals[0]:.2f} s (start-up plus the workers' first imports)")
 
         twenty = names[:20]
-        env = fresh_cache(root, "inproc")
         code = ("import sys; from brdfx.converters import export\n"
                 "for i, m in enumerate(sys.argv[2:]): export(m, ['all'], f'{sys.argv[1]}/{i}', force=True)")
-        t_in = wall([sys.executable, "-c", code, str(root / "inproc"), *twenty], env)
-        env = fresh_cache(root, "cli")
-        t_cli = wall(BRDFX + ["batch", "export", *twenty, "--format", "all", "--no-thumbnails", "-o",
-                              str(root / "cli")], env)
-        env = fresh_cache(root, "procs")
-        start = time.perf_counter()
-        for i, m in enumerate(twenty):
-            subprocess.run(BRDFX + ["export", m, "--format", "all", "-o", str(root / "procs" / str(i))], env=env,
-                           check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        t_procs = time.perf_counter() - start
-        print("\nexport --format all over 20 materials (fresh processes, cold fit cache)")
+
+        def in_process(k: int) -> float:
+            return wall([sys.executable, "-c", code, str(root / f"inproc{k}"), *twenty], fresh_cache(root, f"inproc{k}"))
+
+        def batch_cli(k: int) -> float:
+            return wall(BRDFX + ["batch", "export", *twenty, "--format", "all", "--no-thumbnails", "-o",
+                                 str(root / f"cli{k}")], fresh_cache(root, f"cli{k}"))
+
+        def processes(k: int) -> float:
+            env = fresh_cache(root, f"procs{k}")
+            start = time.perf_counter()
+            for i, m in enumerate(twenty):
+                subprocess.run(BRDFX + ["export", m, "--format", "all", "-o", str(root / f"procs{k}" / str(i))],
+                               env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            return time.perf_counter() - start
+
+        runs = {"in": [], "cli": [], "procs": []}
+        for k in range(args.repeats):  # the three variants in turn, so a busy spell slows all of them
+            for name, fn in (("in", in_process), ("cli", batch_cli), ("procs", processes)):
+                runs[name].append(fn(k))
+        t_in, t_cli, t_procs = (min(runs[n]) for n in ("in", "cli", "procs"))
+        ratios = [p / c for p, c in zip(runs["procs"], runs["cli"])]
+        print(f"\nexport --format all over 20 materials (fresh processes, cold fit cache; best of {args.repeats})")
         print(f"  one process, in-process loop      {t_in:6.2f} s")
         print(f"  brdfx batch export (CLI)          {t_cli:6.2f} s   {t_cli / t_in:.2f}x in-process (target <= 1.5x)")
         print(f"  one brdfx export per material     {t_procs:6.2f} s   batch {t_procs / t_cli:.1f}x faster (target >= 6x)")
+        for name, label in (("in", "in-process"), ("cli", "batch CLI"), ("procs", "processes")):
+            print(f"  {label} round by round: {', '.join(f'{t:.2f}' for t in runs[name])} s")
+        print(f"  the ratio round by round: {', '.join(f'{r:.2f}' for r in ratios)}x")
 
         from brdfx.batch.runner import MAX_GROUP, default_group
 
