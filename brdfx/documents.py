@@ -95,8 +95,8 @@ def _fast_validator(name: str):
 
 
 def _fast_accepts(doc: object, name: str) -> bool:
-    """True when ``jsonschema-rs`` finds ``doc`` valid; False when it does not, or cannot take a value (an
-    integer beyond 64 bits, a numpy scalar): then the reference validator decides."""
+    """True when ``jsonschema-rs`` finds ``doc`` valid; False when it does not, or cannot take a value (a
+    numpy scalar, say): then the reference validator decides."""
     try:
         return bool(_fast_validator(name).is_valid(doc))
     except Exception:  # noqa: BLE001 - any refusal by the fast pass leaves the verdict to jsonschema
@@ -105,10 +105,11 @@ def _fast_accepts(doc: object, name: str) -> bool:
 
 def schema_errors(doc: object, name: str) -> list[str]:
     """Every validation error of ``doc`` against schema ``name``, as 'path: message' lines."""
-    reference = validator(name)  # an unknown schema name is refused here
-    if _fast_accepts(doc, name):
+    if name not in _schemas():
+        raise InputError(f"no schema named {name!r}")
+    if _fast_accepts(doc, name):  # (jsonschema itself is imported only for a document that fails here)
         return []
-    errors = sorted(reference.iter_errors(doc), key=lambda e: list(e.absolute_path))
+    errors = sorted(validator(name).iter_errors(doc), key=lambda e: list(e.absolute_path))
     return [f"{'/'.join(str(p) for p in e.absolute_path) or '(document)'}: {e.message[:200]}" for e in errors]
 
 
