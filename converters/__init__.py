@@ -43,7 +43,6 @@ FORMATS: dict[str, str] = {
 log = logging.getLogger(__name__)
 
 
-
 @dataclass(frozen=True)
 class Written:
     """What one converter wrote: every file (relative to the staging folder) and the names it publishes

@@ -313,8 +313,8 @@ def _fit_grid() -> tuple[np.ndarray, np.ndarray]:
     return ti, tr
 
 
-def _half_fit_grid() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The samples of :func:`_fit_grid` that carry Eq. 4 cost, one of each mirror pair, and their multiplicity.
+def _half_fit_grid() -> tuple[np.ndarray, np.ndarray]:
+    """The samples of :func:`_fit_grid` that carry Eq. 4 cost, one of each mirror pair (each counts twice).
 
     An isotropic BRDF and the Eq. 4 weights (cos theta_i, |sin theta_r|) are the same at (theta_i, theta_r)
     and (-theta_i, -theta_r), so the cost over the grid is twice that over the half theta_i > 0, or
@@ -322,7 +322,7 @@ def _half_fit_grid() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     ti, tr = _fit_grid()
     half = ((ti > 0) | ((ti == 0) & (tr > 0))) & (tr != 0)
-    return ti[half], tr[half], np.full(int(half.sum()), 2.0)
+    return ti[half], tr[half]
 
 
 def _linear_start(a: np.ndarray, b: np.ndarray, sqrt_w: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -407,11 +407,11 @@ def fit_lobe_shape(params: ABCParameters) -> LobeFit:
     """Step 1 of the module doc: the GGX + Lambert lobe fitted to the RGB ABC ``params`` in-plane by Eq. 4."""
     from scipy.optimize import minimize_scalar
 
-    ti, tr, twice = _half_fit_grid()
+    ti, tr = _half_fit_grid()
     l, v = inplane_directions(ti, tr)
     geo = _Geometry.of(l, v)
     cos_i = np.cos(np.radians(ti))
-    sqrt_w, target = np.sqrt(twice * eq4_weights(tr)), np.log1p(cos_i[:, None] * evaluate(params, l, v))
+    sqrt_w, target = np.sqrt(2.0 * eq4_weights(tr)), np.log1p(cos_i[:, None] * evaluate(params, l, v))
     eta = float(params.eta)
     diffuse, fresnel_eta = cos_i * _basis(eta, 1.0, geo)[0], cos_i * fresnel(geo.vh, eta)
 

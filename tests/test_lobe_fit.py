@@ -82,12 +82,12 @@ def test_best_costs_of_many_metalnesses_equal_the_cost_of_each():
 def test_lobe_shape_on_the_half_grid_is_the_fit_over_the_whole_grid():
     params = published.loew2012_parameters("blue-acrylic")
     ti, tr = lobe_fit._fit_grid()
-    half_ti, half_tr, twice = lobe_fit._half_fit_grid()
+    half_ti, half_tr = lobe_fit._half_fit_grid()
     l, v = inplane_directions(ti, tr)
     hl, hv = inplane_directions(half_ti, half_tr)
     cos_i, half_cos = np.cos(np.radians(ti)), np.cos(np.radians(half_ti))
     whole = np.sum(eq4_weights(tr)[:, None] * np.log1p(cos_i[:, None] * evaluate(params, l, v)) ** 2)
-    half = np.sum((twice * eq4_weights(half_tr))[:, None]
+    half = np.sum((2.0 * eq4_weights(half_tr))[:, None]
                   * np.log1p(half_cos[:, None] * evaluate(params, hl, hv)) ** 2)
     assert half == pytest.approx(whole, rel=1e-12)
     assert len(half_ti) < len(ti) / 2

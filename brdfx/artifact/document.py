@@ -398,10 +398,9 @@ def _default_references(signature: str, kind: str, model: dict) -> dict[str, np.
     return default_reference_inputs(signature, wl_range)
 
 
-def _record_references(document: dict, graph: bytes, reference_inputs: dict[str, np.ndarray],
-                       source: str) -> np.ndarray:
-    """Run onnxruntime on the reference inputs and record the pairs any runtime must replay."""
-    inputs = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in reference_inputs.items()}
+def _record_references(document: dict, graph: bytes, inputs: dict[str, np.ndarray], source: str) -> np.ndarray:
+    """Run onnxruntime on the reference inputs (float32, :func:`reference_arrays`) and record the pairs any
+    runtime must replay."""
     outputs = run_session(_session(graph), inputs, source)
     if not np.all(np.isfinite(outputs)) or np.any(outputs < 0):
         raise InputError(f"{source}: the graph gives non-finite or negative values on the reference inputs")

@@ -1,8 +1,8 @@
 """Evaluating artifacts with onnxruntime: ``brdfx.load(path)`` returns a :class:`Model`.
 
 :func:`load` refuses an artifact ``brdfx validate`` would refuse; the session is built from the checked
-bytes of the artifact's graph (never from a path), with graph optimisation level ALL on the CPU
-provider. Inputs must be finite float32 numbers (in-plane angles within ±90°) and fit the signature;
+bytes of the artifact's graph (never from a path) on the CPU provider, the graph run as written
+(:func:`brdfx.artifact.document._session`). Inputs must be finite float32 numbers (in-plane angles within ±90°) and fit the signature;
 spectral models refuse wavelengths outside the range they are defined on (the graph itself would
 clamp to the nearest tabulated wavelength).
 

@@ -38,7 +38,7 @@ def _csv(rows: list[dict]) -> str:
     return buffer.getvalue()
 
 
-def _html(folder: Path, rows: list[dict]) -> str:
+def _html(rows: list[dict]) -> str:
     counts = {s: sum(r["status"] == s for r in rows) for s in ("done", "skipped", "duplicate", "failed")}
     task = rows[0]["task"] if rows else ""
     lines = ["<!doctype html>", '<html lang="en"><head><meta charset="utf-8">',
@@ -73,7 +73,6 @@ def _html(folder: Path, rows: list[dict]) -> str:
 def write_summary(folder: str | Path, rows: list[dict]) -> list[Path]:
     """Write ``summary.json``, ``summary.csv`` and ``report.html`` into ``folder``; returns their paths."""
     folder = Path(folder)
-    written = [atomic_write_text(folder / "summary.json", json.dumps(rows, indent=1) + "\n"),
-               atomic_write_text(folder / "summary.csv", _csv(rows)),
-               atomic_write_text(folder / "report.html", _html(folder, rows))]
-    return written
+    return [atomic_write_text(folder / "summary.json", json.dumps(rows, indent=1) + "\n"),
+            atomic_write_text(folder / "summary.csv", _csv(rows)),
+            atomic_write_text(folder / "report.html", _html(rows))]
