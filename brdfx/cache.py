@@ -19,6 +19,7 @@ import platformdirs
 from brdfx import __version__
 from brdfx.errors import BrdfxError
 from brdfx.fileio import atomic_write_text
+from brdfx.model.appearance import spectral_lab_weights as compute_spectral_lab_weights
 from brdfx.model.colour import Matrices, eq2_matrices as compute_eq2_matrices, srgb_matrix as compute_srgb_matrix
 
 
@@ -60,3 +61,11 @@ def eq2_matrices(wavelengths_nm, illuminant: str = "A") -> Matrices:
 def srgb_matrix(wavelengths_nm, illuminant: str = "A") -> np.ndarray:
     """:func:`brdfx.model.colour.srgb_matrix` ([C, 3], linear sRGB = f @ S) from the cached :func:`eq2_matrices`."""
     return compute_srgb_matrix(wavelengths_nm, illuminant, matrices=eq2_matrices(wavelengths_nm, illuminant))
+
+
+def spectral_lab_weights(wavelengths_nm) -> np.ndarray:
+    """:func:`brdfx.model.appearance.spectral_lab_weights` (D65, CIE 1964 10°), kept like :func:`eq2_matrices`."""
+    wl = [float(x) for x in np.asarray(wavelengths_nm, dtype=np.float64).reshape(-1)]
+    value = stored("lab-weights-d65-10", ",".join(map(repr, wl)),
+                   lambda: {"weights": compute_spectral_lab_weights(wl).tolist()})
+    return np.asarray(value["weights"], dtype=np.float64)

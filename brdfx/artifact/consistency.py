@@ -8,6 +8,8 @@ together, so that no later step meets arrays that do not fit each other.
 
 from __future__ import annotations
 
+import math
+
 from brdfx.errors import InvalidArtifactError
 
 MAX_DOCUMENT_VALUES = 200_000
@@ -65,13 +67,18 @@ def check_lengths(doc: dict, source: str) -> None:
         if channels != (1 if kind == "spectral-abc" else n):
             raise InvalidArtifactError(f"{source}: the signature's f has {channels} channels, the parameters "
                                        f"{'give 1 (spectral)' if kind == 'spectral-abc' else f'have {n}'}")
-    elif kind == "hybrid":
+    elif kind in ("hybrid", "rgb-hybrid"):
         p = model["parameters"]
-        _abc_lengths(p["abc"], True, "model.parameters.abc", source)
+        n = _abc_lengths(p["abc"], kind == "hybrid", "model.parameters.abc", source)
         if not len(p["features"]) == len(p["degrees"]) == len(p["ranges"]):
             raise InvalidArtifactError(f"{source}: model.parameters features, degrees and ranges differ in length")
-        if channels != 1:
-            raise InvalidArtifactError(f"{source}: the signature's f has {channels} channels, a hybrid gives 1")
+        expected = 1 if kind == "hybrid" else n
+        if channels != expected:
+            raise InvalidArtifactError(f"{source}: the signature's f has {channels} channels, a {kind} gives {expected}")
+        n_coef = math.prod(d + 1 for d in p["degrees"]) * (1 if kind == "hybrid" else n)
+        if len(p["coefficients"]) != n_coef:
+            raise InvalidArtifactError(f"{source}: model.parameters.coefficients has {len(p['coefficients'])} values, "
+                                       f"its degrees need {n_coef}")
     else:
         layers = model["architecture"]["layers"]
         if layers[0] != 3 or layers[-1] != 1:

@@ -38,7 +38,7 @@ from brdfx.timestamps import utc_now
 from brdfx.errors import InputError, GraphRunError, as_invalid_artifact
 from brdfx.artifact.format import (DOCUMENT_FILE, FLOAT64_KINDS, FLOAT64_RTOL, IR_VERSION, KINDS, MAX_DOCUMENT_BYTES,
                                    MAX_MODEL_BYTES, METADATA_PREFIX, MODEL_FILE, OPSET, REPLAY_ATOL, REPLAY_RTOL,
-                                   SCHEMA_VERSION, SPECTRAL_DIRECTION_KINDS, default_reference_inputs, schema_name,
+                                   HYBRID_KINDS, SCHEMA_VERSION, SPECTRAL_DIRECTION_KINDS, default_reference_inputs, schema_name,
                                    signature_spec)
 from brdfx.fileio import check_folder_replaceable, write_folder
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM
@@ -473,10 +473,11 @@ def float64_model(document: dict, wi: np.ndarray, wo: np.ndarray, wavelength_nm:
     :mod:`brdfx.model.abc`, or the hybrid of :mod:`brdfx.model.hybrid`) and the model's name; NaN or inf
     where the parameters overflow (no warning)."""
     with np.errstate(all="ignore"):
-        if document["kind"] == "hybrid":
+        if document["kind"] in HYBRID_KINDS:
             from brdfx.model.hybrid import HybridParameters, evaluate
 
-            return evaluate(HybridParameters.from_dict(document["model"]["parameters"]), wi, wo, wavelength_nm), "hybrid"
+            return (evaluate(HybridParameters.from_dict(document["model"]["parameters"]), wi, wo, wavelength_nm),
+                    document["kind"])
         return abc_float64(ABCParameters.from_dict(document["model"]["parameters"]), wi, wo, wavelength_nm), "ABC"
 
 
@@ -513,6 +514,20 @@ def write_hybrid_artifact(fit, out_dir: str | os.PathLike, *, name: str, metrics
     return write_artifact(out_dir, name=name, kind="hybrid",
                           onnx_bytes=build_hybrid_graph(fit.parameters).SerializeToString(), signature="direction",
                           model=fit.model_dict(), metrics=metrics or {}, provenance=provenance or {})
+
+
+def write_rgb_hybrid_artifact(fit, out_dir: str | os.PathLike, *, name: str, metrics: dict | None = None,
+                              provenance: dict | None = None) -> Path:
+    """Write an RGB hybrid artifact (kind ``rgb-hybrid``, direction signature) of a
+    :class:`brdfx.fitting.hybrid.RGBHybridFit`."""
+    from brdfx.artifact.onnx_hybrid import build_rgb_hybrid_graph
+
+    model = {"equation": "f_k = f_ABC,k(l, v) * exp(g_k(sin theta_h, cos theta_d)); f_ABC: Eq. 3 (Eqs. 8-10); g_k: "
+                         "tensor Chebyshev polynomials of the clamped features mapped to [-1, 1]",
+             "parameters": fit.parameters.to_dict(), "training": fit.training_dict()}
+    return write_artifact(out_dir, name=name, kind="rgb-hybrid",
+                          onnx_bytes=build_rgb_hybrid_graph(fit.parameters).SerializeToString(), signature="direction",
+                          model=model, metrics=metrics or {}, provenance=provenance or {})
 
 
 # -- reading ---------------------------------------------------------------------------------------
@@ -574,12 +589,12 @@ class Artifact:
         return DEFAULT_WAVELENGTHS_NM[(DEFAULT_WAVELENGTHS_NM >= lo) & (DEFAULT_WAVELENGTHS_NM <= hi)]
 
     def abc_parameters(self):
-        """The :class:`~brdfx.model.abc.ABCParameters` of an ABC artifact (of a hybrid: its spectral ABC part)."""
+        """The :class:`~brdfx.model.abc.ABCParameters` of an ABC artifact (of a hybrid: its ABC part)."""
         if self.kind not in FLOAT64_KINDS:
             raise InputError(f"{self.path}: a {self.kind} artifact has no ABC parameters")
 
         parameters = self.document["model"]["parameters"]
-        return ABCParameters.from_dict(parameters["abc"] if self.kind == "hybrid" else parameters)
+        return ABCParameters.from_dict(parameters["abc"] if self.kind in HYBRID_KINDS else parameters)
 
 
 def read_document(path: Path) -> dict:

@@ -16,11 +16,13 @@ IR_VERSION = 8
 SCHEMA_VERSION = "1.0.0"
 DOCUMENT_FILE = "artifact.json"
 MODEL_FILE = "model.onnx"
-KINDS = ("abc", "spectral-abc", "mlp", "hybrid")
-FLOAT64_KINDS = ("abc", "spectral-abc", "hybrid")
+KINDS = ("abc", "spectral-abc", "mlp", "hybrid", "rgb-hybrid")
+FLOAT64_KINDS = ("abc", "spectral-abc", "hybrid", "rgb-hybrid")
 """Kinds with a float64 reference model that the graph must match (``check_against_float64``)."""
 SPECTRAL_DIRECTION_KINDS = ("spectral-abc", "hybrid")
 """Spectral kinds with the direction signature (wi, wo, wavelength_nm)."""
+HYBRID_KINDS = ("hybrid", "rgb-hybrid")
+"""Kinds whose model is an ABC times exp(g) (:mod:`brdfx.model.hybrid`): parameters ``abc`` and g's."""
 MAX_DOCUMENT_BYTES = 4 * 1024 * 1024
 MAX_MODEL_BYTES = 512 * 1024 * 1024
 REPLAY_RTOL = 1e-4

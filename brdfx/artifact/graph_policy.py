@@ -42,6 +42,7 @@ ALLOWED_OPS: dict[str, frozenset[str]] = {
     "spectral-abc": _ABC_OPS,
     # build_hybrid_graph (brdfx/artifact/onnx_hybrid.py): the spectral ABC's operators, the Chebyshev basis
     "hybrid": _ABC_OPS | {"Clip", "Reshape"},
+    "rgb-hybrid": _ABC_OPS | {"Clip", "Reshape"},
     # torch.onnx.export of brdfx.fitting.mlp's network: normalisation, Linear layers, tanh, exp
     "mlp": frozenset({"Concat", "Div", "Exp", "Gemm", "Mul", "Sub", "Tanh", "Unsqueeze"}),
 }

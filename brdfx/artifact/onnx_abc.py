@@ -150,6 +150,13 @@ def build_abc_rgb(params: ABCParameters) -> onnx.ModelProto:
                   f"ABC BRDF (Eq. 3), convention {params.convention}, f in 1/sr, channels {','.join(params.channels)}")
 
 
+def abc_rows(g: _Graph, params: ABCParameters) -> tuple[str, str]:
+    """(f, above): the RGB ABC's f as channel rows [C, N] (``above`` [1, N] as :func:`_lobe`)."""
+    mask, lobe, above = _lobe(g, "wi", "wo", params)
+    table = np.stack([params.kd / np.pi, _lobe_scale(params) * params.A], axis=1)  # [C, 2]
+    return g.op("MatMul", g.const(table, "kd_A"), g.op("Concat", mask, lobe, axis=0)), above
+
+
 def spectral_abc_row(g: _Graph, params: ABCParameters) -> tuple[str, str]:
     """(f, above) rows [1, N] of a spectral ABC on inputs wi, wo, wavelength_nm (``above`` as :func:`_lobe`).
 

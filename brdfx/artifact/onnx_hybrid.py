@@ -1,8 +1,11 @@
-"""The hybrid spectral model (:mod:`brdfx.model.hybrid`) as an ONNX graph, built with ``onnx.helper``.
+"""The hybrid models (:mod:`brdfx.model.hybrid`) as ONNX graphs, built with ``onnx.helper``.
 
-Direction signature: inputs ``wi``, ``wo`` [N, 3] and ``wavelength_nm`` [N], output ``f`` [N, 1] in
-1/sr, float32, dynamic N, opset :data:`brdfx.artifact.format.OPSET`. The graph is the spectral ABC graph of
-:func:`brdfx.artifact.onnx_abc.spectral_abc_row` (the batch along the last axis, [1, N] rows) times exp(g):
+Direction signature, float32, dynamic N, opset :data:`brdfx.artifact.format.OPSET`. A spectral hybrid takes
+``wi``, ``wo`` [N, 3] and ``wavelength_nm`` [N] and gives ``f`` [N, 1] in 1/sr: the spectral ABC graph of
+:func:`brdfx.artifact.onnx_abc.spectral_abc_row` (the batch along the last axis, [1, N] rows) times exp(g).
+An RGB hybrid takes ``wi``, ``wo`` and gives ``f`` [N, C]: the RGB ABC as channel rows [C, N]
+(:func:`brdfx.artifact.onnx_abc.abc_rows`) times exp(g_k), g_k from one MatMul of the coefficients
+[(Dd+1) C, Dh+1] with the x_h rows, a broadcast product with the x_d rows and a sum. Both:
 
 * g runs in float64 (the inputs cast; exp(g) cast back to float32): with float32 features the rounding
   of v.H alone, times dg/dx (tens on interference fringes), moved f by 1.5e-5 relative;
@@ -20,7 +23,7 @@ import numpy as np
 import onnx
 from onnx import helper
 
-from brdfx.artifact.onnx_abc import FLOAT, _Graph, _model, spectral_abc_row, spectral_inputs
+from brdfx.artifact.onnx_abc import FLOAT, _direction_inputs, _Graph, _model, abc_rows, spectral_abc_row, spectral_inputs
 from brdfx.model.hybrid import HybridParameters
 
 
@@ -77,3 +80,27 @@ def build_hybrid_graph(params: HybridParameters) -> onnx.ModelProto:
                   f"hybrid spectral BRDF: spectral ABC (Eq. 3, {len(wl)} wavelengths {wl[0]:g}-{wl[-1]:g} nm) "
                   f"x exp(g), g Chebyshev degrees {dh},{dd},{dl} in sin theta_h, cos theta_d, lambda; f in 1/sr",
                   graph_name="hybrid_brdf")
+
+
+def build_rgb_hybrid_graph(params: HybridParameters) -> onnx.ModelProto:
+    """The direction-signature graph of an RGB hybrid: wi, wo [N, 3] -> f [N, C]."""
+    g = _Graph()
+    f_abc, above = abc_rows(g, params.abc)                      # [C, N], [1, N]
+    sin_h, cos_d = _angular_features(g)
+    dh, dd = params.degrees
+    nc = params.abc.n_channels
+    th = _chebyshev_rows(g, sin_h, params.ranges[0], dh)          # [Dh+1, N]
+    td = _chebyshev_rows(g, cos_d, params.ranges[1], dd)          # [Dd+1, N]
+    coef = params.coefficients.transpose(1, 2, 0).reshape((dd + 1) * nc, dh + 1)
+    p = g.op("MatMul", g.const(coef, "coefficients", dtype=np.float64), th)           # [(Dd+1) C, N]
+    p = g.op("Reshape", p, g.const([dd + 1, nc, -1], "shape", dtype=np.int64))
+    gx = g.op("ReduceSum", g.op("Mul", p, g.op("Unsqueeze", td, g.const([1], "axis1", dtype=np.int64))),
+              g.const([0], "axis0", dtype=np.int64), keepdims=0)                     # [C, N]
+    gain = g.op("Cast", g.op("Exp", gx), to=FLOAT)
+    f = g.op("Where", above, g.op("Mul", f_abc, gain), g.const(0.0, "zero"))
+    g.op("Transpose", f, perm=[1, 0], out="f")
+    out = helper.make_tensor_value_info("f", FLOAT, ["N", nc])
+    return _model(g, _direction_inputs(), out,
+                  f"RGB hybrid BRDF: ABC (Eq. 3, convention {params.abc.convention}, channels "
+                  f"{','.join(params.abc.channels)}) x exp(g_k), g_k Chebyshev degrees {dh},{dd} in sin theta_h, "
+                  f"cos theta_d; f in 1/sr", graph_name="rgb_hybrid_brdf")

@@ -58,6 +58,9 @@ from brdfx.model.abc import CONVENTIONS, ABCParameters, evaluate_inplane, geomet
 from brdfx.errors import InputError
 from brdfx.model.geometry import half_vector_terms, inplane_directions
 from brdfx.measurement.core import Measurement
+from brdfx.cache import spectral_lab_weights
+from brdfx.model.appearance import (GEOMETRY_STANDARD, colour_space, find_geometries, multi_angle_comparison, rgb_lab,
+                                    spectral_lab)
 from brdfx.model.metrics import eq4_cost, eq4_weights, glossy_rrmse_by_incidence
 from brdfx.model.plans import Plan, glossy_mask
 from brdfx.measurement.plan_file import get_plan
@@ -80,6 +83,32 @@ GRID_C = np.array([0.15, 0.5, 1.5, 4.0])
 GRID_ETA = np.array([1.5, 100.0])
 GRID_EXACT = 8
 DEFAULT_STARTS = 2
+
+
+def _paper_cost(theta_i: np.ndarray, theta_r: np.ndarray, values: np.ndarray, nl: np.ndarray):
+    """Eq. 4 as printed: weight |sin theta_r|, g = ln(1 + cos theta_i f)."""
+    return eq4_weights(theta_r), nl[:, None]
+
+
+FLOOR_RELATIVE = 0.02
+"""The appearance cost's noise floor, relative to the median over samples of the channel-mean BRDF."""
+FLOOR_ABSOLUTE = 1e-4
+"""... plus this absolute floor in 1/sr (a reflectance factor of 3e-4): below it nothing is told apart."""
+
+
+def appearance_floor(values: np.ndarray) -> float:
+    """The noise floor (1/sr) of the appearance cost for data ``values`` [N, C]: FLOOR_RELATIVE x the median
+    channel-mean value + FLOOR_ABSOLUTE, one floor for every channel (so a near-black channel of a saturated
+    colour weighs what it weighs in the colour, not a relative error of its own)."""
+    return FLOOR_RELATIVE * max(float(np.median(np.asarray(values).mean(axis=1))), 0.0) + FLOOR_ABSOLUTE
+
+
+def _appearance_cost(theta_i: np.ndarray, theta_r: np.ndarray, values: np.ndarray, nl: np.ndarray):
+    """The relative error with a noise floor: weight 1 per sample, g = ln(1 + f / floor)."""
+    return np.ones(len(theta_r)), np.full((1, values.shape[1]), 1.0 / appearance_floor(values))
+
+
+COSTS = {"paper": _paper_cost, "appearance": _appearance_cost}
 
 
 def fresnel_and_eta_derivative(c: np.ndarray, eta: float) -> tuple[np.ndarray, np.ndarray]:
@@ -106,7 +135,8 @@ class _InplaneProblem:
     Geometry (n.l, n.v, 1 - n.h, v.h, G) is computed once; the last evaluation is cached for the Jacobian.
     """
 
-    def __init__(self, theta_i: np.ndarray, theta_r: np.ndarray, values: np.ndarray, convention: str):
+    def __init__(self, theta_i: np.ndarray, theta_r: np.ndarray, values: np.ndarray, convention: str,
+                 cost: str = "paper"):
         self.convention = convention
         l, v = inplane_directions(theta_i, theta_r)
         nl, nv = l[:, 2], v[:, 2]
@@ -119,10 +149,11 @@ class _InplaneProblem:
         self.vh = vh
         self.Q = np.where(above, CONVENTIONS[convention] * geometry_term(nh, nl, nv, vh)
                           / np.where(above, nl * nv, 1.0), 0.0)
-        self.weight = np.where(above, eq4_weights(theta_r), 0.0)
+        weight, self.k = COSTS[cost](theta_i, theta_r, values, self.nl)
+        self.weight = np.where(above, weight, 0.0)
         self.s = np.sqrt(self.weight / (n * nc))
         self.f_mea = values
-        self.g_mea = np.log1p(self.nl[:, None] * values)
+        self.g_mea = np.log1p(self.k * values)
         m = max(int(np.count_nonzero(self.weight)) * nc, 1)
         self.prior_sqrt = np.sqrt(PRIOR_WEIGHT * self.p / m * np.sum(self.s[:, None] ** 2 * self.g_mea ** 2))
         self.prior_sqrt_data = self.prior_sqrt
@@ -149,7 +180,7 @@ class _InplaneProblem:
         self.QD = self.Q * D
         self.spec = self.QD * self.F
         self.f = x[:nc] / np.pi + self.spec[:, None] * self.A
-        self.one_plus = 1.0 + self.nl[:, None] * self.f
+        self.one_plus = 1.0 + self.k * self.f
         self.r = (self.s[:, None] * (np.log(self.one_plus) - self.g_mea)).reshape(-1)
         self._x = x.copy()
 
@@ -187,7 +218,7 @@ class _InplaneProblem:
     def _columns(self, x: np.ndarray) -> np.ndarray:
         """[5, N, C]: s dg/dp, with d g / d f = cos theta_i / (1 + cos theta_i f) (see :meth:`model_derivatives`)."""
         self._evaluate(x)
-        return self.model_derivatives(x, self.s[:, None] * self.nl[:, None] / self.one_plus)
+        return self.model_derivatives(x, self.s[:, None] * self.k / self.one_plus)
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """d residuals / d x [N C + 3, P], analytic (see :meth:`_columns`)."""
@@ -237,7 +268,7 @@ class _InplaneProblem:
         spec = (self.Q * F)[:, None, None, :] * D[None]                                # [nE, nB, nC, N]
         shape = spec.shape[:3]
         spec = spec.reshape(-1, self.n)
-        W = self.weight[:, None] * (self.nl[:, None] / (1.0 + self.nl[:, None] * self.f_mea)) ** 2
+        W = self.weight[:, None] * (self.k / (1.0 + self.k * self.f_mea)) ** 2
         Wf = W * self.f_mea
         a11 = W.sum(0) / np.pi ** 2
         b1 = Wf.sum(0) / np.pi
@@ -264,7 +295,7 @@ class _InplaneProblem:
         f = kd[top, None, :] / np.pi + spec[top, :, None] * A[top, None, :]           # [K', N, C]
         cost = np.full(len(lin), np.inf)
         cost[top] = (self.s[None, :, None] ** 2
-                     * (np.log1p(self.nl[None, :, None] * f) - self.g_mea) ** 2).sum((1, 2))
+                     * (np.log1p(self.k[None] * f) - self.g_mea) ** 2).sum((1, 2))
         order = np.argsort(cost)
         starts, used_B = [], []
         for k in order:
@@ -414,11 +445,16 @@ def parameter_names(channels: tuple[str, ...]) -> list[str]:
 
 
 def fit_metrics(params: ABCParameters, measurement: Measurement) -> dict:
-    """Eq. 4 cost and Eq. 5 glossy relative RMSE of ``params`` on ``measurement``'s samples.
+    """Eq. 4 cost, Eq. 5 glossy relative RMSE and multi-angle colour of ``params`` on ``measurement``'s samples.
 
     The prediction goes through :func:`brdfx.model.abc.evaluate_inplane`, independently of the fitter.
     """
-    pred = evaluate_inplane(params, measurement.theta_i, measurement.theta_r)
+    return prediction_metrics(evaluate_inplane(params, measurement.theta_i, measurement.theta_r), measurement)
+
+
+def prediction_metrics(pred: np.ndarray, measurement: Measurement) -> dict:
+    """Eq. 4 cost, Eq. 5 glossy relative RMSE and multi-angle colour (:func:`appearance_metrics`) of a model's
+    prediction ``pred`` [N, C] on ``measurement``'s samples."""
     out = {"cost": eq4_cost(measurement.theta_i, measurement.theta_r, pred, measurement.values),
            "n_samples": len(measurement)}
     if glossy_mask(measurement.theta_i, measurement.theta_r).any():
@@ -430,7 +466,20 @@ def fit_metrics(params: ABCParameters, measurement: Measurement) -> dict:
                     "n_glossy": rr["n_glossy"], "n_skipped_zero": rr["n_skipped_zero"]})
     else:
         out.update({"glossy_rrmse": None, "glossy_rrmse_by_incidence": {}, "n_glossy": 0})
+    out["appearance"] = appearance_metrics(pred, measurement)
     return out
+
+
+def appearance_metrics(pred: np.ndarray, measurement: Measurement) -> dict | None:
+    """The multi-angle colour (:mod:`brdfx.model.appearance`) of ``pred`` [N, C] against the measurement at
+    the trade's geometries, or None when the measurement lacks one of them (e.g. a DS4 run)."""
+    rows = find_geometries(measurement.theta_i, measurement.theta_r)
+    if rows is None or not (measurement.is_spectral or measurement.values.shape[1] == 3):
+        return None
+    wl = measurement.wavelengths_nm if measurement.is_spectral else None
+    to_lab = rgb_lab if wl is None else (lambda f: spectral_lab(f, spectral_lab_weights(wl)))
+    return {"standard": GEOMETRY_STANDARD, "colour_space": colour_space(wl),
+            **multi_angle_comparison(measurement.values[rows], np.asarray(pred)[rows], to_lab)}
 
 
 def fit_coordinates(params: ABCParameters, convention: str = "chitnis2024") -> np.ndarray:
@@ -455,7 +504,7 @@ def _resolve_plan(plan: str | Plan | None) -> Plan | None:
 
 def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convention: str = "chitnis2024",
             spectral: bool = False, n_starts: int = DEFAULT_STARTS,
-            warm_start: ABCParameters | None = None) -> FitResult:
+            warm_start: ABCParameters | None = None, cost: str = "paper") -> FitResult:
     """Fit the ABC model (Eq. 3) to ``measurement`` (restricted to ``plan``'s pairs) by minimising Eq. 4.
 
     Parameters
@@ -496,7 +545,7 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     plan_obj = _resolve_plan(plan)
     data = plan_obj.select(full) if plan_obj is not None else full
     t0 = time.perf_counter()                 # fit time: geometry, starts, optimisation, metrics
-    prob = _InplaneProblem(data.theta_i, data.theta_r, data.values, convention)
+    prob = _InplaneProblem(data.theta_i, data.theta_r, data.values, convention, cost)
     _check_enough_residuals(prob, measurement.name)
     starts = prob.grid_starts(n_starts)
     if warm_start is not None:

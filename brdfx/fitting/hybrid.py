@@ -58,6 +58,16 @@ RIDGE = 1e-3
 """Ridge weight relative to the mean diagonal of Phi^T W Phi."""
 
 
+def _widened(lo: float, hi: float) -> tuple[float, float]:
+    return lo, hi if hi > lo else lo + 1.0
+
+
+def _features_and_ranges(train: Measurement, used: np.ndarray):
+    """(sin theta_h, cos theta_d) [N] of the in-plane pairs and their clamp ranges over the ``used`` pairs."""
+    sin_h, cos_d = angular_features(*inplane_directions(train.theta_i, train.theta_r))
+    return sin_h, cos_d, tuple(_widened(float(u[used].min()), float(u[used].max())) for u in (sin_h, cos_d))
+
+
 def predict_measurement(params: HybridParameters, measurement: Measurement) -> np.ndarray:
     """f [N, C] on a spectral measurement's angle pairs and wavelengths."""
     ti, tr, lam, _ = flatten_samples(measurement)
@@ -120,13 +130,9 @@ def fit_hybrid(train: Measurement, *, degrees: tuple[int, int, int] | None = Non
     if np.count_nonzero(w) <= n_coef:
         raise InputError(f"measurement {train.name!r}: {np.count_nonzero(w)} positive samples are too few for "
                          f"the hybrid's {n_coef} coefficients")
-    l, v = inplane_directions(train.theta_i, train.theta_r)
-    sin_h, cos_d = angular_features(l, v)
+    sin_h, cos_d, ranges = _features_and_ranges(train, w.any(axis=1))
     lam = train.wavelengths_nm
-    used = w.any(axis=1)
-    ranges = (*((float(u[used].min()), float(u[used].max())) for u in (sin_h, cos_d)),
-              (float(lam.min()), float(lam.max())))
-    ranges = tuple((lo, hi if hi > lo else lo + 1.0) for lo, hi in ranges)
+    ranges = ranges + (_widened(float(lam.min()), float(lam.max())),)
     Vh, Vd, Vl = basis(ranges, degrees, sin_h, cos_d, lam)
     # The basis is a Kronecker product per sample (pair p, wavelength k): phi = (Vh_p x Vd_p) x Vl_k, so the
     # normal equations contract the wavelengths first: A = sum_p (u_p u_p^T) x (Vl^T diag(w_p) Vl), u = Vh x Vd.
@@ -144,3 +150,60 @@ def fit_hybrid(train: Measurement, *, degrees: tuple[int, int, int] | None = Non
     loss = float(np.sum(w * r * r) / np.sum(w))
     return HybridFit(params, abc_cost, loss, time.perf_counter() - started, train.incident_angles, int(f.size),
                      gamma, gamma_unit, ridge, abc_seconds)
+
+
+@dataclass
+class RGBHybridFit:
+    """A fitted RGB hybrid (ABC x exp(g_k)) with the record of its fit."""
+
+    parameters: HybridParameters
+    loss: float
+    seconds: float
+    degrees: tuple[int, int]
+    ridge: float
+
+    def training_dict(self) -> dict:
+        return {"loss": "one Gauss-Newton step of the appearance cost in g: sum w (ln f_mea - ln f_ABC - g)^2 / sum w, "
+                        "w = (f_mea / (f_mea + floor))^2 (brdfx.fitting.abc appearance cost's floor)",
+                "ridge": self.ridge, "solver": "weighted ridge least squares per channel (exact)",
+                "final_loss": self.loss, "duration_s": round(self.seconds, 4)}
+
+
+def fit_rgb_hybrid(train: Measurement, abc: ABCParameters, *, degrees: tuple[int, int] | None = None,
+                   ridge: float = RIDGE) -> RGBHybridFit:
+    """Fit g_k (one per channel) of an RGB hybrid on top of the fitted ``abc`` (see :mod:`brdfx.model.hybrid`).
+
+    g_k is linear in its coefficients, and ln(f_ABC e^g + floor) - ln(f_mea + floor), the appearance
+    cost's residual (:func:`brdfx.fitting.abc.appearance_floor`), is to first order
+    (f/(f + floor)) (ln f_ABC + g - ln f_mea): the weighted ridge problem of that linearisation is solved
+    exactly per channel (the same ridge as the spectral hybrid). ``degrees`` defaults to the angular
+    degrees of :func:`default_degrees`.
+    """
+    from brdfx.fitting.abc import appearance_floor
+
+    if train.is_spectral:
+        raise InputError(f"measurement {train.name!r}: an RGB hybrid needs RGB data (use the Eq. 2 RGB)")
+    started = time.perf_counter()
+    degrees = degrees or default_degrees(len(train.incident_angles))[:2]
+    f = train.values
+    f_abc = abc_inplane(abc, train.theta_i, train.theta_r)
+    ok = (f > 0) & (f_abc > 0)
+    w = np.where(ok, (f / (f + appearance_floor(f))) ** 2, 0.0)
+    n_coef = (degrees[0] + 1) * (degrees[1] + 1)
+    if np.count_nonzero(w.all(axis=1)) <= n_coef:
+        raise InputError(f"measurement {train.name!r}: {np.count_nonzero(w.all(axis=1))} positive samples are too "
+                         f"few for the hybrid's {n_coef} coefficients per channel")
+    sin_h, cos_d, ranges = _features_and_ranges(train, w.any(axis=1))
+    Vh, Vd = basis(ranges, degrees, sin_h, cos_d)
+    phi = np.einsum("pa,pb->pab", Vh, Vd).reshape(len(f), -1)
+    y = np.where(ok, np.log(np.where(ok, f, 1.0)) - np.log(np.where(ok, f_abc, 1.0)), 0.0)
+    coefficients, loss = [], 0.0
+    for k in range(f.shape[1]):
+        A = phi.T @ (w[:, k:k + 1] * phi)
+        A[np.diag_indices_from(A)] += ridge * np.trace(A) / len(A)
+        c = np.linalg.solve(A, phi.T @ (w[:, k] * y[:, k]))
+        coefficients.append(c)
+        loss += float(np.sum(w[:, k] * (y[:, k] - phi @ c) ** 2))
+    shape = (degrees[0] + 1, degrees[1] + 1, f.shape[1])
+    params = HybridParameters(abc, np.stack(coefficients, axis=-1).reshape(shape), ranges)
+    return RGBHybridFit(params, loss / float(np.sum(w)), time.perf_counter() - started, tuple(degrees), ridge)

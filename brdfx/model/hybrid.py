@@ -1,15 +1,19 @@
-"""The hybrid spectral BRDF: a spectral ABC times exp(g), g a tensor Chebyshev basis (pure maths).
+"""The hybrid BRDF: an ABC lobe (Eq. 3) times exp(g), g a tensor Chebyshev basis (pure maths).
 
-    f(l, v, lambda) = f_ABC,lambda(l, v) * exp(g(sin theta_h, cos theta_d, lambda))
-    g = sum_{a,b,c} c_abc T_a(x_h) T_b(x_d) T_c(x_lambda)
+    spectral:  f(l, v, lambda) = f_ABC,lambda(l, v) * exp(g(sin theta_h, cos theta_d, lambda))
+               g = sum_{a,b,c} c_abc T_a(x_h) T_b(x_d) T_c(x_lambda)
+    RGB:       f_k(l, v)       = f_ABC,k(l, v) * exp(g_k(sin theta_h, cos theta_d)),  k = R, G, B
+               g_k = sum_{a,b} c_abk T_a(x_h) T_b(x_d)
 
 The features s = sin theta_h = |H_xy| / |H| and d = cos theta_d = v.h (H = l + v; the Rusinkiewicz half
 and difference angles) and the wavelength are each clamped to the range the training samples spanned and
 mapped to [-1, 1] (x = 2 (u - lo)/(hi - lo) - 1), so g never extrapolates a polynomial: outside the
-measured angles (out of the plane, grazing) it holds its edge value. The model is isotropic and
-reciprocal. f_ABC interpolates kd, A linearly in wavelength as the spectral ABC graph does
-(:func:`brdfx.model.abc.evaluate_tabulated`). This float64 evaluation is the reference of the ONNX graph
-(:mod:`brdfx.artifact.onnx_hybrid`); :mod:`brdfx.fitting.hybrid` fits it.
+measured angles (out of the plane, grazing) it holds its edge value, and |g| is bounded by the sum of
+|c| (every T is bounded by 1 there). The model is isotropic and reciprocal. A spectral f_ABC interpolates
+kd, A linearly in wavelength as the spectral ABC graph does (:func:`brdfx.model.abc.evaluate_tabulated`);
+an RGB one has a g per channel (the last axis of the coefficients is the channel). This float64
+evaluation is the reference of the ONNX graphs (:mod:`brdfx.artifact.onnx_hybrid`); :mod:`brdfx.fitting.hybrid`
+fits it.
 """
 
 from __future__ import annotations
@@ -24,11 +28,13 @@ from brdfx.model.abc import ABCParameters, evaluate_tabulated
 from brdfx.model.geometry import half_vector_terms, inplane_directions
 
 FEATURES = ("sin_theta_h", "cos_theta_d", "wavelength_nm")
+"""The features of a spectral hybrid's g; an RGB hybrid's are the first two."""
 
 
 @dataclass(frozen=True)
 class HybridParameters:
-    """A spectral ABC, the coefficients c [Dh+1, Dd+1, Dl+1] of g and the features' clamp ranges."""
+    """An ABC (spectral or RGB), the coefficients c of g and the features' clamp ranges: [Dh+1, Dd+1, Dl+1]
+    and three ranges for a spectral ABC, [Dh+1, Dd+1, channels] and two ranges for an RGB one."""
 
     abc: ABCParameters
     coefficients: np.ndarray
@@ -36,14 +42,27 @@ class HybridParameters:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "coefficients", np.asarray(self.coefficients, dtype=np.float64))
-        if self.abc.wavelengths_nm is None:
-            raise InputError("hybrid model: its ABC part must be spectral (wavelengths_nm)")
-        if self.coefficients.ndim != 3 or len(self.ranges) != 3 or any(hi <= lo for lo, hi in self.ranges):
-            raise InputError("hybrid model: coefficients must be [Dh+1, Dd+1, Dl+1] with 3 increasing ranges")
+        n_ranges = 3 if self.is_spectral else 2
+        if self.coefficients.ndim != 3 or len(self.ranges) != n_ranges or any(hi <= lo for lo, hi in self.ranges):
+            raise InputError(f"hybrid model: coefficients must be [Dh+1, Dd+1, {'Dl+1' if self.is_spectral else 'C'}] "
+                             f"with {n_ranges} increasing ranges")
+        if not self.is_spectral and self.coefficients.shape[2] != self.abc.n_channels:
+            raise InputError(f"hybrid model: {self.coefficients.shape[2]} coefficient channels for an ABC of "
+                             f"{self.abc.n_channels}")
 
     @property
-    def degrees(self) -> tuple[int, int, int]:
-        return tuple(int(n) - 1 for n in self.coefficients.shape)
+    def is_spectral(self) -> bool:
+        return self.abc.wavelengths_nm is not None
+
+    @property
+    def features(self) -> tuple[str, ...]:
+        return FEATURES if self.is_spectral else FEATURES[:2]
+
+    @property
+    def degrees(self) -> tuple[int, ...]:
+        """(Dh, Dd, Dl) of a spectral hybrid, (Dh, Dd) of an RGB one."""
+        shape = self.coefficients.shape if self.is_spectral else self.coefficients.shape[:2]
+        return tuple(int(n) - 1 for n in shape)
 
     @property
     def wavelength_range_nm(self) -> tuple[float, float]:
@@ -51,17 +70,18 @@ class HybridParameters:
         return float(wl[0]), float(wl[-1])
 
     def to_dict(self) -> dict:
-        return {"abc": self.abc.to_dict(), "basis": "chebyshev-tensor", "features": list(FEATURES),
+        return {"abc": self.abc.to_dict(), "basis": "chebyshev-tensor", "features": list(self.features),
                 "degrees": list(self.degrees), "ranges": [[float(lo), float(hi)] for lo, hi in self.ranges],
                 "coefficients": self.coefficients.reshape(-1).tolist()}
 
     @classmethod
     def from_dict(cls, d: dict) -> "HybridParameters":
-        shape = tuple(int(k) + 1 for k in d["degrees"])
+        abc = ABCParameters.from_dict(d["abc"])
+        shape = tuple(int(k) + 1 for k in d["degrees"]) + (() if abc.wavelengths_nm is not None else (abc.n_channels,))
         coefficients = np.asarray(d["coefficients"], dtype=np.float64)
         if coefficients.size != int(np.prod(shape)):
             raise InputError(f"hybrid model: {coefficients.size} coefficients do not fill degrees {d['degrees']}")
-        return cls(ABCParameters.from_dict(d["abc"]), coefficients.reshape(shape),
+        return cls(abc, coefficients.reshape(shape),
                    tuple((float(lo), float(hi)) for lo, hi in d["ranges"]))
 
 
@@ -80,27 +100,41 @@ def basis(ranges, degrees, *features: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def correction(params: HybridParameters, sin_h: np.ndarray, cos_d: np.ndarray, wavelength_nm: np.ndarray) -> np.ndarray:
-    """g [N] at flat feature arrays."""
+def correction(params: HybridParameters, sin_h: np.ndarray, cos_d: np.ndarray,
+               wavelength_nm: np.ndarray | None = None) -> np.ndarray:
+    """g at flat feature arrays: [N] for a spectral hybrid (at per-row wavelengths), [N, C] for an RGB one."""
+    if not params.is_spectral:
+        Vh, Vd = basis(params.ranges, params.degrees, sin_h, cos_d)
+        return np.einsum("na,nb,abc->nc", Vh, Vd, params.coefficients, optimize=True)
     Vh, Vd, Vl = basis(params.ranges, params.degrees, sin_h, cos_d, wavelength_nm)
     return np.einsum("na,nb,nc,abc->n", Vh, Vd, Vl, params.coefficients, optimize=True)
 
 
-def evaluate(params: HybridParameters, l: np.ndarray, v: np.ndarray, wavelength_nm: np.ndarray) -> np.ndarray:
-    """f [N, 1] in 1/sr at unit directions [N, 3] and wavelengths [N] (float64; 0 below the horizon)."""
+def evaluate(params: HybridParameters, l: np.ndarray, v: np.ndarray, wavelength_nm: np.ndarray | None = None) -> np.ndarray:
+    """f in 1/sr at unit directions [N, 3] (float64; 0 below the horizon): [N, 1] at per-row wavelengths [N]
+    for a spectral hybrid, [N, C] for an RGB one (``wavelength_nm`` unused)."""
     l = np.asarray(l, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
-    lam = np.asarray(wavelength_nm, dtype=np.float64).reshape(-1)
-    f_abc = evaluate_tabulated(params.abc, l, v, lam)
     above = (l[:, 2] > 0) & (v[:, 2] > 0)
-    g = np.zeros(len(lam))
-    if above.any():
-        g[above] = correction(params, *angular_features(l[above], v[above]), lam[above])
-    return np.where(above[:, None], f_abc * np.exp(g)[:, None], 0.0)
+    if params.is_spectral:
+        lam = np.asarray(wavelength_nm, dtype=np.float64).reshape(-1)
+        f_abc = evaluate_tabulated(params.abc, l, v, lam)
+        g = np.zeros((len(lam), 1))
+        if above.any():
+            g[above, 0] = correction(params, *angular_features(l[above], v[above]), lam[above])
+    else:
+        f_abc = evaluate_tabulated(params.abc, l, v)
+        g = np.zeros(f_abc.shape)
+        if above.any():
+            g[above] = correction(params, *angular_features(l[above], v[above]))
+    return np.where(above[:, None], f_abc * np.exp(g), 0.0)
 
 
-def evaluate_inplane(params: HybridParameters, theta_i_deg, theta_r_deg, wavelength_nm) -> np.ndarray:
-    """f [N, 1] at signed in-plane angles (degrees) and wavelengths, flat arrays of one length."""
+def evaluate_inplane(params: HybridParameters, theta_i_deg, theta_r_deg, wavelength_nm=None) -> np.ndarray:
+    """f at signed in-plane angles (degrees): [N, 1] at per-row wavelengths (flat arrays of one length) for a
+    spectral hybrid, [N, C] for an RGB one."""
+    if not params.is_spectral:
+        return evaluate(params, *inplane_directions(theta_i_deg, theta_r_deg))
     ti, tr, lam = np.broadcast_arrays(*(np.asarray(a, np.float64).reshape(-1)
                                         for a in (theta_i_deg, theta_r_deg, wavelength_nm)))
     l, v = inplane_directions(ti, tr)
