@@ -1,9 +1,10 @@
 """Measurement -> fitted model -> artifact, for a material name or file, with an on-disk cache.
 
-A built-in material (``gold``, ``merl/<n>``, ...) or a measurement file is fitted with the ABC model
-(:func:`brdfx.fitting.abc.fit_abc`, Eq. 4 on all its samples; RGB by Eq. 2, or per band for the spectral
-ABC); a published set (``loew2012/<n>``) is used as it is. The artifact
-(:func:`brdfx.artifact.document.write_abc_artifact`) carries the measurement's provenance unchanged.
+A built-in material (``gold``, ``merl/<n>``, ...) or a measurement file is fitted on all its samples with
+the default Objective A fit: in RGB (Eq. 2) the model chosen by cross-validation, ABC or the hybrid ABC x
+exp(g) (:func:`brdfx.fitting.objective_a.fit`, appearance cost); per band, the spectral ABC
+(:func:`brdfx.fitting.abc.fit_abc`, appearance cost). A published set (``loew2012/<n>``) is used as it is.
+The artifact carries the measurement's provenance unchanged.
 
 The cache lives in :func:`cache_root` (``$BRDFX_CACHE``, else ``platformdirs.user_cache_dir("brdfx")``).
 An entry's key covers everything the artifact depends on: the material name, or the SHA-256 of a file's
@@ -30,6 +31,7 @@ from brdfx.cache import cache_root, stored
 from brdfx.errors import BrdfxError, InputError
 from brdfx.fileio import file_stem
 from brdfx.fitting.abc import fit_abc
+from brdfx.fitting.objective_a import fit as fit_model
 from brdfx.materials import SIMULATED, load as load_material, load_parameters
 from brdfx.materials.loew2012 import CITATION as LOEW2012_CITATION
 from brdfx.measurement.core import Measurement
@@ -40,7 +42,8 @@ DEFAULT_PLAN = None
 """Fit every sample of the measurement (the built-in materials are on DS1's pairs)."""
 
 _PACKAGE = Path(__file__).resolve().parent
-_FIT_SOURCES = ("model", "measurement", "materials", "fitting/abc.py", "artifact", "data", "pipeline.py")
+_FIT_SOURCES = ("model", "measurement", "materials", "fitting/abc.py", "fitting/hybrid.py", "fitting/objective_a.py",
+                "artifact", "data", "pipeline.py")
 
 
 @lru_cache(maxsize=1)
@@ -124,9 +127,10 @@ def names_an_artifact(arg: str) -> bool:
 
 def material_artifact(material: str | MaterialSource, *, spectral: bool = False,
                       plan: str | None = DEFAULT_PLAN) -> Artifact:
-    """The (cached) ABC artifact of ``material``: RGB (kind ``abc``) or per band (``spectral-abc``)."""
+    """The (cached) artifact of ``material``'s default fit: RGB (kind ``abc`` or ``rgb-hybrid``, as the
+    cross-validation chooses) or per band (``spectral-abc``)."""
     source = material if isinstance(material, MaterialSource) else MaterialSource(material)
-    kind = "spectral-abc" if spectral else "abc"
+    kind = "spectral-abc" if spectral else "auto"
     path = cache_root() / "artifacts" / f"{source.cache_key(kind, plan)}.brdfx"
     if path.is_dir():
         cached = _load_cached(path)
@@ -159,12 +163,15 @@ def _build(source: MaterialSource, path: Path, *, spectral: bool, plan: str | No
     if spectral and not measurement.is_spectral:
         raise InputError(f"{material}: has no spectral data (RGB measurement); a spectral export needs a spectral "
                          f"measurement (gold, gonio, cn, mag, or a spectral file)")
-    what = "spectral ABC (per band)" if spectral else "ABC (RGB, Eq. 2)"
+    what = "spectral ABC (per band)" if spectral else "default (ABC or hybrid, RGB by Eq. 2)"
     on = f"the {plan} pairs" if plan else f"all {len(measurement)} samples"
     log.info("fitting the %s model to %s on %s (cached in %s)", what, material, on, path.parent)
-    fit = fit_abc(measurement, plan, spectral=spectral)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_abc_artifact(fit.parameters, path, name=stem, metrics=fit.metrics, provenance=measurement.provenance)
+    if spectral:
+        fit = fit_abc(measurement, plan, spectral=True)
+        write_abc_artifact(fit.parameters, path, name=stem, metrics=fit.metrics, provenance=measurement.provenance)
+    else:
+        fit_model(measurement, plan).to_artifact(path, name=stem)
 
 
 def memo(kind: str, key: str, compute) -> dict:

@@ -20,6 +20,9 @@ import brdfx.pipeline as pipeline
 from brdfx.pipeline import memo
 
 
+RGB_KINDS = ("abc", "rgb-hybrid")
+"""RGB kinds with an ABC (an RGB hybrid's is its ABC part: USD and MaterialX get that lobe, without the
+hybrid's exp(g), which the ONNX graph carries)."""
 SPECTRAL_ABC_KINDS = ("spectral-abc", "hybrid")
 """Spectral kinds with a spectral ABC (a hybrid's is its physics part: USD and MaterialX get its lobe,
 without the hybrid's angle-dependent hue, which only the ONNX graph and the EXR tables carry)."""
@@ -29,7 +32,7 @@ without the hybrid's angle-dependent hue, which only the ONNX graph and the EXR 
 class ExportJob:
     name: str
     stem: str
-    rgb: object | None  # brdfx.artifact.document.Artifact of kind "abc"
+    rgb: object | None  # brdfx.artifact.document.Artifact of kind "abc" or "rgb-hybrid"
     spectral: object | None  # brdfx.artifact.document.Artifact of kind "spectral-abc", "hybrid" or "mlp"
     options: dict = field(default_factory=dict)
     fits: dict = field(default_factory=dict)
@@ -99,7 +102,7 @@ def resolve(source: str, options: dict | None = None, *, require_spectral: bool 
         except BrdfxError as exc:
             raise InputError(str(exc)) from None
         stem = pipeline.material_stem(art.name)
-        job = ExportJob(source, stem, art, None, options) if art.kind == "abc" else \
+        job = ExportJob(source, stem, art, None, options) if art.kind in RGB_KINDS else \
             ExportJob(source, stem, None, art, options)
         if require_spectral:
             job.require_spectral()

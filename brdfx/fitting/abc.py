@@ -1,9 +1,22 @@
-"""Fitting the ABC model (Eq. 3) to in-plane data with the paper's cost (Eq. 4): Objective A.
+"""Fitting the ABC model (Eq. 3) to in-plane data: Objective A, with the paper's cost (Eq. 4) or the appearance cost.
 
-    minimise  L = 1/(N C) sum_n sum_c (g_mea - g_pred)^2 |sin theta_r|,   g = ln(1 + cos theta_i f)   (Eq. 4)
+    paper (Eq. 4):  L = 1/(N C) sum_n sum_c (g_mea - g_pred)^2 |sin theta_r|,   g = ln(1 + cos theta_i f)
+    appearance:     L = 1/(N C) sum_n sum_c (g_mea - g_pred)^2,                 g = ln(1 + f / floor)
 
 over kd_c, A_c (per channel) and B, C, eta (shared): 9 parameters for RGB, 2 x 31 + 3 for a spectral
-ABC. Choices the paper leaves open, and how they are made here:
+ABC. Both are a log error with a floor: ln(1 + cos theta_i f) = ln(f + 1/cos theta_i) + const, so Eq. 4
+compares f on a floor of 1/cos theta_i >= 1 sr^-1. The diffuse level of nearly every material is far
+below that (0.005-0.1 sr^-1 against peaks of 10-30), so Eq. 4 weighs a diffuse channel by its absolute
+error, a few thousandths: the diffuse colour of a dark glossy material is left free (the fitted kd of
+``merl/specular-violet-phenolic`` was (0.053, 0, 0), a saturated red for a dull violet). The
+``appearance`` cost (the default) puts the floor at the data's noise level instead
+(:func:`appearance_floor`: 2 % of the median channel-mean f plus 1e-4 sr^-1, one floor for all channels,
+so a near-black channel counts what it counts in the colour) and weighs every sample alike: a relative
+error everywhere above the floor. On the 100 MERL materials (DS1, against the Neural-BRDF truth) it took
+the median multi-angle ΔE00 from 2.35 to 1.07 and its p90 from 10.9 to 3.2, at the same glossy Eq. 5
+(0.133); see ``benchmarks/bench_appearance.py``. ``cost="paper"`` keeps Eq. 4 exactly as printed (the
+ablation study reproducing the paper's figures uses it). Choices the paper leaves open, and how they are
+made here:
 
 * **Weight.** Eq. 4 prints sin theta_r; with signed in-plane angles it would be negative for
   theta_r < 0, so the weight is |sin theta_r| (:func:`brdfx.model.metrics.eq4_weights`). theta_r = 0 keeps
@@ -108,7 +121,13 @@ def _appearance_cost(theta_i: np.ndarray, theta_r: np.ndarray, values: np.ndarra
     return np.ones(len(theta_r)), np.full((1, values.shape[1]), 1.0 / appearance_floor(values))
 
 
-COSTS = {"paper": _paper_cost, "appearance": _appearance_cost}
+COSTS = {"appearance": _appearance_cost, "paper": _paper_cost}
+"""The fit's costs by name: each gives the per-sample weight and k of g = ln(1 + k f) (see the module doc)."""
+COST_DESCRIPTIONS = {
+    "appearance": "appearance: mean of (ln(f_pred + floor) - ln(f_mea + floor))^2 over samples and channels, "
+                  "floor = 0.02 x median channel-mean f + 1e-4 1/sr",
+    "paper": "Eq. 4, weight |sin theta_r|, mean over samples and channels",
+}
 
 
 def fresnel_and_eta_derivative(c: np.ndarray, eta: float) -> tuple[np.ndarray, np.ndarray]:
@@ -385,6 +404,7 @@ class FitResult:
     n_samples: int
     n_starts: int
     measurement: str = ""
+    cost_function: str = "paper"
     covariance: np.ndarray | None = field(default=None, repr=False)
     provenance: dict = field(default_factory=dict, repr=False)
 
@@ -426,7 +446,7 @@ class FitResult:
             "metrics": self.metrics,
             "fit": {
                 "method": "bounded Levenberg-Marquardt, analytic Jacobian, grid variable-projection starts",
-                "cost_function": "Eq. 4, weight |sin theta_r|, mean over samples and channels",
+                "cost_function": COST_DESCRIPTIONS[self.cost_function],
                 "plan": self.plan, "n_samples": self.n_samples, "n_starts": self.n_starts,
                 "success": self.success, "message": self.message, "initial_cost": self.initial_cost,
                 "cost": self.cost, "iterations": self.iterations,
@@ -504,8 +524,9 @@ def _resolve_plan(plan: str | Plan | None) -> Plan | None:
 
 def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convention: str = "chitnis2024",
             spectral: bool = False, n_starts: int = DEFAULT_STARTS,
-            warm_start: ABCParameters | None = None, cost: str = "paper") -> FitResult:
-    """Fit the ABC model (Eq. 3) to ``measurement`` (restricted to ``plan``'s pairs) by minimising Eq. 4.
+            warm_start: ABCParameters | None = None, cost: str = "appearance") -> FitResult:
+    """Fit the ABC model (Eq. 3) to ``measurement`` (restricted to ``plan``'s pairs) by minimising ``cost``
+    (``appearance``, or ``paper``: Eq. 4).
 
     Parameters
     ----------
@@ -522,6 +543,8 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     warm_start : ABCParameters or None
         An earlier fit of the same data's channels (e.g. before the last reading), tried as one more
         start beside the grid's.
+    cost : {"appearance", "paper"}
+        The cost minimised (:data:`COSTS`; see the module docstring).
 
     Returns
     -------
@@ -539,6 +562,8 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     """
     if convention not in CONVENTIONS:
         raise InputError(f"unknown ABC convention {convention!r} (known: {', '.join(CONVENTIONS)})")
+    if cost not in COSTS:
+        raise InputError(f"unknown cost {cost!r} (known: {', '.join(COSTS)})")
     if spectral and not measurement.is_spectral:
         raise InputError(f"measurement {measurement.name!r}: a spectral fit needs a spectral measurement (it is RGB)")
     full = measurement if spectral else measurement.to_rgb()
@@ -563,7 +588,7 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
         uncertainties=dict(zip(parameter_names(data.channels), (float(s) for s in std))), success=sol.converged,
         message=sol.message, iterations=int(njev), function_evaluations=int(nfev), time_s=time.perf_counter() - t0,
         plan=metrics["plan"], n_samples=len(data), n_starts=n_starts, measurement=measurement.name,
-        covariance=cov, provenance=measurement.provenance)
+        cost_function=cost, covariance=cov, provenance=measurement.provenance)
 
 
 def _check_enough_residuals(prob: _InplaneProblem, name: str) -> None:

@@ -75,14 +75,16 @@ class InplaneFit:
         return _predict(self.abc.parameters if self.hybrid is None else self.hybrid.parameters,
                         np.asarray(theta_i_deg, np.float64).reshape(-1), np.asarray(theta_r_deg, np.float64).reshape(-1))
 
-    def to_artifact(self, path: str | os.PathLike, name: str | None = None):
-        """Write the chosen model as an artifact folder (validated on write); returns the loaded artifact."""
+    def to_artifact(self, path: str | os.PathLike, name: str | None = None, extra_metrics: dict | None = None):
+        """Write the chosen model as an artifact folder (validated on write) with its metrics (and
+        ``extra_metrics``); returns the loaded artifact."""
         from brdfx.artifact.document import (load_artifact, write_abc_artifact, write_hybrid_artifact,
                                              write_rgb_hybrid_artifact)
 
         path = Path(path)
         name = name or path.stem
-        metrics = {**self.metrics, "model_selection": self.selection, "cost_function": self.cost}
+        metrics = {**self.metrics, "model_selection": self.selection, "cost_function": self.cost,
+                   **(extra_metrics or {})}
         if self.hybrid is None:
             written = write_abc_artifact(self.abc.parameters, path, name=name, metrics=metrics,
                                          provenance=self.provenance)
@@ -120,7 +122,7 @@ def heldout_error(pred: np.ndarray, held: Measurement, floor: float) -> float:
 
 
 def cross_validate(data: Measurement, *, cost: str = DEFAULT_COST, n_starts: int = DEFAULT_STARTS,
-                   k: int = CV_FOLDS) -> dict:
+                   convention: str = "chitnis2024", k: int = CV_FOLDS) -> dict:
     """Leave-incident-angles-out scores of ``abc`` and ``hybrid`` on ``data`` (see the module docstring)."""
     angles = np.sort(data.incident_angles)
     k = min(k, len(angles))
@@ -131,7 +133,7 @@ def cross_validate(data: Measurement, *, cost: str = DEFAULT_COST, n_starts: int
     for held_angles in folds:
         held = np.isin(data.theta_i, held_angles)
         train, test = data.subset(~held), data.subset(held)
-        abc = fit_abc(train, cost=cost, n_starts=n_starts, spectral=data.is_spectral).parameters
+        abc = fit_abc(train, cost=cost, n_starts=n_starts, spectral=data.is_spectral, convention=convention).parameters
         scores["abc"].append(heldout_error(_predict(abc, test.theta_i, test.theta_r), test, floor))
         if "hybrid" in errors:
             continue
@@ -152,7 +154,7 @@ def cross_validate(data: Measurement, *, cost: str = DEFAULT_COST, n_starts: int
 
 
 def fit(measurement: Measurement, plan=None, *, model: str = DEFAULT_MODEL, cost: str = DEFAULT_COST,
-        spectral: bool = False, n_starts: int = DEFAULT_STARTS) -> InplaneFit:
+        spectral: bool = False, convention: str = "chitnis2024", n_starts: int = DEFAULT_STARTS) -> InplaneFit:
     """Fit Objective A's model to ``measurement`` (restricted to ``plan``'s pairs; RGB by Eq. 2 unless
     ``spectral``): ``model`` ``abc``, ``hybrid`` or ``auto`` (cross-validated), with the ABC fitted by
     ``cost`` (``appearance`` or ``paper``, see :mod:`brdfx.fitting.abc`).
@@ -171,7 +173,7 @@ def fit(measurement: Measurement, plan=None, *, model: str = DEFAULT_MODEL, cost
     if cost not in COSTS:
         raise InputError(f"unknown cost {cost!r} (known: {', '.join(COSTS)})")
     started = time.perf_counter()
-    abc_fit = fit_abc(measurement, plan, spectral=spectral, n_starts=n_starts, cost=cost)
+    abc_fit = fit_abc(measurement, plan, spectral=spectral, n_starts=n_starts, cost=cost, convention=convention)
     full = measurement if spectral else measurement.to_rgb()
     plan_obj = _resolve_plan(plan)
     data = plan_obj.select(full) if plan_obj is not None else full
@@ -182,7 +184,7 @@ def fit(measurement: Measurement, plan=None, *, model: str = DEFAULT_MODEL, cost
             selection["rule"] = (f"{len(data.incident_angles)} incident angle(s): fewer than {MIN_CV_ANGLES}, "
                                  "nothing to cross-validate; the ABC is kept")
         else:
-            selection.update(cross_validate(data, cost=cost, n_starts=n_starts))
+            selection.update(cross_validate(data, cost=cost, n_starts=n_starts, convention=convention))
             chosen = selection["choice"]
     selection["choice"] = chosen
     hybrid = _fit_hybrid(data, abc_fit.parameters) if chosen == "hybrid" else None

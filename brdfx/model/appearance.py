@@ -75,6 +75,24 @@ def rgb_lab(f_rgb: np.ndarray) -> np.ndarray:
     return xyz_to_lab(xyz, SRGB_TO_XYZ.sum(axis=1))
 
 
+def lab_to_xyz(lab: np.ndarray, white: np.ndarray) -> np.ndarray:
+    """The inverse of :func:`xyz_to_lab`."""
+    lab = np.asarray(lab, dtype=np.float64)
+    fy = (lab[..., 0] + 16.0) / 116.0
+    f = np.stack([fy + lab[..., 1] / 500.0, fy, fy - lab[..., 2] / 200.0], axis=-1)
+    t = np.where(f > 6.0 / 29.0, f ** 3, 3.0 * (6.0 / 29.0) ** 2 * (f - 4.0 / 29.0))
+    return t * np.asarray(white, dtype=np.float64)
+
+
+def display_srgb(lab: np.ndarray) -> np.ndarray:
+    """sRGB-encoded display colours [..., 3] in [0, 1] of CIELAB swatches [..., 3] (D65): linear sRGB divided
+    by the largest component of the set when it exceeds 1 (one scale for all, so swatches stay comparable:
+    a reflectance factor near the specular direction is far above a white diffuser's), then encoded."""
+    rgb = np.clip(lab_to_xyz(lab, SRGB_TO_XYZ.sum(axis=1)) @ np.linalg.inv(SRGB_TO_XYZ).T, 0.0, None)
+    rgb = rgb / max(float(rgb.max()), 1.0)
+    return np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * np.power(rgb, 1.0 / 2.4) - 0.055)
+
+
 def spectral_lab_weights(wavelengths_nm) -> np.ndarray:
     """[C, 3] W with XYZ = R @ W for reflectance-factor spectra R on ``wavelengths_nm`` under D65 with the
     CIE 1964 10° observer, normalised so a perfect diffuser (R = 1) has Y = 1 (the Eq. 2 sum with that

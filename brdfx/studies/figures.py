@@ -8,6 +8,8 @@
 * :func:`plot_model_comparison` — the median per wavelength of both models' glossy Eq. 5 boxes.
 * :func:`plot_training` — Eq. 6 training and test loss per epoch, with the kept epoch marked.
 * :func:`plot_reduced_study` — test error against the number of training angle pairs.
+* :func:`fit_figure` — an Objective A fit: measured points and fitted curves at a few incident angles,
+  and the multi-angle colour swatches (measured above, fit below, ΔE00 under each).
 
 Each function writes one PNG atomically and returns its path.
 """
@@ -160,4 +162,55 @@ def plot_reduced_study(rows_by_material: dict[str, list[dict]], path: str | Path
         ax.set_title(f"{material}: error on Table 2's test angles")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def swatch_panel(ax, appearance: dict, labels: tuple[str, str] = ("measured", "fit")) -> None:
+    """The multi-angle colours of an appearance record (:func:`brdfx.model.appearance.multi_angle_comparison`)
+    as two rows of swatches, one column per aspecular angle, the ΔE00 under each column."""
+    from brdfx.model.appearance import display_srgb
+
+    geoms = appearance["geometries"]
+    colours = display_srgb(np.array([[g["lab_reference"] for g in geoms], [g["lab_fit"] for g in geoms]]))
+    ax.imshow(colours, aspect="equal", interpolation="nearest")
+    ax.set_xticks(range(len(geoms)), [f"45as{g['aspecular_deg']:+.0f}\nΔE00 {g['delta_e00']:.2f}" for g in geoms],
+                  fontsize=7)
+    ax.set_yticks([0, 1], list(labels), fontsize=8)
+    ax.tick_params(length=0)
+    for side in ax.spines.values():
+        side.set_visible(False)
+
+
+def fit_figure(fit, measurement: Measurement, path: str | Path, incident_deg: tuple[float, ...] = (0.0, 30.0, 45.0, 60.0)) -> Path:
+    """An Objective A fit (:class:`brdfx.fitting.objective_a.InplaneFit`) on its data: measured points and
+    fitted curves f(theta_r) (log scale, every channel of RGB data) at the incident angles present, and the
+    multi-angle swatches when the data have the geometries."""
+    plt = _pyplot()
+    appearance = fit.metrics.get("appearance")
+    angles = [a for a in incident_deg if np.isclose(measurement.theta_i, a).any()] or [float(measurement.theta_i[0])]
+    fig = plt.figure(figsize=(11.0, 5.6 if appearance else 3.8))
+    grid = fig.add_gridspec(2 if appearance else 1, len(angles), height_ratios=[3, 1.4] if appearance else [1],
+                            hspace=0.45)
+    colours = ("tab:red", "tab:green", "tab:blue") if measurement.values.shape[1] == 3 else None
+    for k, a in enumerate(angles):
+        ax = fig.add_subplot(grid[0, k])
+        rows = np.isclose(measurement.theta_i, a)
+        fine = np.arange(-60.0, 60.25, 0.25)
+        pred = fit.predict(np.full(len(fine), a), fine)
+        channels = range(pred.shape[1]) if colours else np.linspace(0, pred.shape[1] - 1, 4).astype(int)
+        for c in channels:
+            colour = colours[c] if colours else None
+            ax.semilogy(fine, np.maximum(pred[:, c], 1e-6), color=colour, lw=1.2)
+            ax.semilogy(measurement.theta_r[rows], np.maximum(measurement.values[rows, c], 1e-6), ".", color=colour, ms=3)
+        ax.set_title(f"θi = {a:g}°", fontsize=9)
+        ax.set_xlabel("θr (°)", fontsize=8)
+        if k == 0:
+            ax.set_ylabel("f (1/sr): points measured, lines fit", fontsize=8)
+        ax.tick_params(labelsize=7)
+    if appearance:
+        swatch_panel(fig.add_subplot(grid[1, :]), appearance)
+    rr = fit.metrics.get("glossy_rrmse")
+    fig.suptitle(f"{fit.abc.measurement}: {fit.model} fit ({fit.cost} cost); glossy Eq. 5 "
+                 f"{rr:.3f}" + (f", multi-angle ΔE00 mean {appearance['delta_e00_mean']:.2f}" if appearance else ""),
+                 fontsize=10)
     return _save(fig, path)

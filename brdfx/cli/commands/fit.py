@@ -1,10 +1,14 @@
-"""``brdfx fit NAME|FILE``: fit the ABC model (Eq. 3) to in-plane data by minimising Eq. 4.
+"""``brdfx fit NAME|FILE``: fit Objective A's model to in-plane data (:func:`brdfx.fitting.objective_a.fit`).
 
-Prints the parameters with 1-sigma uncertainties, the convention, the Eq. 4 cost and the Eq. 5 relative
-RMSE in the glossy region, overall and per incident angle; ``--json`` prints one JSON document instead.
-``-o DIR`` also writes the fit as an ABC artifact (``DIR/<name>.brdfx``, see :func:`artifact_name`). The
-report warns when the data do not determine the fit (a parameter on its bound, the prior needed, σ above
-the value, an ill-conditioned JᵀJ, a large error on the samples the plan left out).
+``--model`` ``auto`` (the default: the ABC or the hybrid ABC x exp(g), whichever cross-validates better),
+``abc`` or ``hybrid``; ``--cost`` ``appearance`` (the default) or ``paper`` (Eq. 4 as printed). Prints the
+ABC parameters with 1-sigma uncertainties, the convention, the cost, the model chosen and why, the Eq. 5
+relative RMSE in the glossy region (overall and per incident angle) and the multi-angle colour (CIELAB
+and ΔE00 at 45° illumination and the aspecular angles of ASTM E2194/E2539); ``--json`` prints one JSON
+document instead. ``-o DIR`` also writes the fit as an artifact (``DIR/<name>.brdfx``, see
+:func:`artifact_name`), ``--plot FILE`` a PNG of the in-plane fit and the multi-angle swatches. The report
+warns when the data do not determine the fit (a parameter on its bound, the prior needed, σ above the
+value, an ill-conditioned JᵀJ, a large error on the samples the plan left out).
 """
 
 from __future__ import annotations
@@ -24,15 +28,23 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="ABC convention of the fitted parameters (default: the paper's Eq. 3)")
     parser.add_argument("--spectral", action="store_true",
                         help="fit every wavelength band (kd, A per band; B, C, eta shared) instead of Eq. 2 RGB")
+    parser.add_argument("--model", default="auto", choices=["auto", "abc", "hybrid"],
+                        help="auto (default): the ABC or the hybrid ABC x exp(g), chosen by leave-incident-angles-out "
+                             "cross-validation; abc; hybrid")
+    parser.add_argument("--cost", default="appearance", choices=["appearance", "paper"],
+                        help="appearance (default): relative error above a noise floor; paper: Eq. 4 as printed")
     parser.add_argument("--json", action="store_true", help="print one JSON document")
+    parser.add_argument("--plot", metavar="FILE", help="also write a PNG of the in-plane fit and the multi-angle colours")
     parser.add_argument("-o", "--output", metavar="DIR",
                         help="also write the fit as an ABC artifact DIR/NAME[-PLAN][-loew2012][-spectral].brdfx")
     add_force_option(parser)
 
 
-def artifact_name(material: str, plan: str | None, convention: str, spectral: bool) -> str:
+def artifact_name(material: str, plan: str | None, convention: str, spectral: bool, model: str = "auto",
+                  cost: str = "appearance") -> str:
     """The artifact's name: the material's output stem (``merl_nylon``), then the plan (when one is given),
-    the convention (when not the paper's) and ``spectral``: ``gold``, ``gold-DS4``, ``gold-loew2012``."""
+    the convention (when not the paper's), ``spectral``, the model and the cost when not the defaults:
+    ``gold``, ``gold-DS4``, ``gold-loew2012``, ``gold-abc-paper``."""
     from brdfx.fileio import file_stem
     from brdfx.pipeline import material_stem, output_stem
 
@@ -43,6 +55,7 @@ def artifact_name(material: str, plan: str | None, convention: str, spectral: bo
         parts.append(convention)
     if spectral:
         parts.append("spectral")
+    parts += [part for part, default in ((model, "auto"), (cost, "appearance")) if part != default]
     return file_stem("-".join(parts))
 
 
@@ -93,8 +106,10 @@ def _values(p) -> list[float]:
     return [*map(float, p.kd), *map(float, p.A), p.B, p.C, p.eta]
 
 
-def format_report(result) -> str:
-    """The human-readable fit report: an aligned parameter table and the metrics."""
+def format_report(fit) -> str:
+    """The human-readable fit report of an :class:`~brdfx.fitting.objective_a.InplaneFit`: the ABC's aligned
+    parameter table, the model chosen and the metrics of the chosen model."""
+    result = fit.abc
     p = result.parameters
     unc = result.uncertainties
     lines = [f"ABC fit of {result.measurement} on {f'plan {result.plan}' if result.plan else 'all samples'} "
@@ -109,15 +124,17 @@ def format_report(result) -> str:
     lines.append(f"  {'parameter':<{max(width, 9)}}  {'value':>12}  {'± 1 sigma':>11}")
     for name, value, sigma in rows:
         lines.append(f"  {name:<{max(width, 9)}}  {value:12.6g}  {sigma:11.3g}")
-    m = result.metrics
+    m = fit.metrics
     warnings = fit_warnings(result)
-    lines.append(f"Eq. 4 cost {result.cost:.4g} (start {result.initial_cost:.4g}); optimiser "
+    lines.append(f"{'Eq. 4' if result.cost_function == 'paper' else 'appearance'} cost {result.cost:.4g} "
+                 f"(start {result.initial_cost:.4g}); optimiser "
                  f"{'stopped' if result.success else 'did NOT converge'}: {result.message}; "
                  f"{result.iterations} iterations, {result.n_starts} starts, {result.time_s * 1e3:.1f} ms")
     lines.append("converged: yes, the data determine the fit" if not warnings else
                  f"converged: NO, the data do not determine this fit ({len(warnings)} warning"
                  f"{'s' if len(warnings) > 1 else ''}):")
     lines += [f"  warning: {w}" for w in warnings]
+    lines.append(model_line(fit))
     for label, mm in (("fitted samples", m), ("all samples", m.get("all_samples"))):
         if not mm or mm.get("glossy_rrmse") is None:
             continue
@@ -130,7 +147,33 @@ def format_report(result) -> str:
         angles = sorted(mm["glossy_rrmse_by_incidence"].items(), key=lambda kv: float(kv[0]))
         for k in range(0, len(angles), 5):
             lines.append("  " + "  ".join(f"θi {a:>4}°: {v:.4f}" for a, v in angles[k:k + 5]))
+    lines += appearance_lines(m.get("appearance"))
     return "\n".join(lines)
+
+
+def model_line(fit) -> str:
+    """What model was fitted and why (the cross-validation's scores under ``auto``)."""
+    sel = fit.selection
+    if sel["requested"] != "auto":
+        return f"model: {fit.model} (as asked)"
+    if "models" not in sel:
+        return f"model: {fit.model} ({sel['rule']})"
+    scores = ", ".join(f"{m} {v['mean']:.4g}" for m, v in sel["models"].items())
+    return (f"model: {fit.model}, chosen by cross-validation over {len(sel['folds_theta_i_deg'])} folds of incident "
+            f"angles (held-out log error: {scores})")
+
+
+def appearance_lines(appearance: dict | None) -> list[str]:
+    """The multi-angle colour table: per aspecular angle the measured and fitted CIELAB and ΔE00."""
+    if not appearance:
+        return ["multi-angle colour: not available (the data lack a 45° illumination geometry of ASTM E2194)"]
+    lines = [f"multi-angle colour, measured vs fit ({appearance['colour_space']}): ΔE00 mean "
+             f"{appearance['delta_e00_mean']:.2f}, max {appearance['delta_e00_max']:.2f} (≤ 1 is a match)"]
+    for g in appearance["geometries"]:
+        ref, fit = g["lab_reference"], g["lab_fit"]
+        lines.append(f"  45as{g['aspecular_deg']:+4.0f}  measured L*a*b* {ref[0]:6.1f} {ref[1]:6.1f} {ref[2]:6.1f}   "
+                     f"fit {fit[0]:6.1f} {fit[1]:6.1f} {fit[2]:6.1f}   ΔE00 {g['delta_e00']:5.2f}")
+    return lines
 
 
 def run(args: argparse.Namespace) -> int:
@@ -141,33 +184,47 @@ def run(args: argparse.Namespace) -> int:
     from brdfx.materials import load as load_material
     from brdfx.errors import InputError, naming
     from brdfx.fileio import refuse_existing
-    from brdfx.fitting.abc import fit_abc
+    from brdfx.fitting.objective_a import fit
     from brdfx.measurement.plan_file import get_plan
 
     plan = get_plan(args.plan) if args.plan else None
     target = None
     if args.output:  # refused before the fit
-        name = artifact_name(args.material, args.plan, args.convention, args.spectral)
+        name = artifact_name(args.material, args.plan, args.convention, args.spectral, args.model, args.cost)
         target = Path(args.output) / f"{name}.brdfx"
         refuse_existing([target], force=args.force)
+    if args.plot:
+        refuse_existing([Path(args.plot)], force=args.force)
     measurement = load_material(args.material)
     with naming(args.material if Path(args.material).exists() else None):
-        result = fit_abc(measurement, plan, convention=args.convention, spectral=args.spectral)
+        fitted = fit(measurement, plan, model=args.model, cost=args.cost, spectral=args.spectral,
+                     convention=args.convention)
+    result = fitted.abc
     doc = result.to_dict()
     doc["warnings"] = fit_warnings(result)
     doc["converged"] = not doc["warnings"]
+    doc["model"] = {"name": fitted.model, "kind": fitted.kind, "selection": fitted.selection,
+                    **({"parameters": fitted.parameters.to_dict()} if fitted.hybrid is not None else {})}
+    doc["metrics"] = fitted.metrics
+    doc["abc_metrics"] = result.metrics
     if target is not None:
         try:
             Path(args.output).mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"{args.output}: cannot create the output folder ({exc.strerror or exc})") from None
-        metrics = {**result.metrics, "uncertainties": doc["uncertainties"], "warnings": doc["warnings"]}
-        doc["artifact"] = str(result.to_artifact(target, name=name, metrics=metrics).path)
+        extra = {"uncertainties": doc["uncertainties"], "warnings": doc["warnings"]}
+        doc["artifact"] = str(fitted.to_artifact(target, name=name, extra_metrics=extra).path)
+    if args.plot:
+        from brdfx.studies.figures import fit_figure
+
+        fit_figure(fitted, measurement if args.spectral else measurement.to_rgb(), Path(args.plot))
+        doc["plot"] = args.plot
     if args.json:
         print(json.dumps(doc, indent=1))
     else:
-        print(format_report(result))
-        if args.output:
-            print(f"wrote {doc['artifact']}")
+        print(format_report(fitted))
+        for key in ("artifact", "plot"):
+            if key in doc:
+                print(f"wrote {doc[key]}")
     sys.stdout.flush()
     return 0
