@@ -23,6 +23,8 @@ _API: dict[str, tuple[str, str | None]] = {
     "read_measurement": ("brdfx.measurement.readers", "read_measurement"),
     "Measurement": ("brdfx.measurement.core", "Measurement"),
     "materials": ("brdfx.materials", None),
+    "fit": ("brdfx.fitting.objective_a", "fit"),
+    "InplaneFit": ("brdfx.fitting.objective_a", "InplaneFit"),
     "fit_abc": ("brdfx.fitting.abc", "fit_abc"),
     "FitResult": ("brdfx.fitting.abc", "FitResult"),
     "train_mlp": ("brdfx.fitting.mlp", "train_mlp"),

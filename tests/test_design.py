@@ -209,10 +209,15 @@ def test_acquisition_study_on_a_dask_cluster_gives_the_rows_of_one_process(tmp_p
     """The study's materials as Dask tasks (brdfx study acquisition's default for several materials): the
     same rows, in the same order, as the serial loop (each material's random plans seeded by its place)."""
     distributed = pytest.importorskip("distributed")
+    threadpoolctl = pytest.importorskip("threadpoolctl")
     from brdfx.studies.acquisition import acquisition_study
 
     materials, budgets = ["merl/nylon", "gold"], (6, 8)
-    serial = acquisition_study(materials, budgets, random_plans=1)
+    # bit-identical rows are only meant between equal BLAS set-ups: Dask's workers run BLAS on one thread
+    # (OMP/OPENBLAS/MKL_NUM_THREADS=1), so the serial loop does too (a threaded BLAS reduction may round
+    # differently on a machine with more cores)
+    with threadpoolctl.threadpool_limits(limits=1):
+        serial = acquisition_study(materials, budgets, random_plans=1)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         lines = []

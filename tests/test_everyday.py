@@ -160,15 +160,17 @@ def test_one_file_stem_sanitiser():
 # -- info -----------------------------------------------------------------------------------------------
 
 def test_info_shows_the_model_provenance_and_sorted_metrics(work, capsys):
-    assert main(["fit", "gold", "--plan", "DS4", "-o", "fits"]) == 0
+    # the paper's Eq. 4 on DS4: eta runs to its bound, which info must report
+    assert main(["fit", "gold", "--plan", "DS4", "--cost", "paper", "-o", "fits"]) == 0
     capsys.readouterr()
-    art = work / "fits" / "gold-DS4.brdfx"
+    art = work / "fits" / "gold-DS4-paper.brdfx"
     assert main(["info", str(art)]) == 0
     out = capsys.readouterr().out
     doc = json.loads((art / "artifact.json").read_text())
-    assert "abc artifact 'gold-DS4'" in out.splitlines()[0]
+    assert "abc artifact 'gold-DS4-paper'" in out.splitlines()[0]
     assert f"id {doc['id']}, schema 1.0.0, created {doc['created']}" in out
-    assert "kd_R" in out and "± 1σ" in out and "eta" in out and "warning: eta on its bound" in out
+    assert "kd_R" in out and "± 1σ" in out and "eta" in out and "note: eta at its upper bound: F = 1" in out
+    assert "multi-angle colour, all samples vs fit" in out and "45as +25" in out
     assert "source: simulated" in out and "plan: DS1" in out
     assert "glossy_rrmse_by_incidence" not in out and len(out.splitlines()) < 40
     assert main(["info", "-v", str(art)]) == 0
@@ -178,7 +180,7 @@ def test_info_shows_the_model_provenance_and_sorted_metrics(work, capsys):
     assert angles == sorted(angles) and angles[0] == -60 and angles[-1] == 60
     assert main(["info", "--json", str(art)]) == 0
     info = json.loads(capsys.readouterr().out)
-    assert {info[k] for k in ("kind", "name", "schema_version")} == {"abc", "gold-DS4", "1.0.0"}
+    assert {info[k] for k in ("kind", "name", "schema_version")} == {"abc", "gold-DS4-paper", "1.0.0"}
     assert info["model"]["parameters"]["B"] == doc["model"]["parameters"]["B"]
     assert info["model"]["uncertainties"]["B"] > 0 and info["provenance"] == doc["provenance"]
     assert list(info["metrics"]["all_samples"]["glossy_rrmse_by_incidence"])[:3] == ["-60", "-55", "-50"]
@@ -195,14 +197,21 @@ def test_info_on_an_mlp_shows_the_network_and_its_ranges(mlp_artifact, capsys):
 # -- honest fit reports -----------------------------------------------------------------------------------
 
 def test_a_sparse_fit_that_does_not_describe_the_material_is_not_called_converged(capsys):
-    assert main(["fit", "merl/tungsten-carbide", "--plan", "DS4"]) == 0
+    # Eq. 4 (the paper's cost) on DS4's six pairs: the prior decides B, C, eta and kd_R is free
+    assert main(["fit", "merl/tungsten-carbide", "--plan", "DS4", "--cost", "paper"]) == 0
     out = capsys.readouterr().out
     assert "converged: NO" in out and "converged: yes" not in out
     assert "the prior was needed" in out and "the data cannot determine kd_R" in out
-    assert "on all 909 samples the glossy error is 124" in out
-    assert main(["fit", "merl/tungsten-carbide", "--plan", "DS4", "--json"]) == 0
+    assert main(["fit", "merl/tungsten-carbide", "--plan", "DS4", "--cost", "paper", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["converged"] is False and len(doc["warnings"]) == 4 and doc["fit"]["success"] is True
+    # the report names the error on all samples, as the JSON of the same fit has it (no digits of this
+    # ill-conditioned fit recorded on one machine); above ALL_SAMPLES_WARNING (100 %) is what the warning means
+    from brdfx.cli.commands.fit import ALL_SAMPLES_WARNING
+
+    every = doc["metrics"]["all_samples"]
+    assert every["n_samples"] == 909 and every["glossy_rrmse"] > ALL_SAMPLES_WARNING
+    assert f"on all 909 samples the glossy error is {every['glossy_rrmse']:.3g}:" in out
     assert main(["fit", "gold"]) == 0
     out = capsys.readouterr().out
     assert "converged: yes, the data determine the fit" in out and "warning" not in out
@@ -303,17 +312,21 @@ def test_cached_eq2_matrices_give_the_bits_colour_science_gives(tmp_path, monkey
                           eq2.spectral_to_linear_srgb(f, DEFAULT_WAVELENGTHS_NM))
 
 
-def test_fit_gold_does_not_import_colour_science_once_the_matrices_are_cached():
+def test_fit_gold_does_not_import_colour_science_once_the_matrices_are_cached(tmp_path):
     code = ("import sys; from brdfx.cli.main import main; main(['fit', 'gold', '--json']); "
             "print('colour' in sys.modules, file=sys.stderr)")
-    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=os.environ)
+    env = {**os.environ, "BRDFX_CACHE": str(tmp_path / "cache")}  # a fresh, empty cache, then the filled one
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
             for _ in range(2)]
-    assert runs[1].returncode == 0 and runs[1].stderr.strip().endswith("False"), runs[1].stderr
-    params = json.loads(runs[1].stdout)["parameters"]
-    # the values brdfx gave before the Eq. 2 cache moved (colour-science imported in every run)
-    assert params["B"] == 131.11165726162966 and params["C"] == 1.7833160366621639
-    assert params["kd"] == [0.0769213282296296, 0.052364572959493774, 0.014787433410700275]
-    assert params["eta"] == 177.05379399429535
+    assert all(run.returncode == 0 for run in runs), [run.stderr for run in runs]
+    # the first run computes the Eq. 2 matrices with colour-science (the reference), the second reads them back
+    assert runs[0].stderr.strip().endswith("True"), runs[0].stderr
+    assert runs[1].stderr.strip().endswith("False"), runs[1].stderr
+    # bit-identical, not approximately equal: the cached matrices are colour-science's bits, so the same fit on
+    # the same machine (same BLAS, same thread count) gives the same parameters; no constant recorded on one CPU
+    first, second = (json.loads(run.stdout) for run in runs)
+    assert second["parameters"] == first["parameters"]
+    assert second["fit"]["cost"] == first["fit"]["cost"]
 
 
 def test_the_mlp_graph_equals_torch_onnx_export(mlp_artifact):

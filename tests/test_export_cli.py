@@ -226,7 +226,7 @@ def test_a_measurement_file_is_fitted_cached_and_its_provenance_travels(tmp_path
                 provenance=prov).save(tmp_path / "sample.meas")
     assert main(["export", "sample.meas", "--format", "usd", "-o", "o"]) == 0
     cap = capsys.readouterr()
-    assert "fitting the ABC" in cap.err and "all 53 samples" in cap.err
+    assert "fitting the default (ABC or hybrid" in cap.err and "all 53 samples" in cap.err
     stage = Usd.Stage.Open(str(tmp_path / "o" / "sample.usda"))
     assert stage.GetDefaultPrim().GetAssetInfo()["brdfx"]["provenance"]["instrument"]["serial_number"] == "SN-77"
     art = json.loads((tmp_path / "o" / "sample.brdfx" / "artifact.json").read_text())

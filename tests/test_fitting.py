@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+import brdfx
 import brdfx.fitting.abc as fitting
 from brdfx.model.abc import ABCParameters, evaluate_inplane, fresnel
 from brdfx.cli.main import main
@@ -126,7 +127,7 @@ def test_a_loew2012_material_fitted_in_the_paper_convention_scales_A_by_one_over
 
 def test_reported_cost_is_eq4_of_the_fitted_parameters():
     m = synthetic(TRUTH, "DS1", noise=0.03)
-    r = fit_abc(m, "DS1")
+    r = fit_abc(m, "DS1", cost="paper")
     pred = evaluate_inplane(r.parameters, m.theta_i, m.theta_r)
     assert r.cost == pytest.approx(eq4_cost(m.theta_i, m.theta_r, pred, m.values), rel=1e-9)
     assert r.metrics["cost"] == pytest.approx(r.cost, rel=1e-9)
@@ -162,9 +163,12 @@ def test_every_plan_converges_on_the_simulated_materials(name):
 
     m = simulate(name).to_rgb()
     for plan in ("DS1", "DS2", "DS3", "DS4"):
-        r = fit_abc(m, plan)
-        assert converged(r), (name, plan, r.message)
-    assert fit_abc(m, "DS1").metrics["glossy_rrmse"] < 0.1
+        for cost in ("appearance", "paper"):
+            r = fit_abc(m, plan, cost=cost)
+            assert converged(r), (name, plan, cost, r.message)
+    # the paper's Eq. 4 fit and the default model (the hybrid where it cross-validates better) describe the glossy region
+    assert fit_abc(m, "DS1", cost="paper").metrics["glossy_rrmse"] < 0.1
+    assert brdfx.fit(m, "DS1").metrics["glossy_rrmse"] < 0.1
 
 
 def test_all_100_merl_ds1_fits_converge_and_beat_the_published_cost():
@@ -172,7 +176,7 @@ def test_all_100_merl_ds1_fits_converge_and_beat_the_published_cost():
     assert len(names) == 100
     for name in names:
         m = inplane_measurement(name)
-        r = fit_abc(m, "DS1")
+        r = fit_abc(m, "DS1", cost="paper")
         assert converged(r), (name, r.message)
         # the published fit is one point of the same model family: Eq. 4's minimum must not be above it
         assert r.cost <= fit_metrics(loew2012_parameters(name), m)["cost"] * (1 + 1e-9), name

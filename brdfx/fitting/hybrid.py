@@ -118,7 +118,7 @@ def fit_hybrid(train: Measurement, *, degrees: tuple[int, int, int] | None = Non
     started = time.perf_counter()
     abc_cost = float("nan")
     if abc is None:
-        fit = fit_abc(train, spectral=True)
+        fit = fit_abc(train, spectral=True, cost="paper")  # the lobe of issue 13's hybrid, as measured there
         abc, abc_cost = fit.parameters, fit.cost
     abc_seconds = time.perf_counter() - started
     n, nc = train.values.shape

@@ -9,8 +9,9 @@
 * ``auto`` -- leave-incident-angles-out cross-validation: the incident angles are dealt into
   :data:`CV_FOLDS` folds (every k-th, so each spans the range); each fold is held out in turn, both models
   are fitted on the rest and scored on it with the appearance cost's residual (the log error with the
-  noise floor of :func:`brdfx.fitting.abc.appearance_floor`, mean over samples and channels); the lower
-  mean over folds wins. With fewer than :data:`MIN_CV_ANGLES` incident angles (DS4 measures one) there is
+  noise floor of :func:`brdfx.fitting.abc.appearance_floor`, mean over samples and channels); the hybrid
+  is chosen when its mean over folds is below the ABC's by more than :data:`CV_MARGIN` (relative), else the
+  simpler ABC stays (on data the ABC describes exactly both errors are rounding, and g would be noise). With fewer than :data:`MIN_CV_ANGLES` incident angles (DS4 measures one) there is
   nothing to hold out: ``auto`` keeps the ABC (an angle-independent g only rescales kd and A together).
 """
 
@@ -36,6 +37,10 @@ DEFAULT_MODEL = "auto"
 DEFAULT_COST = "appearance"
 CV_FOLDS = 4
 MIN_CV_ANGLES = 3
+CV_MARGIN = 0.05
+"""The hybrid must lower the ABC's held-out error by more than this fraction to be chosen ..."""
+CV_RESOLUTION = 1e-10
+"""... and by more than this (a mean square log error: 1e-5 relative), below which both fit exactly."""
 
 
 @dataclass
@@ -150,7 +155,9 @@ def cross_validate(data: Measurement, *, cost: str = DEFAULT_COST, n_starts: int
                     "(noise floor) on the held-out angles, mean over samples and channels; mean over folds",
             "folds_theta_i_deg": [[float(a) for a in f] for f in folds],
             "models": {m: {"fold_scores": s, "mean": means[m]} for m, s in scores.items()},
-            "errors": errors, "choice": min(means, key=means.get)}
+            "errors": errors,
+            "choice": "hybrid" if "hybrid" in means and means["hybrid"] + CV_RESOLUTION < (1.0 - CV_MARGIN) * means["abc"]
+            else "abc"}
 
 
 def fit(measurement: Measurement, plan=None, *, model: str = DEFAULT_MODEL, cost: str = DEFAULT_COST,

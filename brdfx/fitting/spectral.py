@@ -97,8 +97,9 @@ class Comparison:
 
 
 def fit_spectral_abc(train: Measurement):
-    """The spectral ABC fitted by Eq. 4 to ``train`` (kd, A per band; B, C, eta shared)."""
-    return fit_abc(train, spectral=True)
+    """The spectral ABC fitted by Eq. 4 to ``train`` (kd, A per band; B, C, eta shared): the paper's
+    comparison (Fig. 11), so the paper's cost."""
+    return fit_abc(train, spectral=True, cost="paper")
 
 
 def compare_spectral_models(measurement: Measurement, config: TrainingConfig = TrainingConfig(), *,

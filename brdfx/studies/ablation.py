@@ -70,8 +70,10 @@ def _published_for(material: str) -> ABCParameters | None:
 
 
 def ablation(materials: list[str], plans: tuple[str, ...] = BUILTIN_PLANS, *,
-             convention: str = "chitnis2024", progress: Callable[[str], None] | None = None) -> list[MaterialStudy]:
-    """Fit each plan to each material and evaluate every fit on all the material's samples."""
+             convention: str = "chitnis2024", cost: str = "paper",
+             progress: Callable[[str], None] | None = None) -> list[MaterialStudy]:
+    """Fit each plan to each material by ``cost`` (the paper's Eq. 4 by default: this study reproduces the
+    paper's Figs. 7-9) and evaluate every fit on all the material's samples (Eq. 4, Eq. 5, multi-angle colour)."""
     if not materials:
         raise InputError("study ablation: name at least one material")
     emit = progress or (lambda line: None)
@@ -83,7 +85,7 @@ def ablation(materials: list[str], plans: tuple[str, ...] = BUILTIN_PLANS, *,
         fits = []
         for plan in plans:
             with naming(material if Path(material).exists() else None):
-                r = fit_abc(measurement, plan, convention=convention)
+                r = fit_abc(measurement, plan, convention=convention, cost=cost)
             done += 1
             evaluation = r.metrics.get("all_samples", r.metrics)
             emit(f"[{done}/{total}] {material} {r.plan}: {r.n_samples} samples, Eq. 4 cost {evaluation['cost']:.3g}, "
@@ -309,7 +311,8 @@ def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike, *, 
 # -- DS1 vs the published full-data fits ---------------------------------------------------------------
 
 def compare_with_published(names: list[str] | None = None, plan: str = "DS1", *,
-                           convention: str = "chitnis2024", progress: Callable[[str], None] | None = None) -> dict:
+                           convention: str = "chitnis2024", cost: str = "paper",
+                           progress: Callable[[str], None] | None = None) -> dict:
     """For MERL materials: does a ``plan`` in-plane fit match the in-plane data at least as well as the
     published full-data ``loew2012`` fit? Both are evaluated on the material's DS1 samples (Eq. 5 in
     the glossy region, channel-averaged; and Eq. 4). Returns counts, medians and one row per material.
@@ -320,7 +323,7 @@ def compare_with_published(names: list[str] | None = None, plan: str = "DS1", *,
     rows = []
     for k, name in enumerate(names, start=1):
         m = inplane_measurement(name)
-        r = fit_abc(m, plan, convention=convention)
+        r = fit_abc(m, plan, convention=convention, cost=cost)
         ours = r.metrics.get("all_samples", r.metrics)
         pub = fit_metrics(loew2012_parameters(name), m)
         row = {"material": name, "fit_rrmse": ours["glossy_rrmse"], "published_rrmse": pub["glossy_rrmse"],

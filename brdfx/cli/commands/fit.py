@@ -14,8 +14,9 @@ value, an ill-conditioned JᵀJ, a large error on the samples the plan left out)
 from __future__ import annotations
 
 import argparse
+import math
 
-from brdfx.cli.outputs import add_force_option
+from brdfx.cli.outputs import add_force_option, appearance_lines
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -76,17 +77,23 @@ def fit_warnings(result) -> list[str]:
         out.append(f"the optimiser did not converge ({result.message})")
     on_bound = [f"kd_{c}" for c, v in zip(p.channels, p.kd) if v <= 0.0]
     on_bound += [f"A_{c}" for c, v in zip(p.channels, p.A) if v <= 0.0]
+    at_bound = list(on_bound)
     for name, log_value in (("B", np.log(p.B)), ("C", np.log(p.C)), ("eta", np.log(p.eta - 1.0))):
         lo, hi = LOG_BOUNDS[name]
         if min(log_value - lo, hi - log_value) < 1e-6 * (hi - lo):
-            on_bound.append(name)
+            at_bound.append(name)
+            # eta at its upper bound is F = 1 at every angle (a metal's flat Fresnel), a limit of the model
+            if not (name == "eta" and hi - log_value < 1e-6 * (hi - lo)):
+                on_bound.append(name)
     if on_bound:
         out.append(f"{', '.join(on_bound)} on {'its' if len(on_bound) == 1 else 'their'} bound: the data "
                    f"push past the model's range")
     if result.metrics.get("prior_used"):
         out.append("the prior was needed: the data alone leave B, C or eta undetermined, so their values "
                    "lean toward the start of the search")
-    loose = [k for k, v in zip(result.parameter_names, _values(p)) if np.isfinite(unc[k]) and unc[k] > abs(v)]
+    # (a parameter on its bound has no meaningful 1σ)
+    loose = [k for k, v in zip(result.parameter_names, _values(p))
+             if k not in at_bound and np.isfinite(unc[k]) and unc[k] > abs(v)]
     if loose:
         out.append(f"the data cannot determine {', '.join(loose)} (1σ larger than the value)")
     if result.covariance is not None:
@@ -100,6 +107,18 @@ def fit_warnings(result) -> list[str]:
         out.append(f"on all {every['n_samples']} samples the glossy error is {every['glossy_rrmse']:.3g}: the fit "
                    f"does not describe the material beyond the plan's {result.n_samples} samples")
     return out
+
+
+ETA_AT_LIMIT_NOTE = ("eta at its upper bound: F = 1 at every angle (a metal's flat Fresnel), where a larger eta "
+                     "changes nothing")
+
+
+def fit_notes(result) -> list[str]:
+    """What the report says about a fit besides warnings: a limit of the model the data reach."""
+    from brdfx.fitting.abc import LOG_BOUNDS
+
+    lo, hi = LOG_BOUNDS["eta"]
+    return [ETA_AT_LIMIT_NOTE] if hi - math.log(result.parameters.eta - 1.0) < 1e-6 * (hi - lo) else []
 
 
 def _values(p) -> list[float]:
@@ -134,6 +153,7 @@ def format_report(fit) -> str:
                  f"converged: NO, the data do not determine this fit ({len(warnings)} warning"
                  f"{'s' if len(warnings) > 1 else ''}):")
     lines += [f"  warning: {w}" for w in warnings]
+    lines += [f"  note: {n}" for n in fit_notes(result)]
     lines.append(model_line(fit))
     for label, mm in (("fitted samples", m), ("all samples", m.get("all_samples"))):
         if not mm or mm.get("glossy_rrmse") is None:
@@ -147,7 +167,7 @@ def format_report(fit) -> str:
         angles = sorted(mm["glossy_rrmse_by_incidence"].items(), key=lambda kv: float(kv[0]))
         for k in range(0, len(angles), 5):
             lines.append("  " + "  ".join(f"θi {a:>4}°: {v:.4f}" for a, v in angles[k:k + 5]))
-    lines += appearance_lines(m.get("appearance"))
+    lines += appearance_lines(m)
     return "\n".join(lines)
 
 
@@ -161,19 +181,6 @@ def model_line(fit) -> str:
     scores = ", ".join(f"{m} {v['mean']:.4g}" for m, v in sel["models"].items())
     return (f"model: {fit.model}, chosen by cross-validation over {len(sel['folds_theta_i_deg'])} folds of incident "
             f"angles (held-out log error: {scores})")
-
-
-def appearance_lines(appearance: dict | None) -> list[str]:
-    """The multi-angle colour table: per aspecular angle the measured and fitted CIELAB and ΔE00."""
-    if not appearance:
-        return ["multi-angle colour: not available (the data lack a 45° illumination geometry of ASTM E2194)"]
-    lines = [f"multi-angle colour, measured vs fit ({appearance['colour_space']}): ΔE00 mean "
-             f"{appearance['delta_e00_mean']:.2f}, max {appearance['delta_e00_max']:.2f} (≤ 1 is a match)"]
-    for g in appearance["geometries"]:
-        ref, fit = g["lab_reference"], g["lab_fit"]
-        lines.append(f"  45as{g['aspecular_deg']:+4.0f}  measured L*a*b* {ref[0]:6.1f} {ref[1]:6.1f} {ref[2]:6.1f}   "
-                     f"fit {fit[0]:6.1f} {fit[1]:6.1f} {fit[2]:6.1f}   ΔE00 {g['delta_e00']:5.2f}")
-    return lines
 
 
 def run(args: argparse.Namespace) -> int:
@@ -203,6 +210,7 @@ def run(args: argparse.Namespace) -> int:
     doc = result.to_dict()
     doc["warnings"] = fit_warnings(result)
     doc["converged"] = not doc["warnings"]
+    doc["notes"] = fit_notes(result)
     doc["model"] = {"name": fitted.model, "kind": fitted.kind, "selection": fitted.selection,
                     **({"parameters": fitted.parameters.to_dict()} if fitted.hybrid is not None else {})}
     doc["metrics"] = fitted.metrics
@@ -212,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
             Path(args.output).mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(f"{args.output}: cannot create the output folder ({exc.strerror or exc})") from None
-        extra = {"uncertainties": doc["uncertainties"], "warnings": doc["warnings"]}
+        extra = {"uncertainties": doc["uncertainties"], "warnings": doc["warnings"], "notes": doc["notes"]}
         doc["artifact"] = str(fitted.to_artifact(target, name=name, extra_metrics=extra).path)
     if args.plot:
         from brdfx.studies.figures import fit_figure

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import argparse
 
+from brdfx.cli.outputs import appearance_lines
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("path", help="an artifact directory (NAME.brdfx/), a measurement file (.meas, CSV, ...) "
@@ -98,7 +100,23 @@ def _model_lines(art) -> tuple[dict, list[str]]:
             continue
         s = sigma.get(name)
         lines.append(f"  {name:<10} {value:12.6g}" + (f"  {s:10.3g}" if sigma and s is not None else ""))
+    if art.kind in ("hybrid", "rgb-hybrid"):
+        g = model["parameters"]
+        doc["correction"] = {k: g[k] for k in ("features", "degrees", "ranges")}
+        lines.append(f"  x exp(g): Chebyshev degrees {', '.join(map(str, g['degrees']))} in "
+                     f"{', '.join(g['features'])}{' per channel' if art.kind == 'rgb-hybrid' else ''}, clamped to the "
+                     f"trained range, |g| <= {_g_bound(art):.3g}")
     return doc, lines
+
+
+def _g_bound(art) -> float:
+    """The largest |g| a hybrid can reach: the sum of |c| (of a channel's, for an RGB hybrid), every
+    Chebyshev polynomial being bounded by 1 on the clamped features."""
+    from brdfx.model.hybrid import HybridParameters
+    import numpy as np
+
+    c = np.abs(HybridParameters.from_dict(art.document["model"]["parameters"]).coefficients)
+    return float(c.sum() if art.kind == "hybrid" else c.sum(axis=(0, 1)).max())
 
 
 def _headline(metrics: dict) -> dict:
@@ -144,12 +162,15 @@ def run(args: argparse.Namespace) -> int:
                    f"  id {art.id}, schema {doc['schema_version']}, created {doc['created']} by brdfx "
                    f"{doc.get('brdfx_version', '?')}, signature {art.signature}",
                    "model:", *model_text, *(f"  warning: {w}" for w in metrics.get("warnings", [])),
+                   *(f"  note: {n}" for n in metrics.get("notes", [])),
                    "provenance:", *_lines(info["provenance_summary"], 2)]
-        shown = {k: v for k, v in metrics.items() if k not in ("uncertainties", "warnings")}
+        shown = {k: v for k, v in metrics.items() if k not in ("uncertainties", "warnings", "notes", "appearance")}
         shown = shown if args.verbose else _headline(shown)
         if shown:
             summary += ["metrics:" if args.verbose else "metrics (-v for the per-angle tables):",
                         *_lines(_rounded(shown), 2)]
+        if "appearance" in metrics or "appearance" in (metrics.get("all_samples") or {}):
+            summary += appearance_lines(metrics, "  ")
         if args.json:
             print(json.dumps(info, indent=2, ensure_ascii=False))
             return 0

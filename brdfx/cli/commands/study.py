@@ -7,6 +7,9 @@
 * ``brdfx study acquisition [NAME...] [-o DIR]``: glossy Eq. 5 against the number of readings for the
   adaptive rule, the static design, random plans and DS1-DS4 (default: the prints and all 100 MERL), one
   material per Dask task on the embedded local cluster (as ``brdfx batch``), or ``--scheduler``'s.
+* ``brdfx study appearance merl/NAME... [-o DIR] [--size N]``: exact sphere images and multi-angle colour of
+  the DS1-DS4 fits and the published loew2012 fit against the Neural-BRDF reference (HDR-FLIP, log-radiance
+  RMSE, ΔE00), with a figure per material.
 """
 
 from __future__ import annotations
@@ -17,10 +20,10 @@ from brdfx.cli.outputs import add_force_option
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("study", choices=["ablation", "merl-vs-published", "acquisition"])
+    parser.add_argument("study", choices=["ablation", "merl-vs-published", "acquisition", "appearance"])
     parser.add_argument("materials", nargs="*", metavar="NAME",
                         help="ablation: materials (gold, merl/<name>, a file, ...); merl-vs-published: MERL "
-                             "names without the merl/ prefix (default: all 100)")
+                             "names without the merl/ prefix (default: all 100); appearance: merl/<name>")
     parser.add_argument("-o", "--output", metavar="DIR", help="output folder (default: out/study-<study>)")
     parser.add_argument("--plans", default="DS1,DS2,DS3,DS4", help="ablation: comma-separated plans")
     parser.add_argument("--plan", default="DS1", help="merl-vs-published: the plan of the in-plane fit")
@@ -34,6 +37,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, metavar="N",
                         help="acquisition: local cluster worker processes (default: one per core; 1 runs every "
                              "material in this process)")
+    parser.add_argument("--size", type=int, default=128, metavar="N",
+                        help="appearance: sphere images of N x N pixels (default 128)")
     parser.add_argument("--convention", default="chitnis2024", choices=["chitnis2024", "loew2012"],
                         help="ABC convention of the fits: chitnis2024 (the paper's Eq. 3, default) or loew2012 "
                              "(the published MERL fits' k = 1/pi)")
@@ -51,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
     from brdfx.measurement.plan_file import get_plan
 
     out = args.output or f"out/study-{args.study}"
+    if args.study == "appearance":
+        return _appearance(args, out)
     if args.study == "acquisition":
         import brdfx.studies.acquisition as acquisition_study
 
@@ -146,4 +153,25 @@ def _acquisition(args: argparse.Namespace, out: str) -> int:
         return 0
     print(acquisition_study.goals_text(summary))
     print(f"wrote {path}/ (acquisition.png, acquisition.md, acquisition.csv, study.json)")
+    return 0
+
+
+def _appearance(args: argparse.Namespace, out: str) -> int:
+    import json
+
+    import brdfx.studies.appearance as appearance
+    from brdfx.cli.progress import progress_lines
+    from brdfx.studies.ablation import check_output, rows_to_markdown
+
+    appearance.check_arguments(args.materials, args.size)
+    check_output(out, appearance.appearance_files(args.materials), force=args.force)
+    studies = appearance.appearance_study(args.materials, size=args.size, progress=progress_lines())
+    path = appearance.write_appearance(studies, out, force=args.force)
+    rows, summary = appearance.table_rows(studies), appearance.summary_rows(studies)
+    if args.json:
+        print(json.dumps({"study": "appearance", "output": str(path), "rows": rows, "summary": summary}, indent=1))
+        return 0
+    print(rows_to_markdown(rows, appearance.TABLE_COLUMNS) + "\n" + rows_to_markdown(summary, appearance.SUMMARY_COLUMNS),
+          end="")
+    print(f"wrote {path}/ (appearance.md, appearance.csv, appearance.json, appearance-*.png)")
     return 0
