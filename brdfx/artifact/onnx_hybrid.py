@@ -10,7 +10,9 @@ An RGB hybrid takes ``wi``, ``wo`` and gives ``f`` [N, C]: the RGB ABC as channe
 * g runs in float64 (the inputs cast; exp(g) cast back to float32): with float32 features the rounding
   of v.H alone, times dg/dx (tens on interference fringes), moved f by 1.5e-5 relative;
 * features: sin theta_h = sqrt(Hx^2 + Hy^2) / |H|, cos theta_d = wo.H / |H| (H = wi + wo) and the
-  wavelength, each clamped (``Clip``) to its trained range and mapped affinely to [-1, 1];
+  wavelength; sin theta_h limited to the measured domain theta_h + theta_d <= T_max when the model has one
+  (``Min``/``Max``, :func:`brdfx.model.hybrid.within_domain`); each clamped (``Clip``) to its trained range
+  and mapped affinely to [-1, 1];
 * Chebyshev rows T_0 = 1, T_1 = x, T_k+1 = 2 x T_k - T_k-1, stacked to [D+1, N] per feature;
 * g = sum_c T_c(x_l) sum_b T_b(x_d) sum_a c_abc T_a(x_h): one MatMul of the coefficients [(Dd+1)(Dl+1),
   Dh+1] with the x_h rows, then two broadcast products and sums;
@@ -55,11 +57,25 @@ def _angular_features(g: _Graph) -> tuple[str, str]:
     return g.op("Div", g.op("Sqrt", hxy2), norm), g.op("Div", v_dot_H, norm)
 
 
+def _within_domain(g: _Graph, sin_h: str, cos_d: str, angle_limit_deg: float | None) -> str:
+    """sin theta_h limited to theta_h + theta_d <= T_max (:func:`brdfx.model.hybrid.within_domain`), float64 rows."""
+    if angle_limit_deg is None:
+        return sin_h
+    t = np.radians(angle_limit_deg)
+    d = np.float64
+    sin_d = g.op("Sqrt", g.op("Max", g.op("Sub", g.const(1.0, "one", dtype=d), g.op("Mul", cos_d, cos_d)),
+                              g.const(0.0, "zero", dtype=d)))
+    edge = g.op("Sub", g.op("Mul", cos_d, g.const(np.sin(t), "sin_t", dtype=d)),
+                g.op("Mul", sin_d, g.const(np.cos(t), "cos_t", dtype=d)))
+    return g.op("Min", sin_h, g.op("Max", edge, g.const(0.0, "zero", dtype=d)))
+
+
 def build_hybrid_graph(params: HybridParameters) -> onnx.ModelProto:
     """The direction-signature graph of a hybrid model: wi, wo [N, 3], wavelength_nm [N] -> f [N, 1]."""
     g = _Graph()
     f_abc, above = spectral_abc_row(g, params.abc)
     sin_h, cos_d = _angular_features(g)
+    sin_h = _within_domain(g, sin_h, cos_d, params.angle_limit_deg)
     dh, dd, dl = params.degrees
     axis0 = g.const([0], "axis0", dtype=np.int64)
     th = _chebyshev_rows(g, sin_h, params.ranges[0], dh)          # [Dh+1, N]
@@ -87,6 +103,7 @@ def build_rgb_hybrid_graph(params: HybridParameters) -> onnx.ModelProto:
     g = _Graph()
     f_abc, above = abc_rows(g, params.abc)                      # [C, N], [1, N]
     sin_h, cos_d = _angular_features(g)
+    sin_h = _within_domain(g, sin_h, cos_d, params.angle_limit_deg)
     dh, dd = params.degrees
     nc = params.abc.n_channels
     th = _chebyshev_rows(g, sin_h, params.ranges[0], dh)          # [Dh+1, N]

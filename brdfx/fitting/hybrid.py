@@ -205,5 +205,7 @@ def fit_rgb_hybrid(train: Measurement, abc: ABCParameters, *, degrees: tuple[int
         coefficients.append(c)
         loss += float(np.sum(w[:, k] * (y[:, k] - phi @ c) ** 2))
     shape = (degrees[0] + 1, degrees[1] + 1, f.shape[1])
-    params = HybridParameters(abc, np.stack(coefficients, axis=-1).reshape(shape), ranges)
+    used = w.any(axis=1)
+    limit = float(np.max(np.maximum(np.abs(train.theta_i[used]), np.abs(train.theta_r[used]))))
+    params = HybridParameters(abc, np.stack(coefficients, axis=-1).reshape(shape), ranges, limit)
     return RGBHybridFit(params, loss / float(np.sum(w)), time.perf_counter() - started, tuple(degrees), ridge)

@@ -9,7 +9,15 @@ The features s = sin theta_h = |H_xy| / |H| and d = cos theta_d = v.h (H = l + v
 and difference angles) and the wavelength are each clamped to the range the training samples spanned and
 mapped to [-1, 1] (x = 2 (u - lo)/(hi - lo) - 1), so g never extrapolates a polynomial: outside the
 measured angles (out of the plane, grazing) it holds its edge value, and |g| is bounded by the sum of
-|c| (every T is bounded by 1 there). The model is isotropic and reciprocal. A spectral f_ABC interpolates
+|c| (every T is bounded by 1 there). In-plane readings within ±T_max (the instrument's ±60°) reach only
+theta_h + theta_d <= T_max (max(|theta_i|, |theta_r|) = theta_h + theta_d), half of the (theta_h, theta_d)
+box: with ``angle_limit_deg`` = T_max, theta_h is first limited to T_max - theta_d,
+
+    s' = min(s, max(sin T_max d - cos T_max sqrt(1 - d^2), 0))      (= sin(min(theta_h, T_max - theta_d)))
+
+so g holds its value on the measured edge there too (a sphere lit from the side or grazing sees those
+pairs on most of its pixels; without this limit the polynomial's values off the data made the rendered
+log-radiance error of the MERL fits worse than the ABC alone). The model is isotropic and reciprocal. A spectral f_ABC interpolates
 kd, A linearly in wavelength as the spectral ABC graph does (:func:`brdfx.model.abc.evaluate_tabulated`);
 an RGB one has a g per channel (the last axis of the coefficients is the channel). This float64
 evaluation is the reference of the ONNX graphs (:mod:`brdfx.artifact.onnx_hybrid`); :mod:`brdfx.fitting.hybrid`
@@ -39,6 +47,8 @@ class HybridParameters:
     abc: ABCParameters
     coefficients: np.ndarray
     ranges: tuple[tuple[float, float], ...]
+    angle_limit_deg: float | None = None
+    """T_max of the measured domain theta_h + theta_d <= T_max (None: the feature box alone)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "coefficients", np.asarray(self.coefficients, dtype=np.float64))
@@ -72,7 +82,8 @@ class HybridParameters:
     def to_dict(self) -> dict:
         return {"abc": self.abc.to_dict(), "basis": "chebyshev-tensor", "features": list(self.features),
                 "degrees": list(self.degrees), "ranges": [[float(lo), float(hi)] for lo, hi in self.ranges],
-                "coefficients": self.coefficients.reshape(-1).tolist()}
+                "coefficients": self.coefficients.reshape(-1).tolist(),
+                **({} if self.angle_limit_deg is None else {"angle_limit_deg": float(self.angle_limit_deg)})}
 
     @classmethod
     def from_dict(cls, d: dict) -> "HybridParameters":
@@ -81,14 +92,23 @@ class HybridParameters:
         coefficients = np.asarray(d["coefficients"], dtype=np.float64)
         if coefficients.size != int(np.prod(shape)):
             raise InputError(f"hybrid model: {coefficients.size} coefficients do not fill degrees {d['degrees']}")
-        return cls(abc, coefficients.reshape(shape),
-                   tuple((float(lo), float(hi)) for lo, hi in d["ranges"]))
+        return cls(abc, coefficients.reshape(shape), tuple((float(lo), float(hi)) for lo, hi in d["ranges"]),
+                   None if d.get("angle_limit_deg") is None else float(d["angle_limit_deg"]))
 
 
 def angular_features(l: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(sin theta_h, cos theta_d) for unit directions [N, 3] (sin theta_h from the cancellation-free 1 - n.h)."""
     nh, one_minus_nh, vh = half_vector_terms(l, v)
     return np.sqrt(np.maximum(one_minus_nh * (1.0 + nh), 0.0)), vh
+
+
+def within_domain(sin_h: np.ndarray, cos_d: np.ndarray, angle_limit_deg: float | None) -> np.ndarray:
+    """sin theta_h limited to the measured domain theta_h + theta_d <= angle_limit_deg (see the module doc)."""
+    if angle_limit_deg is None:
+        return sin_h
+    t = np.radians(angle_limit_deg)
+    edge = np.sin(t) * cos_d - np.cos(t) * np.sqrt(np.maximum(1.0 - cos_d * cos_d, 0.0))
+    return np.minimum(sin_h, np.maximum(edge, 0.0))
 
 
 def basis(ranges, degrees, *features: np.ndarray) -> list[np.ndarray]:
@@ -103,6 +123,7 @@ def basis(ranges, degrees, *features: np.ndarray) -> list[np.ndarray]:
 def correction(params: HybridParameters, sin_h: np.ndarray, cos_d: np.ndarray,
                wavelength_nm: np.ndarray | None = None) -> np.ndarray:
     """g at flat feature arrays: [N] for a spectral hybrid (at per-row wavelengths), [N, C] for an RGB one."""
+    sin_h = within_domain(sin_h, cos_d, params.angle_limit_deg)
     if not params.is_spectral:
         Vh, Vd = basis(params.ranges, params.degrees, sin_h, cos_d)
         return np.einsum("na,nb,abc->nc", Vh, Vd, params.coefficients, optimize=True)

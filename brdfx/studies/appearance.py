@@ -50,6 +50,8 @@ Evaluator = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 DEFAULT_SIZE = 128
 PLANS = ("DS1", "DS2", "DS3", "DS4")
+PAPER_FIT = "DS1-paper"
+"""The label of the paper's Eq. 4 ABC fit of DS1."""
 REFERENCE = "reference"
 LIGHTS: dict[str, tuple[float, float, float]] = {
     "near": (0.15, 0.15, 1.0),                                   # beside the camera
@@ -161,9 +163,11 @@ def reference_evaluator(material: str) -> Evaluator:
 
 
 def default_fits(material: str) -> dict[str, Evaluator]:
-    """The default fits of ``merl/<name>``: the ABC fit (Eq. 3) of each plan DS1-DS4 to its in-plane data, and
-    Löw et al.'s published full-data fit (``loew2012``)."""
+    """The fits of ``merl/<name>``: brdfx's default fit (:func:`brdfx.fitting.objective_a.fit`: the ABC or the
+    hybrid, appearance cost) of each plan DS1-DS4 to its in-plane data, the paper's Eq. 4 ABC fit of DS1
+    (``DS1-paper``), and Löw et al.'s published full-data fit (``loew2012``)."""
     from brdfx.fitting.abc import fit_abc
+    from brdfx.fitting.objective_a import fit
     from brdfx.materials import load
     from brdfx.materials.loew2012 import loew2012_parameters
     from brdfx.model.abc import evaluate
@@ -172,7 +176,8 @@ def default_fits(material: str) -> dict[str, Evaluator]:
         return lambda l, v: evaluate(params, l, v)
 
     measurement = load(material)
-    fits = {plan: evaluator(fit_abc(measurement, plan=plan).parameters) for plan in PLANS}
+    fits: dict[str, Evaluator] = {plan: fit(measurement, plan).evaluate for plan in PLANS}
+    fits[PAPER_FIT] = evaluator(fit_abc(measurement, "DS1", cost="paper").parameters)
     fits[PUBLISHED] = evaluator(loew2012_parameters(material.split("/", 1)[1]))
     return fits
 
