@@ -8,10 +8,10 @@ import signal
 import numpy as np
 import pytest
 
+import brdfx
 from brdfx import batch
 from brdfx.artifact.validate import validate_path
 from brdfx.cli.main import main
-from brdfx.fitting.abc import fit_abc
 from brdfx.materials import load as load_measurement
 
 distributed = pytest.importorskip("distributed")
@@ -53,8 +53,12 @@ def test_fit_and_export_over_a_mixed_folder(client, mixed, tmp_path):
     assert got["rubber.meas"]["status"] == "duplicate" and got["rubber-copy.meas"]["status"] == "done"
     assert got["rubber.meas"]["output"] == got["rubber-copy.meas"]["output"]
     # the workers' Eq. 5 errors are those of an in-process fit
-    expected = fit_abc(load_measurement(str(mixed / "bronze.meas"))).metrics["glossy_rrmse"]
-    assert got["bronze.meas"]["eq5"] == pytest.approx(expected, rel=1e-9)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):  # as the workers run
+        expected = brdfx.fit(load_measurement(str(mixed / "bronze.meas"))).metrics
+    assert got["bronze.meas"]["eq5"] == pytest.approx(expected["glossy_rrmse"], rel=1e-9)
+    assert got["bronze.meas"]["de00"] == pytest.approx(expected["appearance"]["delta_e00_mean"], rel=1e-9)
     assert len({r["worker"] for r in rows if r["status"] == "done"}) >= 1
     folders = sorted(p.name for p in (tmp_path / "fit").iterdir() if p.is_dir())
     assert len(folders) == 3 and all((tmp_path / "fit" / f / "record.json").is_file() for f in folders)
@@ -65,7 +69,7 @@ def test_fit_and_export_over_a_mixed_folder(client, mixed, tmp_path):
     summary = json.loads((tmp_path / "fit" / "summary.json").read_text())
     assert len(summary) == 5
     csv_lines = (tmp_path / "fit" / "summary.csv").read_text().splitlines()
-    assert csv_lines[0].startswith("material,name,task,status,eq5") and len(csv_lines) == 6
+    assert csv_lines[0].startswith("material,name,task,status,eq5,de00") and len(csv_lines) == 6
     report = (tmp_path / "fit" / "report.html").read_text()
     order = [report.index(os.path.basename(n)) for n in ("broken.csv", "bronze.meas", "gold.meas")]
     eq5 = {n: got[n]["eq5"] for n in ("bronze.meas", "gold.meas")}

@@ -2,6 +2,7 @@
 
 The HTML report lists every material worst first: failed ones (with their one-line error), then by
 the Eq. 5 relative RMSE in the glossy region, largest first, then those without one; each row shows the
+mean multi-angle ΔE00 of the fit (ASTM E2194 geometries) where the step measured one, and the
 quick renderer's thumbnail (:mod:`brdfx.render`) when the task made an artifact with the direction
 signature. It is one self-contained page whose images are the materials' ``thumbnail.png`` files.
 """
@@ -17,7 +18,7 @@ from pathlib import Path
 
 from brdfx.fileio import atomic_write_text
 
-CSV_COLUMNS = ("material", "name", "task", "status", "eq5", "seconds", "error", "output", "worker")
+CSV_COLUMNS = ("material", "name", "task", "status", "eq5", "de00", "seconds", "error", "output", "worker")
 STATUS_RANK = {"failed": 0, "done": 1, "skipped": 1, "duplicate": 2}
 
 
@@ -52,7 +53,7 @@ def _html(rows: list[dict]) -> str:
              "<p>" + ", ".join(f"{n} {s}" for s, n in counts.items() if n) + ". Sorted worst first: failures, then "
              "the Eq. 5 relative RMSE in the glossy region (largest first).</p>",
              "<table><tr><th></th><th>material</th><th>status</th><th>Eq. 5 glossy RRMSE</th><th></th>"
-             "<th>seconds</th><th>outputs / error</th></tr>"]
+             "<th>multi-angle ΔE00</th><th>seconds</th><th>outputs / error</th></tr>"]
     errors = [r["eq5"] for r in rows if r.get("eq5") is not None and math.isfinite(r["eq5"])]
     top = max(errors, default=1.0) or 1.0
     for row in worst_first(rows):
@@ -63,9 +64,10 @@ def _html(rows: list[dict]) -> str:
         detail = html.escape(row["error"]) if row.get("error") else ", ".join(
             f'<a href="{html.escape(key)}/{html.escape(f)}">{html.escape(f)}</a>' for f in row.get("files", []))
         seconds = f"{row['seconds']:.2f}" if row.get("seconds") is not None else ""
+        de00 = f"{row['de00']:.2f}" if row.get("de00") is not None else ""
         lines.append(f'<tr class="{html.escape(row["status"])}"><td>{image}</td><td>{html.escape(row["material"])}</td>'
                      f'<td>{html.escape(row["status"])}</td><td class="num">{"" if eq5 is None else f"{eq5:.4f}"}</td>'
-                     f'<td>{bar}</td><td class="num">{seconds}</td><td>{detail}</td></tr>')
+                     f'<td>{bar}</td><td class="num">{de00}</td><td class="num">{seconds}</td><td>{detail}</td></tr>')
     lines += ["</table>", "</body></html>", ""]
     return "\n".join(lines)
 

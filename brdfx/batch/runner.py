@@ -193,7 +193,7 @@ def _compute(client, task, materials, keys, pending, rows, out, options, thumbna
                 done = future.result()
             except Exception as exc:  # KilledWorker, CancelledError, ...: these materials fail, the batch goes on
                 done = [_lost({"material": materials[i].source, "name": materials[i].stem, "task": task,
-                               "key": keys[i], "eq5": None, "seconds": None, "output": str(out / keys[i]),
+                               "key": keys[i], "eq5": None, "de00": None, "seconds": None, "output": str(out / keys[i]),
                                "files": [], "thumbnail": None, "worker": None}, exc) for i in members]
             for i, row in zip(members, done):
                 rows[i] = row

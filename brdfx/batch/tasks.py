@@ -2,11 +2,12 @@
 
 Every task takes a material's source and a staging folder, writes its files there and returns the
 fields of its results row: ``eq5`` (the Eq. 5 relative RMSE in the glossy region that the step measured,
-or None), ``files`` (names in the folder) and ``artifact`` (the direction-signature artifact to show,
-or None).
+or None), ``de00`` (the mean multi-angle ΔE00 at the trade's geometries, :mod:`brdfx.model.appearance`, or
+None), ``files`` (names in the folder) and ``artifact`` (the direction-signature artifact to show, or None).
 
-* ``fit``: :func:`brdfx.fitting.abc.fit_abc` (Eq. 4), written by :func:`brdfx.artifact.document.write_abc_artifact`,
-  plus ``fit.json`` (``brdfx fit --json``); Eq. 5 on the fitted samples.
+* ``fit``: the default fit :func:`brdfx.fitting.objective_a.fit` (``brdfx fit``: the ABC or the hybrid,
+  appearance cost; ``model`` and ``cost`` options as there), written as its artifact, plus ``fit.json``;
+  Eq. 5 and ΔE00 on the fitted samples.
 * ``export``: :func:`brdfx.converters.export` (``brdfx export``; the fit is cached as there); Eq. 5 of
   the artifact's fit.
 * ``train``: :func:`brdfx.fitting.mlp.train_mlp` on Table 2's split (``brdfx train``), the MLP artifact; Eq. 5
@@ -31,13 +32,13 @@ import time
 import uuid
 from pathlib import Path
 
-from brdfx.artifact.document import load_artifact, write_abc_artifact, write_artifact
+from brdfx.artifact.document import load_artifact, write_artifact
 from brdfx.artifact.runtime import Model
 from brdfx.artifact.validate import validate_path
 from brdfx.batch.sources import Material
 from brdfx.converters import export as export_files
 from brdfx.errors import BrdfxError, InputError, naming
-from brdfx.fitting.abc import fit_abc
+from brdfx.fitting.objective_a import fit as fit_model
 from brdfx.fitting.mlp import TrainingConfig, require_spectral, table2_split, train_mlp
 from brdfx.fitting.spectral import score_summary, spectral_scores
 from brdfx.materials import load as load_material
@@ -49,23 +50,30 @@ THUMBNAIL_FILE = "thumbnail.png"
 THUMBNAIL_SIZE = 96
 
 
+def _de00(metrics: dict) -> float | None:
+    appearance = metrics.get("appearance") or (metrics.get("all_samples") or {}).get("appearance")
+    return appearance["delta_e00_mean"] if appearance else None
+
+
 def fit(material: Material, folder: Path, options: dict) -> dict:
     plan = get_plan(options["plan"]) if options.get("plan") else None
     measurement = load_material(material.source)
     with naming(material.source if Path(material.source).exists() else None):
-        result = fit_abc(measurement, plan, convention=options.get("convention", "chitnis2024"),
-                         spectral=bool(options.get("spectral")))
-    doc = result.to_dict()
-    path = write_abc_artifact(result.parameters, folder / f"{material.stem}.brdfx", name=material.stem,
-                              metrics=doc["metrics"], provenance=measurement.provenance)
+        result = fit_model(measurement, plan, convention=options.get("convention", "chitnis2024"),
+                           spectral=bool(options.get("spectral")), model=options.get("model", "auto"),
+                           cost=options.get("cost", "appearance"))
+    doc = {**result.abc.to_dict(), "model": {"name": result.model, "kind": result.kind, "selection": result.selection},
+           "metrics": result.metrics}
+    path = result.to_artifact(folder / f"{material.stem}.brdfx", name=material.stem).path
     (folder / "fit.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
-    return {"eq5": doc["metrics"].get("glossy_rrmse"), "files": [path.name, "fit.json"], "artifact": path}
+    return {"eq5": result.metrics.get("glossy_rrmse"), "de00": _de00(result.metrics), "files": [path.name, "fit.json"],
+            "artifact": path}
 
 
 def export(material: Material, folder: Path, options: dict) -> dict:
     written = export_files(material.source, options.get("formats", ["artifact"]), folder, force=True)
     art = resolve_artifact(material.source)
-    return {"eq5": art.document["metrics"].get("glossy_rrmse"),
+    return {"eq5": art.document["metrics"].get("glossy_rrmse"), "de00": _de00(art.document["metrics"]),
             "files": sorted({p.relative_to(folder).parts[0] for p in written}), "artifact": art.path}
 
 
@@ -85,7 +93,7 @@ def train(material: Material, folder: Path, options: dict) -> dict:
     path = write_artifact(folder / f"{material.stem}-mlp.brdfx", name=f"{material.stem}-mlp", kind="mlp",
                           onnx_bytes=trained.onnx_bytes(), signature="in-plane", model=trained.model_dict(),
                           metrics=metrics, provenance=m.provenance)
-    return {"eq5": metrics["test_glossy_rrmse_median"], "files": [path.name], "artifact": None}
+    return {"eq5": metrics["test_glossy_rrmse_median"], "de00": None, "files": [path.name], "artifact": None}
 
 
 def validate(material: Material, folder: Path, options: dict) -> dict:
@@ -94,9 +102,10 @@ def validate(material: Material, folder: Path, options: dict) -> dict:
     if not report.ok:
         raise InputError(report.error if report.error.startswith(report.path) else f"{report.path}: {report.error}")
     if Path(material.source).is_file():  # a .meas measurement
-        return {"eq5": None, "files": ["validate.json"], "artifact": None}
+        return {"eq5": None, "de00": None, "files": ["validate.json"], "artifact": None}
     art = load_artifact(material.source)
-    return {"eq5": art.document["metrics"].get("glossy_rrmse"), "files": ["validate.json"],
+    return {"eq5": art.document["metrics"].get("glossy_rrmse"), "de00": _de00(art.document["metrics"]),
+            "files": ["validate.json"],
             "artifact": art.path if art.signature == "direction" else None}
 
 
@@ -124,7 +133,7 @@ def run_material(task: str, material: Material, folder: str, options: dict, thum
 
     final = Path(folder)
     row = {"material": material.source, "name": material.stem, "task": task, "key": final.name,
-           "status": "failed", "error": None, "eq5": None, "seconds": None, "output": str(final), "files": [],
+           "status": "failed", "error": None, "eq5": None, "de00": None, "seconds": None, "output": str(final), "files": [],
            "thumbnail": None, "worker": f"{socket.gethostname()}:{os.getpid()}"}
     done = read_record(final)
     if done is not None:
@@ -138,7 +147,7 @@ def run_material(task: str, material: Material, folder: str, options: dict, thum
             if thumbnails and out.get("artifact") is not None:
                 thumbnail(out["artifact"], staging / THUMBNAIL_FILE)
                 row["thumbnail"] = THUMBNAIL_FILE
-        row.update(status="done", eq5=out["eq5"], files=out["files"])
+        row.update(status="done", eq5=out["eq5"], de00=out["de00"], files=out["files"])
     except Exception as exc:  # per-material isolation: a bad file is a failed row, the batch carries on
         row["error"] = _one_line(exc)
     row["seconds"] = round(time.perf_counter() - start, 4)

@@ -35,6 +35,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--plan", help="fit: sampling plan DS1-DS4 or a plan CSV (default: every sample)")
     parser.add_argument("--convention", choices=["chitnis2024", "loew2012"], help="fit: ABC convention")
     parser.add_argument("--spectral", action="store_true", help="fit: one ABC per wavelength band")
+    parser.add_argument("--model", choices=["auto", "abc", "hybrid"], help="fit: model (default auto, as 'brdfx fit')")
+    parser.add_argument("--cost", choices=["appearance", "paper"], help="fit: cost (default appearance)")
     parser.add_argument("--epochs", type=int, help="train: epochs (default 30)")
     parser.add_argument("--seed", type=int, help="train: seed (default 0)")
     parser.add_argument("--no-thumbnails", action="store_true", help="do not render the report's thumbnails")
@@ -45,10 +47,12 @@ def _options(args: argparse.Namespace) -> dict:
     from brdfx.errors import InputError
 
     given = {"formats": args.format, "plan": args.plan, "convention": args.convention,
-             "spectral": args.spectral or None, "epochs": args.epochs, "seed": args.seed}
+             "spectral": args.spectral or None, "model": args.model, "cost": args.cost, "epochs": args.epochs,
+             "seed": args.seed}
     flags = {"formats": "--format", "plan": "--plan", "convention": "--convention", "spectral": "--spectral",
-             "epochs": "--epochs", "seed": "--seed"}
-    allowed = {"fit": {"plan", "convention", "spectral"}, "export": {"formats"}, "train": {"epochs", "seed"},
+             "model": "--model", "cost": "--cost", "epochs": "--epochs", "seed": "--seed"}
+    allowed = {"fit": {"plan", "convention", "spectral", "model", "cost"}, "export": {"formats"},
+               "train": {"epochs", "seed"},
                "validate": set()}[args.task]
     extra = sorted(k for k, v in given.items() if v is not None and k not in allowed)
     if extra:
@@ -121,11 +125,12 @@ def _print_summary(args: argparse.Namespace, rows: list[dict]) -> None:
     print(f"{len(rows)} materials: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n))
     worst = [r for r in worst_first(rows) if r["status"] == "failed" or r.get("eq5") is not None][:WORST_SHOWN]
     if worst:
-        print("worst first (Eq. 5 relative RMSE, glossy region):")
+        print("worst first (Eq. 5 relative RMSE, glossy region; multi-angle ΔE00):")
         for r in worst:
             if r["status"] == "failed":
                 print(f"  failed  {r['error'] if r['error'].startswith(r['material']) else r['material'] + ': ' + r['error']}")
             else:
-                print(f"  {r['eq5']:.4f}  {r['material']}")
+                de00 = f"ΔE00 {r['de00']:5.2f}" if r.get("de00") is not None else " " * 10
+                print(f"  {r['eq5']:.4f}  {de00}  {r['material']}")
     out = Path(args.output)
     print(f"wrote {out / 'summary.csv'}, {out / 'summary.json'}, {out / 'report.html'}")

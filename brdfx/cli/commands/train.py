@@ -113,6 +113,7 @@ def _print_tables(summary: dict) -> None:
             cells = [f"{row[m]['glossy_median']:.4f}" if "glossy_median" in row.get(m, {}) else "n/a"
                      for m in ("mlp", "spectral-abc")]
             print(f"{row['subset']:32s} {row['n_pairs']:6d} {row['n_incident']:3d} {cells[0]:>10s} {cells[1]:>13s}")
+    _print_appearance(summary)
     print()
     print(f"wrote {summary['output']}: " + ", ".join(summary["files"]))
 
@@ -149,12 +150,22 @@ def _train(m, split, config, args: argparse.Namespace, name: str):
         return trained, None, {"mlp": spectral_scores(split.test, trained.predict_measurement(split.test))}
 
 
-def _write_artifacts(tmp, name: str, trained, abc, scores: dict, split) -> list[str]:
+def _multi_angle(m, predict) -> dict | None:
+    """The multi-angle colour of a trained model against the measurement (spectral CIELAB, D65 and the 10°
+    observer; :func:`brdfx.fitting.abc.appearance_metrics`) at the trade's geometries: 45° illumination is one
+    of Table 2's training angles, so this is the model's colour where it was trained, not a held-out score."""
+    from brdfx.fitting.abc import appearance_metrics
+
+    appearance = appearance_metrics(predict(m), m)
+    return None if appearance is None else {**appearance, "note": "45° illumination is a training incident angle"}
+
+
+def _write_artifacts(tmp, name: str, trained, abc, scores: dict, split, appearance: dict | None) -> list[str]:
     from brdfx.artifact.document import write_abc_artifact
     from brdfx.fitting.spectral import score_summary
 
     _status("writing the MLP artifact (ONNX) ...")
-    metrics = {**trained.loss_metrics(), **score_summary(scores["mlp"])}
+    metrics = {**trained.loss_metrics(), **score_summary(scores["mlp"]), "appearance": appearance}
     files = [trained.to_artifact(tmp / f"{name}.brdfx", metrics=metrics).path.name]
     if abc is not None:
         abc_name = f"{name[:-len('-mlp')]}-spectral-abc"
@@ -192,7 +203,7 @@ def _write_figures(tmp, label: str, test, trained, scores: dict, compared: bool,
     return files
 
 
-def _summary(m, target, files: list[str], trained, abc, scores: dict, reduced, config) -> dict:
+def _summary(m, target, files: list[str], trained, abc, scores: dict, reduced, config, appearance) -> dict:
     """``summary.json``: where everything went, the training record and the scores."""
     summary = {
         "material": m.name, "output": str(target), "files": files + [SUMMARY_FILE],
@@ -200,7 +211,7 @@ def _summary(m, target, files: list[str], trained, abc, scores: dict, reduced, c
                 "training": {**trained.model_dict()["training"], "lr_decay": config.lr_decay},
                 "gamma_unit": config.gamma_unit,
                 "loss": trained.loss_metrics(), "history": trained.history},
-        "scores": scores,
+        "scores": scores, "appearance": appearance,
     }
     if abc is not None:
         summary["spectral_abc"] = {"artifact": str(target / files[1]), "parameters": abc.parameters.to_dict(),
@@ -258,11 +269,13 @@ def run(args: argparse.Namespace) -> int:
             reduced = reduced_data_study(m, config, on_row=lambda r: _status(
                 f"  {r['subset']}: {r['n_pairs']} pairs done"))
 
+    appearance = _multi_angle(m, trained.predict_measurement)
+
     def build(tmp: Path) -> dict:
-        files = _write_artifacts(tmp, name, trained, abc, scores, split)
+        files = _write_artifacts(tmp, name, trained, abc, scores, split, appearance)
         files += _write_figures(tmp, stem, split.test, trained, scores, abc is not None, reduced,
                                 m.wavelengths_nm, config)
-        return _save_summary(tmp, _summary(m, target, files, trained, abc, scores, reduced, config), cv)
+        return _save_summary(tmp, _summary(m, target, files, trained, abc, scores, reduced, config, appearance), cv)
 
     return _write_and_report(target, build, args, _print_tables)
 
@@ -319,11 +332,12 @@ def _run_model(args, model_name: str, m, split, config, target, name: str, sourc
         fitted = fit_model(model_name, split, config)
     test = split.test
     scores = {model_name: spectral_scores(test, fitted.predict(test))}
+    appearance = _multi_angle(m, fitted.predict)
     art_name = f"{name}-{model_name}"
 
     def build(tmp):
         metrics = {"train_incident_angles_deg": [float(a) for a in split.train_angles],
-                   **score_summary(scores[model_name])}
+                   **score_summary(scores[model_name]), "appearance": appearance}
         if model_name == "hybrid":
             art = write_hybrid_artifact(fitted.model, tmp / f"{art_name}.brdfx", name=art_name, metrics=metrics,
                                         provenance=m.provenance)
@@ -341,7 +355,7 @@ def _run_model(args, model_name: str, m, split, config, target, name: str, sourc
                    "artifact": str(target / art.name), "training_seconds": round(fitted.seconds, 3),
                    "train_incident_angles_deg": [float(a) for a in split.train_angles],
                    "test_incident_angles_deg": [float(a) for a in split.test_angles],
-                   "wavelengths_nm": [float(x) for x in wl], "scores": scores}
+                   "wavelengths_nm": [float(x) for x in wl], "scores": scores, "appearance": appearance}
         return _save_summary(tmp, summary, cv)
 
     return _write_and_report(target, build, args, _print_model_tables)
@@ -354,8 +368,17 @@ def _print_model_tables(summary: dict) -> None:
     print("relative RMSE (Eq. 5) on the test incident angles")
     print(f"{'model':14s} {'glossy med':>10s} {'glossy':>10s} {'all θr':>10s}")
     print(_score_line(model, summary["scores"][model]))
+    _print_appearance(summary)
     print()
     print(f"wrote {summary['output']}: " + ", ".join(summary["files"]))
+
+
+def _print_appearance(summary: dict) -> None:
+    from brdfx.cli.outputs import appearance_lines
+
+    if summary.get("appearance"):
+        print()
+        print("\n".join(appearance_lines({"appearance": summary["appearance"]})) + " (45° is a training angle)")
 
 
 def _pairs(m, theta_i, theta_r):
