@@ -106,11 +106,13 @@ def _fmt(v: float | None) -> str:
 # -- tables -------------------------------------------------------------------------------------------
 
 TABLE_COLUMNS = ("material", "fit", "n_fit_samples", "cost_eq4", "glossy_rrmse", "median_rrmse_by_incidence",
-                 "max_rrmse_by_incidence", "B", "C", "eta", "converged", "fit_time_ms")
+                 "max_rrmse_by_incidence", "delta_e00_mean", "delta_e00_max", "B", "C", "eta", "converged",
+                 "fit_time_ms")
 
 
 def table_rows(studies: list[MaterialStudy]) -> list[dict]:
-    """One row per (material, fit): Eq. 4 cost and Eq. 5 figures on all DS1 samples, shape parameters."""
+    """One row per (material, fit): Eq. 4 cost, Eq. 5 figures and the multi-angle ΔE00 on all DS1 samples,
+    shape parameters."""
     rows = []
     for st in studies:
         for f in st.fits:
@@ -121,11 +123,17 @@ def table_rows(studies: list[MaterialStudy]) -> list[dict]:
                 "cost_eq4": f.evaluation["cost"], "glossy_rrmse": f.evaluation.get("glossy_rrmse"),
                 "median_rrmse_by_incidence": float(np.median(per_angle)) if per_angle.size else None,
                 "max_rrmse_by_incidence": float(per_angle.max()) if per_angle.size else None,
+                **_delta_e00(f.evaluation),
                 "B": f.parameters.B, "C": f.parameters.C, "eta": f.parameters.eta,
                 "converged": f.fit.success if f.fit else None,
                 "fit_time_ms": f.fit.time_s * 1e3 if f.fit else None,
             })
     return rows
+
+
+def _delta_e00(evaluation: dict) -> dict:
+    appearance = evaluation.get("appearance") or {}
+    return {"delta_e00_mean": appearance.get("delta_e00_mean"), "delta_e00_max": appearance.get("delta_e00_max")}
 
 
 def _cell(v) -> str:
@@ -250,17 +258,31 @@ def figure_rrmse_vs_incidence(studies: list[MaterialStudy], path: Path) -> None:
 
 def figure_boxplots(studies: list[MaterialStudy], path: Path) -> None:
     """Figs. 14/15: box plots of the per-incident-angle Eq. 5 (glossy region) for each dataset."""
+    _boxplots(studies, path, lambda f: list(f.evaluation["glossy_rrmse_by_incidence"].values()),
+              "relative RMSE per θi (Eq. 5)", log_if_wide=True)
+
+
+def figure_delta_e00(studies: list[MaterialStudy], path: Path) -> None:
+    """Beside Figs. 14/15: box plots of the ΔE00 at the five multi-angle geometries for each dataset."""
+    _boxplots(studies, path, lambda f: [g["delta_e00"] for g in (f.evaluation.get("appearance") or {}).get(
+        "geometries", [])], "ΔE00 at 45as-15..75 (≤ 1: a match)", log_if_wide=False)
+
+
+def _boxplots(studies: list[MaterialStudy], path: Path, values, ylabel: str, *, log_if_wide: bool) -> None:
     plt = _pyplot()
     fig, panels = _material_panels(plt, len(studies))
     for ax, st in zip(panels, studies):
-        data = [list(f.evaluation["glossy_rrmse_by_incidence"].values()) for f in st.fits]
+        data = [values(f) for f in st.fits]
         ax.boxplot(data, positions=np.arange(1, len(data) + 1), widths=0.6,
                    medianprops={"color": "tab:orange"})
         ax.set_xticks(np.arange(1, len(data) + 1))
         ax.set_xticklabels([f.label for f in st.fits], fontsize=8)
-        _log_if_wide(ax, np.concatenate([np.asarray(d, dtype=float) for d in data]))
+        if log_if_wide:
+            _log_if_wide(ax, np.concatenate([np.asarray(d, dtype=float) for d in data]))
+        else:
+            ax.set_ylim(bottom=0)
         ax.set_title(st.material, fontsize=10)
-        ax.set_ylabel("relative RMSE per θi (Eq. 5)")
+        ax.set_ylabel(ylabel)
         ax.grid(alpha=0.3, axis="y")
     _save(plt, fig, path)
 
@@ -273,7 +295,7 @@ COMPARISON_FILES = ("merl-vs-published.csv", "merl-vs-published.md", "merl-vs-pu
 def ablation_files(materials: list[str]) -> list[str]:
     """The files :func:`write_ablation` writes for ``materials``."""
     return [*(f"fit-{output_stem(m)}.png" for m in materials), "rrmse-vs-incidence.png", "rrmse-boxplots.png",
-            "ablation.csv", "ablation.md", STUDY_MARKER]
+            "delta-e00-boxplots.png", "ablation.csv", "ablation.md", STUDY_MARKER]
 
 
 def check_output(out_dir: str | os.PathLike, files: list[str], *, force: bool = False) -> None:
@@ -292,10 +314,12 @@ def write_ablation(studies: list[MaterialStudy], out_dir: str | os.PathLike, *, 
             figure_fit(st, tmp / f"fit-{output_stem(st.material)}.png")
         figure_rrmse_vs_incidence(studies, tmp / "rrmse-vs-incidence.png")
         figure_boxplots(studies, tmp / "rrmse-boxplots.png")
+        figure_delta_e00(studies, tmp / "delta-e00-boxplots.png")
         (tmp / "ablation.csv").write_text(rows_to_csv(rows, TABLE_COLUMNS), encoding="utf-8")
         (tmp / "ablation.md").write_text(
             "# ABC ablation over DS1-DS4 (Appendix C)\n\nEvery fit evaluated on all DS1 samples of its material: "
-            "Eq. 4 cost and Eq. 5 relative RMSE in the glossy region (|θr − θi| ≤ 7°), channel-averaged.\n\n"
+            "Eq. 4 cost, Eq. 5 relative RMSE in the glossy region (|θr − θi| ≤ 7°), channel-averaged, and the "
+            "multi-angle ΔE00 (45° illumination, aspecular -15..75°; ASTM E2194).\n\n"
             + rows_to_markdown(rows, TABLE_COLUMNS), encoding="utf-8")
         doc = {"study": "ablation", "materials": [st.material for st in studies], "rows": rows,
                "fits": [{"material": f.material, "fit": f.label, "parameters": f.parameters.to_dict(),

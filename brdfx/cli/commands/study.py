@@ -39,6 +39,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "material in this process)")
     parser.add_argument("--size", type=int, default=128, metavar="N",
                         help="appearance: sphere images of N x N pixels (default 128)")
+    parser.add_argument("--cost", default="paper", choices=["paper", "appearance"],
+                        help="ablation, merl-vs-published: the ABC fit's cost (default paper: Eq. 4, as the paper's "
+                             "figures were made; appearance: brdfx's default)")
     parser.add_argument("--convention", default="chitnis2024", choices=["chitnis2024", "loew2012"],
                         help="ABC convention of the fits: chitnis2024 (the paper's Eq. 3, default) or loew2012 "
                              "(the published MERL fits' k = 1/pi)")
@@ -72,16 +75,17 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--plans {args.plans!r}: name at least one plan (e.g. DS1,DS2,DS3,DS4)")
         for p in plans:
             get_plan(p)
-        studies = study.ablation(args.materials, plans, convention=args.convention, progress=progress_lines())
+        studies = study.ablation(args.materials, plans, convention=args.convention, cost=args.cost,
+                                 progress=progress_lines())
         path = study.write_ablation(studies, out, force=args.force)
         rows = study.table_rows(studies)
         if args.json:
             print(json.dumps({"study": "ablation", "output": str(path), "rows": rows}, indent=1))
             return 0
         print(study.rows_to_markdown(rows, ("material", "fit", "n_fit_samples", "cost_eq4", "glossy_rrmse",
-                                            "median_rrmse_by_incidence", "converged")), end="")
-        print(f"wrote {path}/ (fit-*.png, rrmse-vs-incidence.png, rrmse-boxplots.png, ablation.md, ablation.csv, "
-              f"study.json)")
+                                            "median_rrmse_by_incidence", "delta_e00_mean", "converged")), end="")
+        print(f"wrote {path}/ (fit-*.png, rrmse-vs-incidence.png, rrmse-boxplots.png, delta-e00-boxplots.png, "
+              f"ablation.md, ablation.csv, study.json)")
         return 0
     study.check_output(out, list(study.COMPARISON_FILES), force=args.force)
     get_plan(args.plan)
@@ -92,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         unknown = sorted(set(names) - set(material_names()))
         if unknown:
             raise InputError(f"no MERL material named {unknown[0]!r} (see 'brdfx materials')")
-    summary = study.compare_with_published(names or None, args.plan, convention=args.convention,
+    summary = study.compare_with_published(names or None, args.plan, convention=args.convention, cost=args.cost,
                                            progress=progress_lines())
     path = study.write_comparison(summary, out, force=args.force)
     if args.json:
