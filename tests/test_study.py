@@ -37,14 +37,16 @@ def test_write_ablation_writes_readable_figures_and_tables(nylon_study, tmp_path
 
     out = study.write_ablation(nylon_study, tmp_path / "abl")
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["ablation.csv", "ablation.md", "fit-merl_nylon.png", "rrmse-boxplots.png",
-                     "rrmse-vs-incidence.png", "study.json"]
+    assert names == ["ablation.csv", "ablation.md", "delta-e00-boxplots.png", "fit-merl_nylon.png",
+                     "rrmse-boxplots.png", "rrmse-vs-incidence.png", "study.json"]
     for png in out.glob("*.png"):
         img = matplotlib.image.imread(png)
         assert img.shape[0] > 200 and img.shape[1] > 300 and img.std() > 0.01   # not blank
     rows = list(csv.DictReader((out / "ablation.csv").open()))
     assert [r["fit"] for r in rows] == ["DS1", "DS3", "DS4", "loew2012"]
     assert float(rows[0]["glossy_rrmse"]) == pytest.approx(nylon_study[0].fits[0].evaluation["glossy_rrmse"])
+    want = nylon_study[0].fits[0].evaluation["appearance"]["delta_e00_mean"]
+    assert float(rows[0]["delta_e00_mean"]) == pytest.approx(want, rel=1e-3) and want > 0
     doc = json.loads((out / "study.json").read_text())
     assert doc["study"] == "ablation" and len(doc["fits"]) == 4
 

@@ -60,7 +60,7 @@ def test_one_pixel_by_hand():
 
 def test_phenolic_fits_have_finite_scores_and_a_row_each(phenolic):
     rows = appearance.table_rows([phenolic])
-    assert [r["fit"] for r in rows] == ["DS1", "DS2", "DS3", "DS4", "loew2012"]
+    assert [r["fit"] for r in rows] == ["DS1", "DS2", "DS3", "DS4", "DS1-paper", "loew2012"]
     for label in ("loew2012", "DS1"):
         s = phenolic.scores[label]
         assert np.isfinite(s.delta_e00_mean) and s.delta_e00_mean >= 0
@@ -78,7 +78,7 @@ def test_phenolic_fits_have_finite_scores_and_a_row_each(phenolic):
 def test_extra_fits_are_compared_beside_the_default_ones():
     (st,) = appearance.appearance_study(
         ["merl/nylon"], size=16, extra_fits=lambda m: {"dimmer": lambda l, v: 0.5 * nbrdf_evaluate("nylon", l, v)})
-    assert list(st.scores) == ["DS1", "DS2", "DS3", "DS4", "loew2012", "dimmer"]
+    assert list(st.scores) == ["DS1", "DS2", "DS3", "DS4", "DS1-paper", "loew2012", "dimmer"]
     # half the radiance: ln 2 on every lit pixel, 0 on the unlit ones (eps shifts it slightly)
     for k, light in enumerate(st.scene.lights):
         lit = np.mean(st.scene.wi[k, :, 2] > 0)
@@ -97,7 +97,7 @@ def test_cli_writes_everything_and_refuses_to_overwrite(tmp_path, capsys):
     assert names == ["appearance-specular-violet-phenolic.png", "appearance.csv", "appearance.json", "appearance.md"]
     doc = json.loads((out / "appearance.json").read_text())
     fits = doc["materials"][0]["fits"]
-    assert set(fits) == {"DS1", "DS2", "DS3", "DS4", "loew2012"} and set(fits["DS1"]["flip"]) == set(appearance.LIGHTS)
+    assert set(fits) == {"DS1", "DS2", "DS3", "DS4", "DS1-paper", "loew2012"} and set(fits["DS1"]["flip"]) == set(appearance.LIGHTS)
     assert (out / "appearance.csv").read_text().count("\n") == 6
     assert matplotlib.image.imread(out / "appearance-specular-violet-phenolic.png").shape[0] > 300
     before = {p.name: p.read_bytes() for p in out.iterdir()}
