@@ -97,8 +97,9 @@ def test_cli_writes_everything_and_refuses_to_overwrite(tmp_path, capsys):
     assert names == ["appearance-specular-violet-phenolic.png", "appearance.csv", "appearance.json", "appearance.md"]
     doc = json.loads((out / "appearance.json").read_text())
     fits = doc["materials"][0]["fits"]
-    assert set(fits) == {"DS1", "DS2", "DS3", "DS4", "DS1-paper", "loew2012"} and set(fits["DS1"]["flip"]) == set(appearance.LIGHTS)
-    assert (out / "appearance.csv").read_text().count("\n") == 6
+    assert set(fits) == {"DS1", "DS2", "DS3", "DS4", "DS1-paper", "loew2012"}
+    assert set(fits["DS1"]["flip"]) == set(appearance.LIGHTS)
+    assert (out / "appearance.csv").read_text().count("\n") == 7   # header + 6 fits
     assert matplotlib.image.imread(out / "appearance-specular-violet-phenolic.png").shape[0] > 300
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     assert main(argv) != 0
