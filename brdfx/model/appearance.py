@@ -84,12 +84,14 @@ def lab_to_xyz(lab: np.ndarray, white: np.ndarray) -> np.ndarray:
     return t * np.asarray(white, dtype=np.float64)
 
 
-def display_srgb(lab: np.ndarray) -> np.ndarray:
+def display_srgb(lab: np.ndarray, separate_axis: int | None = None) -> np.ndarray:
     """sRGB-encoded display colours [..., 3] in [0, 1] of CIELAB swatches [..., 3] (D65): linear sRGB divided
-    by the largest component of the set when it exceeds 1 (one scale for all, so swatches stay comparable:
-    a reflectance factor near the specular direction is far above a white diffuser's), then encoded."""
+    by the largest component when it exceeds 1 (a reflectance factor near the specular direction is far above
+    a white diffuser's), one scale for the whole set, or one per index of ``separate_axis`` (e.g. one per
+    geometry, so that each column's swatches stay comparable), then encoded."""
     rgb = np.clip(lab_to_xyz(lab, SRGB_TO_XYZ.sum(axis=1)) @ np.linalg.inv(SRGB_TO_XYZ).T, 0.0, None)
-    rgb = rgb / max(float(rgb.max()), 1.0)
+    axes = tuple(a for a in range(rgb.ndim) if separate_axis is None or a != separate_axis % rgb.ndim)
+    rgb = rgb / np.maximum(rgb.max(axis=axes, keepdims=True), 1.0)
     return np.where(rgb <= 0.0031308, 12.92 * rgb, 1.055 * np.power(rgb, 1.0 / 2.4) - 0.055)
 
 

@@ -39,7 +39,8 @@ import numpy as np
 
 from brdfx.errors import InputError
 from brdfx.fileio import write_into
-from brdfx.model.appearance import ASPECULAR_DEG, multi_angle_comparison, multi_angle_geometries, rgb_lab
+from brdfx.model.appearance import (ASPECULAR_DEG, display_srgb, multi_angle_comparison, multi_angle_geometries,
+                                    rgb_lab)
 from brdfx.model.geometry import inplane_directions
 from brdfx.pipeline import material_stem
 from brdfx.render.quick import _frames, tone_map
@@ -316,17 +317,6 @@ def _exposure(reference: np.ndarray) -> float:
     return 1.0 / float(np.percentile(lit, 90)) if lit.size else 1.0
 
 
-def _swatch_srgb(labs: np.ndarray) -> np.ndarray:
-    """Display sRGB in [0, 1] of CIELAB [R, G, 3] (white: D65, as :func:`~brdfx.model.appearance.rgb_lab`); a
-    geometry (column) brighter than white is scaled down as a whole, keeping its colours comparable."""
-    import colour
-
-    white = colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"]
-    rgb = colour.XYZ_to_sRGB(colour.Lab_to_XYZ(labs, white), illuminant=white, apply_cctf_encoding=False)
-    rgb = np.maximum(rgb, 0.0) / np.maximum(1.0, rgb.max(axis=(0, 2), keepdims=True))
-    return np.clip(colour.cctf_encoding(rgb, function="sRGB"), 0.0, 1.0)
-
-
 def figure(study: AppearanceComparison, path: str | os.PathLike) -> None:
     """``appearance-<name>.png``: rows = lights, columns = the reference then each fit (tone-mapped, titled with
     its scores), and a strip of multi-angle colour swatches (reference and each fit per geometry)."""
@@ -355,7 +345,7 @@ def figure(study: AppearanceComparison, path: str | os.PathLike) -> None:
     geometries = [study.scores[label].multi_angle["geometries"] for label in labels[1:]]
     labs = np.array([[g["lab_reference"] for g in geometries[0]], *([g["lab_fit"] for g in gs] for gs in geometries)])
     ax = fig.add_subplot(grid[len(lights), :])
-    swatches = _swatch_srgb(labs)
+    swatches = display_srgb(labs, separate_axis=1)
     ax.imshow(swatches, aspect="auto", interpolation="nearest")
     ink = np.where(swatches.mean(axis=-1) > 0.6, "black", "white")
     for c, g in enumerate(geometries[0]):

@@ -171,7 +171,8 @@ def swatch_panel(ax, appearance: dict, labels: tuple[str, str] = ("measured", "f
     from brdfx.model.appearance import display_srgb
 
     geoms = appearance["geometries"]
-    colours = display_srgb(np.array([[g["lab_reference"] for g in geoms], [g["lab_fit"] for g in geoms]]))
+    colours = display_srgb(np.array([[g["lab_reference"] for g in geoms], [g["lab_fit"] for g in geoms]]),
+                           separate_axis=1)
     ax.imshow(colours, aspect="equal", interpolation="nearest")
     ax.set_xticks(range(len(geoms)), [f"45as{g['aspecular_deg']:+.0f}\nΔE00 {g['delta_e00']:.2f}" for g in geoms],
                   fontsize=7)
