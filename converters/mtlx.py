@@ -1,4 +1,5 @@
-"""MaterialX (``.mtlx``): the ABC model as a custom ``ND_abc_bsdf`` node, plus an OpenPBR fallback.
+"""MaterialX (``.mtlx``): the ABC model as a custom ``ND_abc_bsdf`` node (an RGB hybrid as ``ND_abc_hybrid_bsdf``),
+plus an OpenPBR fallback.
 
 The written document holds, self-contained:
 
@@ -10,6 +11,18 @@ The written document holds, self-contained:
 * ``M_<name>_openpbr``: an ``open_pbr_surface`` fallback matched to the ABC model's directional albedo
   and lobe shape (:mod:`brdfx.converters.lobe_fit`; its albedo and Eq. 5 errors in the doc string).
 
+An RGB hybrid artifact (:mod:`brdfx.model.hybrid`: the ABC times exp(g_k), g_k a tensor Chebyshev polynomial in
+sin theta_h and cos theta_d) gets ``M_<name>_hybrid`` in place of ``M_<name>_abc``: an ``abc_hybrid_bsdf`` node
+(``converters/mtlx/abc_hybrid_bsdf_defs.mtlx``, beside ``ND_abc_bsdf``) with the ABC inputs, the features'
+trained ranges (``range_h``, ``range_d``), the measured domain's ``angle_limit`` (degrees; 0: none) and the
+coefficients c_ab as 49 ``vector3`` inputs ``c00`` .. ``c66`` (R, G, B; degrees up to :data:`HYBRID_MAX_DEGREE`,
+zeros beyond the artifact's): plain inputs that every generator declares (MaterialX 1.39 declares a ``floatarray``
+as a GLSL uniform array, but writes it as a scalar OSL parameter and an unsized MDL one). Its genglsl implementation ``mx_abc_hybrid_bsdf.glsl`` (written beside ``mx_abc_bsdf.glsl``,
+which it includes) evaluates f_ABC exp(g) exactly for direct light and samples it for the environment. Its
+nodegraph ``NG_abc_hybrid_bsdf`` is the ABC part alone (a BSDF nodegraph cannot see the light direction g
+needs): what that omits, the fallback's disk-mean albedo against the hybrid's (:func:`hybrid_albedo`), is in the
+material's doc string and the export report, as are the OpenPBR fallback's (fitted to the ABC part).
+
 The materials carry ``brdfx_artifact`` / ``brdfx_artifact_id`` attributes naming the ONNX artifact by a
 relative path, and ``brdfx_provenance``: the measurement's provenance (JSON), unchanged.
 """
@@ -18,17 +31,24 @@ from __future__ import annotations
 
 from importlib import resources
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from brdfx.model.abc import CONVENTIONS, ABCParameters
+from brdfx.errors import InputError
+from brdfx.model.abc import CONVENTIONS, ABCParameters, fresnel
+from brdfx.model.hybrid import HybridParameters, angular_features, correction
 from brdfx.converters import Written
 
-from .lobe_fit import LobeFit, SurfaceFit, fit_surface, openpbr_inputs
+from .lobe_fit import HALF_NODES, LobeFit, SurfaceFit, fit_surface, openpbr_inputs, surface_albedo, view_cosines
 
 DEFS_FILE = "abc_bsdf_defs.mtlx"
 GLSL_FILE = "mx_abc_bsdf.glsl"
+HYBRID_DEFS_FILE = "abc_hybrid_bsdf_defs.mtlx"
+HYBRID_GLSL_FILE = "mx_abc_hybrid_bsdf.glsl"
+HYBRID_MAX_DEGREE = 6
+"""Highest Chebyshev degree per feature ``ND_abc_hybrid_bsdf`` holds (inputs c00 .. c66); brdfx's fits use 6 at most."""
 REQUIRES = ("artifact",)
 
 
@@ -40,6 +60,106 @@ def defs_path() -> Path:
 def glsl_source() -> str:
     """The genglsl implementation of ``ND_abc_bsdf``."""
     return resources.files("brdfx.converters").joinpath(f"glsl/{GLSL_FILE}").read_text(encoding="utf-8")
+
+
+def hybrid_defs_path() -> Path:
+    """The packaged ``ND_abc_hybrid_bsdf`` definitions (nodedef, genglsl implementation, nodegraph)."""
+    return Path(str(resources.files("brdfx.converters").joinpath(f"mtlx/{HYBRID_DEFS_FILE}")))
+
+
+def hybrid_glsl_source() -> str:
+    """The genglsl implementation of ``ND_abc_hybrid_bsdf`` (it includes :func:`glsl_source`'s file)."""
+    return resources.files("brdfx.converters").joinpath(f"glsl/{HYBRID_GLSL_FILE}").read_text(encoding="utf-8")
+
+
+def glsl_files(params: ABCParameters | HybridParameters) -> dict[str, str]:
+    """The GLSL files a document of ``params`` needs beside it, {file name: source}."""
+    files = {GLSL_FILE: glsl_source()}
+    if isinstance(params, HybridParameters):
+        files[HYBRID_GLSL_FILE] = hybrid_glsl_source()
+    return files
+
+
+def hybrid_albedo(params: HybridParameters, mu: np.ndarray) -> np.ndarray:
+    """The directional albedo a(mu) = int f (n.l) dl [K, C] of an RGB hybrid at view cosines mu [K].
+
+    The lobe as :func:`brdfx.converters.lobe_fit.abc_albedo` integrates it, in the ABC lobe's own measure
+    t = Q(u) / Q(1) (u = 1 - n.h, Q(u) = int_0^u (1 + B x)^-C dx), so the integrand k F G 4 (v.h) / (n.v), now times
+    exp(g) at each half vector, is smooth however sharp the lobe; the diffuse term kd / pi exp(g) over the
+    hemisphere in (sin^2 theta_l, phi_l). Both on Gauss-Legendre rules, phi over (0, pi) by symmetry.
+    """
+    if params.is_spectral:
+        raise InputError("hybrid_albedo: an RGB hybrid is needed (this one is spectral)")
+    abc = params.abc
+    mu = np.atleast_1d(np.asarray(mu, dtype=np.float64))
+    x, w = np.polynomial.legendre.leggauss(HALF_NODES)
+    t, phi = (g.reshape(-1) for g in np.meshgrid(0.5 * (x + 1.0), 0.5 * np.pi * (x + 1.0), indexing="ij"))
+    weight = (np.outer(w, w) / 4.0).reshape(-1)  # sums to 1 over (0, 1) x (0, pi)
+    B, C = float(abc.B), float(abc.C)
+    if abs(1.0 - C) < 1e-6:
+        q1, u = np.log1p(B) / B, np.expm1(t * np.log1p(B)) / B
+    else:
+        a = (1.0 + B) ** (1.0 - C) - 1.0
+        q1, u = a / (B * (1.0 - C)), ((1.0 + t * a) ** (1.0 / (1.0 - C)) - 1.0) / B
+    cos_h, sin_h = 1.0 - u, np.sqrt(u * (2.0 - u))
+    sin_v = np.sqrt(np.maximum(1.0 - mu * mu, 0.0))
+    vh = sin_v[:, None] * (sin_h * np.cos(phi))[None] + mu[:, None] * cos_h[None]
+    nl = 2.0 * vh * cos_h[None] - mu[:, None]
+    G = np.minimum(1.0, 2.0 * cos_h[None] * np.minimum(mu[:, None], nl) / np.maximum(vh, 1e-300))
+    lobe = np.where((nl > 0) & (vh > 0), fresnel(vh, abc.eta) * G * 4.0 * vh, 0.0)
+    exp_g = np.exp(correction(params, np.broadcast_to(sin_h, vh.shape).reshape(-1), vh.reshape(-1)))
+    lobe = np.einsum("km,kmc->kc", lobe * weight, exp_g.reshape(vh.shape + (-1,)))
+    lobe *= (CONVENTIONS[abc.convention] * q1 * 2.0 * np.pi / mu)[:, None] * abc.A[None]
+    # the diffuse term: int exp(g) (n.l) dl = pi x the mean over l = (sqrt(t) cos phi, sqrt(t) sin phi, sqrt(1 - t))
+    l = np.stack([np.sqrt(t) * np.cos(phi), np.sqrt(t) * np.sin(phi), np.sqrt(1.0 - t)], axis=1)
+    diffuse = np.stack([weight @ np.exp(correction(params, *angular_features(
+        l, np.broadcast_to([s, 0.0, m], l.shape)))) for s, m in zip(sin_v, mu)])
+    return abc.kd[None] * diffuse + lobe
+
+
+def hybrid_disk_albedo(params: HybridParameters) -> np.ndarray:
+    """The hybrid's mean directional albedo over a sphere's visible disk (2 mu d mu), as
+    :attr:`brdfx.converters.lobe_fit.SurfaceFit.albedo_abc` is the ABC model's [C]."""
+    mu, w = view_cosines()
+    return w @ hybrid_albedo(params, mu)
+
+
+def nodegraph_albedo(params: ABCParameters) -> np.ndarray:
+    """The disk-mean albedo [C] of what ``NG_abc_bsdf`` renders: the Lambertian kd plus the two GGX dielectric lobes of
+    :func:`nodegraph_lobes`, each its tint times the energy-compensated dielectric albedo of its roughness and index
+    (:func:`brdfx.converters.lobe_fit.surface_albedo` of a surface with metallic 0 and base colour 0)."""
+    mu, w = view_cosines()
+    albedo = np.array(params.kd, dtype=np.float64)
+    for lobe in nodegraph_lobes(params):
+        dielectric = SurfaceFit(np.zeros(1), 0.0, lobe.roughness, lobe.ior, np.zeros(1), np.zeros(1), 0.0, 0.0)
+        albedo = albedo + lobe.specular * float(w @ surface_albedo(dielectric, mu)[:, 0])
+    return albedo
+
+
+def _percent(x: np.ndarray) -> str:
+    return ", ".join(f"{100.0 * v:+.1f} %" for v in np.atleast_1d(x))
+
+
+@dataclass(frozen=True)
+class HybridFallback:
+    """What a fallback of an RGB hybrid's ``.mtlx`` leaves out: exp(g) (each is fitted to the ABC part); its
+    disk-mean albedo against the hybrid's, per channel."""
+
+    what: str
+    albedo_fallback: np.ndarray
+    albedo_hybrid: np.ndarray
+    lobe: LobeFit | None = None
+
+    @property
+    def albedo_error(self) -> np.ndarray:
+        return self.albedo_fallback / np.maximum(self.albedo_hybrid, 1e-12) - 1.0
+
+    def omission(self) -> str:
+        return (f"{self.what} omits the hybrid's exp(g): disk-mean albedo {_percent(self.albedo_error)} against the "
+                f"hybrid's")
+
+    def summary(self) -> str:
+        return (f"{self.lobe.summary()}; " if self.lobe is not None else "") + self.omission()
 
 
 def _expm1_ratio(a: float) -> float:
@@ -100,37 +220,92 @@ def _set_input(node, name: str, value) -> None:
         ", ".join(f"{x:.9g}" for x in values))
 
 
-def material_document(params: ABCParameters, name: str, *, artifact_ref: str | None = None,
+def _set_typed_input(node, name: str, kind: str, value) -> None:
+    """Set an input of type ``kind`` (float, vector2, vector3) with 9 significant digits (as :func:`_set_input`)."""
+    node.addInput(name, kind).setValueString(", ".join(f"{x:.9g}" for x in np.ravel(value)))
+
+
+def hybrid_inputs(params: HybridParameters) -> dict[str, tuple[str, np.ndarray]]:
+    """The inputs of ``ND_abc_hybrid_bsdf`` beyond the ABC's: {name: (type, value)}: the features' ranges, the angle
+    limit of the measured domain in degrees (0: none) and c00 .. c66 (each the three channels' coefficient c_ab;
+    zero above the artifact's degrees)."""
+    dh, dd = params.degrees
+    if params.is_spectral or params.coefficients.shape[2] != 3:
+        raise InputError("MaterialX export: an RGB hybrid (3 channels) is needed for ND_abc_hybrid_bsdf")
+    if max(dh, dd) > HYBRID_MAX_DEGREE:
+        raise InputError(f"MaterialX export: ND_abc_hybrid_bsdf holds Chebyshev degrees up to {HYBRID_MAX_DEGREE} per "
+                         f"feature; this hybrid has ({dh}, {dd})")
+    c = np.zeros((HYBRID_MAX_DEGREE + 1, HYBRID_MAX_DEGREE + 1, 3))
+    c[:dh + 1, :dd + 1] = params.coefficients
+    out = {"range_h": ("vector2", np.asarray(params.ranges[0])), "range_d": ("vector2", np.asarray(params.ranges[1])),
+           "angle_limit": ("float", np.asarray(params.angle_limit_deg or 0.0))}
+    out.update({f"c{a}{b}": ("vector3", c[a, b]) for a in range(HYBRID_MAX_DEGREE + 1)
+                for b in range(HYBRID_MAX_DEGREE + 1)})
+    return out
+
+
+def hybrid_fallbacks(params: HybridParameters, surface_fit: SurfaceFit) -> dict[str, HybridFallback]:
+    """The nodegraph and OpenPBR fallbacks of a hybrid's document against the hybrid (:class:`HybridFallback`)."""
+    hybrid = hybrid_disk_albedo(params)
+    return {"nodegraph": HybridFallback("the nodegraph fallback (NG_abc_hybrid_bsdf: the ABC part)",
+                                        nodegraph_albedo(params.abc), hybrid, nodegraph_lobe(params.abc)),
+            "openpbr": HybridFallback("the OpenPBR fallback (fitted to the ABC part)",
+                                      np.asarray(surface_fit.albedo_fit), hybrid)}
+
+
+def material_document(params: ABCParameters | HybridParameters, name: str, *, artifact_ref: str | None = None,
                       artifact_id: str | None = None, provenance: dict | None = None,
-                      surface_fit: SurfaceFit | None = None):
-    """A MaterialX document with the ABC material and its fitted OpenPBR fallback; (doc, fit)."""
+                      surface_fit: SurfaceFit | None = None, fallbacks: dict[str, HybridFallback] | None = None):
+    """A MaterialX document with the ABC (or RGB hybrid) material and its fitted OpenPBR fallback; (doc, fit).
+
+    ``surface_fit`` (default: fitted here) is the OpenPBR surface of the ABC (of a hybrid: its ABC part); a hybrid's
+    ``fallbacks`` (default: :func:`hybrid_fallbacks`, computed here) go into the doc strings."""
     import json
 
     import MaterialX as mx
 
+    hybrid = params if isinstance(params, HybridParameters) else None
+    abc_params = hybrid.abc if hybrid is not None else params
     stem = mx.createValidName(name)
     doc = mx.createDocument()
     mx.readFromXmlFile(doc, str(defs_path()))
-    fit = surface_fit or fit_surface(params)
+    fit = surface_fit or fit_surface(abc_params)
+    if hybrid is not None:
+        extra = hybrid_inputs(hybrid)
+        mx.readFromXmlFile(doc, str(hybrid_defs_path()))
+    kind = "hybrid" if hybrid is not None else "abc"
 
-    abc = doc.addNode("abc_bsdf", f"abc_{stem}", "BSDF")
-    for key, value in (("kd", params.kd), ("A", params.A), ("B", params.B), ("C", params.C),
-                       ("eta", params.eta), ("k", CONVENTIONS[params.convention])):
-        _set_input(abc, key, value)
-    surface = doc.addNode("surface", f"SR_{stem}_abc", "surfaceshader")
-    surface.setConnectedNode("bsdf", abc)
-    m_abc = doc.addMaterialNode(f"M_{stem}_abc", surface)
+    bsdf = doc.addNode("abc_hybrid_bsdf" if hybrid is not None else "abc_bsdf", f"{kind}_{stem}", "BSDF")
+    for key, value in (("kd", abc_params.kd), ("A", abc_params.A), ("B", abc_params.B), ("C", abc_params.C),
+                       ("eta", abc_params.eta), ("k", CONVENTIONS[abc_params.convention])):
+        _set_input(bsdf, key, value)
+    if hybrid is not None:
+        for key, (type_name, value) in extra.items():
+            _set_typed_input(bsdf, key, type_name, value)
+    surface = doc.addNode("surface", f"SR_{stem}_{kind}", "surfaceshader")
+    surface.setConnectedNode("bsdf", bsdf)
+    m_main = doc.addMaterialNode(f"M_{stem}_{kind}", surface)
 
     pbr = doc.addNode("open_pbr_surface", f"SR_{stem}_openpbr", "surfaceshader")
     for key, value in openpbr_inputs(fit).items():
         _set_input(pbr, key, value)
     m_pbr = doc.addMaterialNode(f"M_{stem}_openpbr", pbr)
-    m_pbr.setDocString(fit.summary())
-    ng = nodegraph_lobe(params)
-    m_abc.setDocString(f"ABC BRDF (Eq. 3, {params.convention} convention) of {name}; exact in genglsl, other "
-                       f"targets use NG_abc_bsdf: relative RMSE (Eq. 5) {ng.rrmse_glossy:.3f} glossy, "
-                       f"{ng.rrmse_all:.3f} over -60..60 deg")
-    for m in (m_abc, m_pbr):
+    ng = nodegraph_lobe(abc_params)
+    if hybrid is None:
+        m_pbr.setDocString(fit.summary())
+        m_main.setDocString(f"ABC BRDF (Eq. 3, {abc_params.convention} convention) of {name}; exact in genglsl, other "
+                            f"targets use NG_abc_bsdf: relative RMSE (Eq. 5) {ng.rrmse_glossy:.3f} glossy, "
+                            f"{ng.rrmse_all:.3f} over -60..60 deg")
+    else:
+        fallbacks = fallbacks or hybrid_fallbacks(hybrid, fit)
+        m_pbr.setDocString(f"{fit.summary()}; {fallbacks['openpbr'].omission()}")
+        dh, dd = hybrid.degrees
+        m_main.setDocString(f"RGB hybrid BRDF of {name}: ABC (Eq. 3, {abc_params.convention} convention) times exp(g), "
+                            f"g Chebyshev degrees ({dh}, {dd}) in sin theta_h, cos theta_d; exact in genglsl, other "
+                            f"targets use NG_abc_hybrid_bsdf, the ABC part through NG_abc_bsdf: relative RMSE (Eq. 5) "
+                            f"{ng.rrmse_glossy:.3f} glossy, {ng.rrmse_all:.3f} over -60..60 deg against the ABC lobe; "
+                            f"{fallbacks['nodegraph'].omission()}")
+    for m in (m_main, m_pbr):
         if artifact_ref:
             m.setAttribute("brdfx_artifact", artifact_ref)
         if artifact_id:
@@ -140,16 +315,33 @@ def material_document(params: ABCParameters, name: str, *, artifact_ref: str | N
     return doc, fit
 
 
+def job_parameters(job) -> ABCParameters | HybridParameters:
+    """What the document of an export job carries: an RGB hybrid artifact's :class:`HybridParameters` (ABC and exp(g)),
+    else the job's RGB ABC parameters."""
+    if job.rgb is not None and job.rgb.kind == "rgb-hybrid":
+        return HybridParameters.from_dict(job.rgb.document["model"]["parameters"])
+    return job.rgb_parameters("MaterialX")
+
+
 def write(job, staging: Path, refs: Mapping[str, str]) -> Written:
-    """Write ``<stem>.mtlx`` and ``mx_abc_bsdf.glsl`` into ``staging``; publishes ``mtlx``."""
+    """Write ``<stem>.mtlx`` and its GLSL (``mx_abc_bsdf.glsl``; for an RGB hybrid also ``mx_abc_hybrid_bsdf.glsl``)
+    into ``staging``; publishes ``mtlx``."""
     import MaterialX as mx
 
-    params = job.rgb_parameters("MaterialX")
+    params = job_parameters(job)
     artifact_ref = refs.get("onnx") or refs.get("spectral_onnx")
+    surface_fit = job.surface_fit()
+    fallbacks = hybrid_fallbacks(params, surface_fit) if isinstance(params, HybridParameters) else None
     doc, _ = material_document(params, job.stem, artifact_ref=artifact_ref, artifact_id=job.artifact_id,
-                               provenance=job.provenance, surface_fit=job.surface_fit())
-    job.fits["nodegraph"] = nodegraph_lobe(params)
+                               provenance=job.provenance, surface_fit=surface_fit, fallbacks=fallbacks)
+    if fallbacks is None:
+        job.fits["nodegraph"] = nodegraph_lobe(params)
+    else:  # the report's lines: what each fallback omits
+        job.fits["nodegraph"] = fallbacks["nodegraph"]
+        job.fits["openpbr-hybrid"] = fallbacks["openpbr"]
     mtlx_name = f"{job.stem}.mtlx"
     (staging / mtlx_name).write_text(mx.writeToXmlString(doc), encoding="utf-8")
-    (staging / GLSL_FILE).write_text(glsl_source(), encoding="utf-8")
-    return Written([mtlx_name, GLSL_FILE], {"mtlx": mtlx_name})
+    files = glsl_files(params)
+    for file_name, source in files.items():
+        (staging / file_name).write_text(source, encoding="utf-8")
+    return Written([mtlx_name, *files], {"mtlx": mtlx_name})

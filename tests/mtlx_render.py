@@ -3,12 +3,18 @@
 A unit sphere seen orthographically from +z (the eye far away, so V is constant to 1e-6) under a uniform
 white environment of radiance 1 (radiance and irradiance maps, filtered importance sampling): each pixel
 shows the material's directional albedo at cos(theta_v) = sqrt(1 - r^2), so the mean over the disk
-r < R_DISK is the albedo weighted by 2 mu on mu in [sqrt(1 - R_DISK^2), 1]. The renderer needs an OpenGL
-context: run it under ``xvfb-run -a`` on a headless machine.
+r < R_DISK is the albedo weighted by 2 mu on mu in [sqrt(1 - R_DISK^2), 1]. With ``--light X Y Z`` every
+material is rendered once more under one directional light from that direction (irradiance 1 on a surface facing
+it; MaterialX's ``directional_light``, the environment black): each pixel then shows f(l, v) (n.l) exactly, the
+image :func:`pixel_normals` and the float64 model reproduce. The renderer needs an OpenGL context: run it under
+``xvfb-run -a`` on a headless machine.
 
     xvfb-run -a python tests/mtlx_render.py out/gold/gold.mtlx [more.mtlx ...] [--size 48] [--samples 64] [--nodegraphs]
+        [--light X Y Z] [--materials NAME ...]
 
-prints one JSON object {file: {material: [R, G, B] disk mean}}; :func:`render_in_subprocess` runs it from Python.
+prints one JSON object {file: {material: [R, G, B] disk mean, material@light: [size][size][RGB] image}};
+:func:`render_in_subprocess` runs it from Python. :func:`hybrid_disk_mean_albedo` and :func:`hybrid_directional_albedo`
+are an RGB hybrid's references (tests/abc_albedo.py's quadrature of brdfx.model.hybrid.evaluate).
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ import json
 import subprocess
 import sys
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -45,11 +52,76 @@ def sphere_obj(path: Path, n_theta: int = 256, n_phi: int = 512) -> Path:
     return path
 
 
-def render_documents(paths: list[Path], size: int = 48, samples: int = 64,
-                     nodegraphs: bool = False) -> dict[str, dict[str, list[float]]]:
+def pixel_normals(size: int) -> tuple[np.ndarray, np.ndarray]:
+    """(n [size, size, 3], inside [size, size]): the unit sphere's normal at each pixel centre of a render (row j,
+    column i at x = centre[i], y = centre[j]; the view is +z) and whether the centre lies on the sphere."""
+    centre = (np.arange(size) + 0.5) / size * 2.0 - 1.0
+    x, y = np.meshgrid(centre, centre)
+    r2 = x * x + y * y
+    return np.stack([x, y, np.sqrt(np.maximum(1.0 - r2, 0.0))], axis=-1), r2 < 1.0
+
+
+@contextmanager
+def _hybrid_quadrature(params):
+    """tests/abc_albedo.py's quadrature (half vectors of the ABC lobe, in ln(1 - n.h)) with the BRDF of an RGB hybrid
+    (brdfx.model.hybrid.evaluate, float64): yields the ABC stand-in to pass to its functions while they evaluate the
+    hybrid. The stand-in has kd = 0, so abc_albedo adds no exact Lambertian term and subtracts none: the whole of f,
+    its diffuse term times exp(g) too, is integrated over half vectors."""
+    from unittest import mock
+
+    import abc_albedo
+    from brdfx.model import hybrid
+    from brdfx.model.abc import ABCParameters
+
+    a = params.abc
+    stand_in = ABCParameters(kd=np.zeros_like(a.kd), A=a.A, B=a.B, C=a.C, eta=a.eta, convention=a.convention)
+    with mock.patch.object(abc_albedo, "evaluate", lambda _, l, v: hybrid.evaluate(params, l, v)):
+        yield abc_albedo, stand_in
+
+
+def hybrid_directional_albedo(params, mu: np.ndarray) -> np.ndarray:
+    """a(mu) [M, C] of an RGB hybrid (brdfx.model.hybrid.HybridParameters), as abc_albedo.directional_albedo."""
+    with _hybrid_quadrature(params) as (quadrature, stand_in):
+        return quadrature.directional_albedo(stand_in, mu)
+
+
+def hybrid_disk_mean_albedo(params, radius: float = R_DISK) -> np.ndarray:
+    """The disk mean [C] of an RGB hybrid's albedo, as abc_albedo.disk_mean_albedo: what a render shows."""
+    with _hybrid_quadrature(params) as (quadrature, stand_in):
+        return quadrature.disk_mean_albedo(stand_in, radius)
+
+
+def _directional_lights(stdlib, light):
+    """A LightHandler with one directional light from direction ``light`` (irradiance 1) and a black environment,
+    and the document holding the light node (for ``registerLights``)."""
+    import MaterialX as mx
+    from MaterialX import PyMaterialXRender as mx_render
+
+    to_light = np.asarray(light, dtype=np.float64) / np.linalg.norm(light)
+    handler = mx_render.LightHandler.create()
+    black = mx.Color4(0.0, 0.0, 0.0, 1.0)
+    handler.setEnvRadianceMap(mx_render.createUniformImage(64, 32, 4, mx_render.BaseType.FLOAT, black))
+    handler.setEnvIrradianceMap(mx_render.createUniformImage(64, 32, 4, mx_render.BaseType.FLOAT, black))
+    handler.setDirectLighting(True)
+    handler.setIndirectLighting(False)
+    light_doc = mx.createDocument()
+    light_doc.importLibrary(stdlib)
+    sun = light_doc.addNode("directional_light", "sun", "lightshader")
+    sun.setInputValue("direction", mx.Vector3(*(-to_light)))  # the direction the light travels
+    sun.setInputValue("color", mx.Color3(1.0, 1.0, 1.0))
+    sun.setInputValue("intensity", 1.0)
+    handler.addLightSource(sun)
+    return handler, light_doc
+
+
+def render_documents(paths: list[Path], size: int = 48, samples: int = 64, nodegraphs: bool = False,
+                     light=None, materials=None) -> dict[str, dict[str, list]]:
     """Disk-mean RGB of every material of each document, {str(path): {material: rgb}}. ``nodegraphs`` also
     renders each document without its own genglsl implementations, so that custom nodes render through their
-    nodegraphs (what targets without an implementation see), as ``<material>@nodegraph``."""
+    nodegraphs (what targets without an implementation see), as ``<material>@nodegraph``. ``light`` (a direction
+    toward the light) also renders each material (with its implementations) under that directional light alone,
+    as ``<material>@light``: the whole image [size][size][RGB], row j at y = centre[j] (:func:`pixel_normals`).
+    ``materials`` (names) limits every pass to those materials."""
     import MaterialX as mx
     from MaterialX import PyMaterialXGenGlsl as mx_glsl
     from MaterialX import PyMaterialXGenShader as mx_gen
@@ -71,6 +143,7 @@ def render_documents(paths: list[Path], size: int = 48, samples: int = 64,
     lights.setDirectLighting(False)
     lights.setIndirectLighting(True)
     renderer.setLightHandler(lights)
+    sun = _directional_lights(stdlib, light) if light is not None else None
 
     geometry = renderer.getGeometryHandler()
     geometry.addLoader(mx_render.TinyObjLoader.create())
@@ -100,22 +173,47 @@ def render_documents(paths: list[Path], size: int = 48, samples: int = 64,
         options = ctx.getOptions()
         options.hwSpecularEnvironmentMethod = mx_gen.HwSpecularEnvironmentMethod.SPECULAR_ENVIRONMENT_FIS
         options.hwSrgbEncodeOutput = False
+        light_ctx = None
+        if sun is not None and not graph:
+            light_ctx = mx_gen.GenContext(gen)
+            light_ctx.registerSourceCodeSearchPath(search)
+            light_options = light_ctx.getOptions()
+            light_options.hwSpecularEnvironmentMethod = options.hwSpecularEnvironmentMethod
+            light_options.hwSrgbEncodeOutput = False
+            light_options.hwMaxActiveLightSources = 1
+            sun[0].registerLights(sun[1], sun[0].getLightSources(), light_ctx)
         means = out.setdefault(str(path), {})
         for el in mx_gen.findRenderableElements(doc):
-            renderer.createProgram(gen.generate(el.getName(), el, ctx))
-            renderer.validateInputs()
-            renderer.render()
-            image = renderer.captureImage(None)
-            pixels = np.array([[image.getTexelColor(i, j).asTuple()[:3] for i in range(size)] for j in range(size)])
+            if materials is not None and el.getName() not in materials:
+                continue
+            renderer.setLightHandler(lights)
+            pixels = _render(renderer, gen.generate(el.getName(), el, ctx), size)
             means[el.getName() + ("@nodegraph" if graph else "")] = [float(c) for c in pixels[disk].mean(axis=0)]
+            if light_ctx is not None:
+                renderer.setLightHandler(sun[0])
+                means[el.getName() + "@light"] = _render(renderer, gen.generate(el.getName(), el, light_ctx),
+                                                         size).tolist()
     return out
 
 
+def _render(renderer, shader, size: int) -> np.ndarray:
+    """Render ``shader`` and read the image back [size, size, RGB] (row j at y = centre[j])."""
+    renderer.createProgram(shader)
+    renderer.validateInputs()
+    renderer.render()
+    image = renderer.captureImage(None)
+    return np.array([[image.getTexelColor(i, j).asTuple()[:3] for i in range(size)] for j in range(size)])
+
+
 def render_in_subprocess(paths: list[Path], size: int = 48, samples: int = 64, nodegraphs: bool = False,
-                         timeout: float = 300.0) -> dict[str, dict[str, list[float]]]:
+                         timeout: float = 300.0, light=None, materials=None) -> dict[str, dict[str, list]]:
     """:func:`render_documents` in a child process under ``xvfb-run -a`` (an OpenGL context of its own)."""
     cmd = ["xvfb-run", "-a", sys.executable, str(Path(__file__).resolve()), *map(str, paths), "--size", str(size),
            "--samples", str(samples)] + (["--nodegraphs"] if nodegraphs else [])
+    if light is not None:
+        cmd += ["--light", *(f"{float(x):.9g}" for x in light)]
+    if materials is not None:
+        cmd += ["--materials", *materials]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     if r.returncode != 0:
         raise RuntimeError(f"MaterialX render failed ({r.returncode}): {r.stderr[-3000:]}")
@@ -128,8 +226,12 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=48)
     ap.add_argument("--samples", type=int, default=64, help="environment samples per pixel (FIS)")
     ap.add_argument("--nodegraphs", action="store_true", help="also render custom nodes through their nodegraphs")
+    ap.add_argument("--light", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                    help="also render under one directional light from this direction (irradiance 1)")
+    ap.add_argument("--materials", nargs="+", metavar="NAME", help="render only these materials")
     a = ap.parse_args()
-    print(json.dumps(render_documents(a.mtlx, a.size, a.samples, nodegraphs=a.nodegraphs)))
+    print(json.dumps(render_documents(a.mtlx, a.size, a.samples, nodegraphs=a.nodegraphs, light=a.light,
+                                      materials=a.materials)))
 
 
 if __name__ == "__main__":

@@ -9,7 +9,7 @@ from brdfx.artifact.document import write_abc_artifact, write_artifact
 from brdfx.cli.main import main
 from brdfx.fitting import mlp
 from brdfx.measurement.core import Measurement, spectral_channel_names
-from brdfx.model.abc import ABCParameters, evaluate, evaluate_inplane
+from brdfx.model.abc import ABCParameters, evaluate, evaluate_inplane, evaluate_tabulated
 from brdfx.model.colour import spectral_to_linear_srgb, spectral_to_xyz
 from brdfx.measurement.plan_file import get_plan
 
@@ -73,13 +73,19 @@ def lobe_albedo(params: ABCParameters, cos_o: np.ndarray, n_t: int = 192, n_phi:
     return np.array(out)
 
 
-def disk_reference(params: ABCParameters) -> np.ndarray:
-    """Disk-mean albedo [C] of the sphere image: a(mu) = kd + A I(mu) (f = kd/pi + A lobe) at each pixel."""
+def disk_pixels(albedo, n_mu: int = 40) -> np.ndarray:
+    """albedo(mu) [M, C] at every pixel of the sphere image's disk r < DISK [P, C] (mu = sqrt(1 - r^2),
+    interpolated linearly between n_mu views)."""
     c = (np.arange(SIZE) + 0.5) / SIZE * 2 - 1
     r2 = (c[:, None] ** 2 + c[None, :] ** 2)[(c[:, None] ** 2 + c[None, :] ** 2) < DISK ** 2]
-    mus = np.linspace(np.sqrt(1 - DISK ** 2) - 0.01, 1.0, 40)
-    I = np.interp(np.sqrt(1 - r2), mus, lobe_albedo(params, mus))
-    return params.kd + params.A * I.mean()
+    mus = np.linspace(np.sqrt(1 - DISK ** 2) - 0.01, 1.0, n_mu)
+    a = np.asarray(albedo(mus)).reshape(n_mu, -1)
+    return np.stack([np.interp(np.sqrt(1 - r2), mus, a[:, k]) for k in range(a.shape[1])], axis=-1)
+
+
+def disk_reference(params: ABCParameters) -> np.ndarray:
+    """Disk-mean albedo [C] of the sphere image: a(mu) = kd + A I(mu) (f = kd/pi + A lobe) at each pixel."""
+    return params.kd + params.A * disk_pixels(lambda mus: lobe_albedo(params, mus)).mean()
 
 
 def disk_mean(image: np.ndarray) -> np.ndarray:
@@ -231,6 +237,14 @@ def test_a_spectral_artifact_in_an_rgb_variant_is_its_eq2_rgb(artifacts, backend
                 L_DIR, V_DIR)
     want = spectral_to_linear_srgb(evaluate(SPECTRAL, L_DIR[None], V_DIR[None])[0], LAM) * L_DIR[2]
     assert np.allclose(got, want, rtol=1e-3)
+
+
+def test_a_spectral_artifact_interpolates_its_bands_in_scalar_spectral_too(artifacts):
+    mi = bm.set_variant("scalar_spectral")
+    lam = np.array([405.0, 512.5, 600.0, 695.0])
+    got = _eval(mi, mi.load_dict({"type": "brdfx", "filename": str(artifacts["spectral"])}), L_DIR, V_DIR, lam)
+    want = evaluate_tabulated(SPECTRAL, np.tile(L_DIR, (4, 1)), np.tile(V_DIR, (4, 1)), lam)[:, 0] * L_DIR[2]
+    assert np.allclose(got, want, rtol=1e-5)
 
 
 def test_an_unbounded_rgb_artifact_is_upsampled_without_clipping(tmp_path):

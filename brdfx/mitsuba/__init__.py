@@ -2,10 +2,11 @@
 ``mi.load_dict({"type": "brdfx", "filename": "gold.brdfx"})``.
 
 The plugin (:mod:`brdfx.mitsuba.bsdf`) opens the artifact through every check of ``brdfx validate`` and
-evaluates it natively in Dr.Jit (ABC kinds, :mod:`brdfx.mitsuba.abc`) or through onnxruntime on the
-wavefront (``"backend": "onnx"``, any direction-signature artifact). :mod:`brdfx.mitsuba.plugin` sets
-variants and registers it, :mod:`brdfx.mitsuba.scene` builds the scenes of ``brdfx render``,
-:mod:`brdfx.mitsuba.compare` the paper's side-by-side figures.
+evaluates it natively in Dr.Jit (ABC kinds, :mod:`brdfx.mitsuba.abc`; RGB hybrids, with
+:mod:`brdfx.mitsuba.hybrid`) or through onnxruntime on the wavefront (``"backend": "onnx"``, any
+direction-signature artifact). :mod:`brdfx.mitsuba.plugin` sets variants and registers it,
+:mod:`brdfx.mitsuba.scene` builds the scenes of ``brdfx render``, :mod:`brdfx.mitsuba.compare` the paper's
+side-by-side figures.
 
 Mitsuba's LLVM variants need a newer libLLVM than Debian 12's 14/15 (they abort with "Cannot select:
 fminimum"): importing this package points ``DRJIT_LIBLLVM_PATH`` at the newest ``libLLVM-16`` or later it

@@ -1,5 +1,10 @@
 """The ABC model (Eq. 3 with Eqs. 8-10) in Dr.Jit, and importance sampling of its lobe.
 
+The native backend of :mod:`brdfx.mitsuba.bsdf` evaluates ``abc`` and ``spectral-abc`` artifacts with
+:func:`lobe` alone (f = kd/pi + A lobe) and ``rgb-hybrid`` ones as that f times exp(g_k) per channel
+(:mod:`brdfx.mitsuba.hybrid`); all of them, and the onnx backend's artifacts that carry ABC parameters,
+sample with :class:`LobeSampler` (of a hybrid: its ABC part's, since g is bounded).
+
 Evaluation follows :func:`brdfx.model.abc.evaluate` term by term (both conventions, k = 1 or 1/pi on the
 specular term; F the Cook-Torrance Fresnel with the square root in g; G Eq. 9; S(sqrt(1 - n.h)) with
 x^2 = 1 - n.h formed without cancellation, so lobes with B ~ 1e6 stay exact in float32).

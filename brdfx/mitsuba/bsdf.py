@@ -7,11 +7,19 @@ The artifact is opened through every check of ``brdfx validate``
 (:func:`brdfx.artifact.validate.validated_artifact`). Only the direction signature can be rendered; an in-plane
 model gets one error saying how to make a direction model from it.
 
-* ``native`` (default for ``abc`` and ``spectral-abc``): Eq. 3 in Dr.Jit (:mod:`brdfx.mitsuba.abc`), so it
-  runs vectorised in every variant, with ``kd``, ``A``, ``B``, ``C``, ``eta`` exposed to ``mi.traverse``.
+* ``native`` (default for ``abc``, ``spectral-abc`` and ``rgb-hybrid``), in Dr.Jit, so it runs vectorised in
+  every variant, with ``kd``, ``A``, ``B``, ``C``, ``eta`` exposed to ``mi.traverse``:
+
+  - ``abc``, ``spectral-abc``: Eq. 3, f = kd/pi + A lobe (:mod:`brdfx.mitsuba.abc`);
+  - ``rgb-hybrid``: that ABC times exp(g_k) per channel k (:mod:`brdfx.mitsuba.hybrid`; g's coefficients are
+    constants of the kernel, not traversed).
+
+  Every kind samples the ABC lobe (:class:`brdfx.mitsuba.abc.LobeSampler`) mixed with cosine-weighted
+  directions; a hybrid's sample weight is its own f cos / pdf (g is bounded, so the weight stays bounded).
 * ``onnx``: the artifact's graph through onnxruntime, one batch per wavefront (any direction-signature
-  artifact). It needs a JIT variant with symbolic loops, calls and conditionals off (wavefront mode,
-  :func:`wavefront`; arrays become numpy at every call).
+  artifact, e.g. the spectral ``hybrid``; an artifact with ABC parameters samples its ABC lobe). It needs a
+  JIT variant with symbolic loops, calls and conditionals off (wavefront mode, :func:`wavefront`; arrays
+  become numpy at every call).
 
 Colour. In RGB variants an RGB artifact is used as it is and a spectral one by its Eq. 2 linear sRGB
 (CIE A, :func:`brdfx.cache.srgb_matrix`; f is linear in kd and A, so converting kd and A converts
@@ -20,10 +28,18 @@ wavelengths (clamped to its range, as its graph does), and an RGB artifact is up
 sRGB model (``srgb_model_fetch``/``srgb_model_eval``, Jakob & Hanika 2019). That model maps [0, 1]
 colours; kd/pi and A are not bounded by 1, so each colour is scaled as Mitsuba scales unbounded
 (emitter) colours: spectrum = 2 max(rgb) * model(rgb / (2 max(rgb))).
+
+An RGB hybrid's exp(g_k) differs per channel and per direction, so no constant kd(λ), A(λ) carries it (a
+product of upsampled spectra does not project to the product of the colours). Its spectral variants
+upsample the per-channel product f_k = (kd_k/pi + A_k lobe) exp(g_k) per lane instead, by the same scaled
+model: :func:`upsampled` interpolates the model's coefficients per lane (:func:`srgb_model_table`) exactly as
+``srgb_model_fetch`` does for one colour, so each sample's spectrum is Mitsuba's own upsampling of its f.
+A grey f stays a flat spectrum of the same value.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 
@@ -32,16 +48,19 @@ import mitsuba as mi
 import numpy as np
 
 from brdfx.artifact.document import Artifact
+from brdfx.artifact.format import FLOAT64_KINDS
 from brdfx.artifact.runtime import Model
 from brdfx.artifact.validate import artifact_root, validated_artifact
 from brdfx.errors import BrdfxError, InputError
 from brdfx.materials.loew2012 import loew2012_parameters
 import brdfx.mitsuba.nbrdf as nbrdf
 from brdfx.mitsuba.abc import LobeSampler, lobe
+from brdfx.mitsuba.hybrid import Correction
+from brdfx.model.hybrid import HybridParameters
 from brdfx.cache import srgb_matrix
 
 BACKENDS = ("native", "onnx")
-NATIVE_KINDS = ("abc", "spectral-abc")
+NATIVE_KINDS = ("abc", "spectral-abc", "rgb-hybrid")
 
 
 def open_artifact(filename: str | Path, backend: str | None = None) -> tuple[Artifact, str]:
@@ -60,8 +79,8 @@ def open_artifact(filename: str | Path, backend: str | None = None) -> tuple[Art
     if backend not in BACKENDS:
         raise InputError(f"backend {backend!r}: choose {' or '.join(BACKENDS)}")
     if backend == "native" and artifact.kind not in NATIVE_KINDS:
-        raise InputError(f"{path}: the native backend evaluates ABC artifacts; use backend 'onnx' for a "
-                         f"{artifact.kind} artifact")
+        raise InputError(f"{path}: the native backend evaluates {', '.join(NATIVE_KINDS)} artifacts; use backend "
+                         f"'onnx' for a {artifact.kind} artifact")
     return artifact, backend
 
 
@@ -95,6 +114,57 @@ def upsampling(rgb) -> tuple[object, float]:
     return mi.srgb_model_fetch(mi.ScalarColor3f(*map(float, unit))), scale
 
 
+@functools.lru_cache(maxsize=None)
+def srgb_model_table() -> tuple[int, np.ndarray]:
+    """(res, coefficients [3, res, res, 3]) of Mitsuba's sRGB model at brightness 1/2, the largest channel of
+    every scaled colour of :func:`upsampling`.
+
+    The model is rgb2spec's table ``data/srgb.coeff`` that ``srgb_model_fetch`` reads ("SPEC", res, the
+    brightness nodes [res], float32 coefficients [3, res, res, res, 3] indexed by the largest channel i, the
+    brightness z, then the channels i+2 and i+1 divided by z on res nodes); at z = 1/2 its trilinear lookup is
+    the bilinear lookup of this slice (interpolated between the two brightness nodes around 1/2, as it does)."""
+    path = Path(str(mi.file_resolver().resolve("data/srgb.coeff")))
+    raw = path.read_bytes()
+    res = int(np.frombuffer(raw, np.uint32, 1, 4)[0]) if raw[:4] == b"SPEC" and len(raw) >= 8 else 0
+    if res < 2 or len(raw) < 8 + 4 * (res + 9 * res ** 3):
+        raise BrdfxError(f"{path}: not Mitsuba's sRGB upsampling model (rgb2spec 'SPEC' table)")
+    nodes = np.frombuffer(raw, np.float32, res, 8).astype(np.float64)
+    data = np.frombuffer(raw, np.float32, 9 * res ** 3, 8 + 4 * res).astype(np.float64).reshape(3, res, res, res, 3)
+    z = int(np.clip(np.searchsorted(nodes, 0.5, side="right") - 1, 0, res - 2))
+    t = (0.5 - nodes[z]) / (nodes[z + 1] - nodes[z])
+    return res, (1.0 - t) * data[:, z] + t * data[:, z + 1]
+
+
+def gather(values, index):
+    """values[index] for a Dr.Jit array of Floats (``dr.gather`` in JIT variants, indexing in scalar ones)."""
+    return dr.gather(mi.Float, values, index) if dr.is_jit_v(mi.Float) else values[index]
+
+
+def upsampled(rgb, wavelengths, table, res: int):
+    """Spectrum at ``wavelengths`` of per-lane linear sRGB colours ``rgb`` (Color3f, unbounded, negative parts
+    clipped): 2 max(rgb) model(rgb / (2 max(rgb))) as :func:`upsampling`, the coefficients interpolated per lane
+    in ``table`` (:func:`srgb_model_table`, flattened) as ``srgb_model_fetch`` interpolates them for one colour
+    (its argmax ties and its grey special case included)."""
+    r, g, b = (dr.maximum(c, 0.0) for c in (rgb[0], rgb[1], rgb[2]))
+    m = dr.maximum(r, dr.maximum(g, b))
+    blue, green = b >= dr.maximum(r, g), g >= r  # the model's largest channel i, ties to the later one
+    i = dr.select(blue, mi.UInt32(2), dr.select(green, mi.UInt32(1), mi.UInt32(0)))
+    scale = (res - 1) / dr.select(m > 0, m, 1.0)
+    x = dr.select(blue, r, dr.select(green, b, g)) * scale  # channel i + 1
+    y = dr.select(blue, g, dr.select(green, r, b)) * scale  # channel i + 2
+    xi, yi = (dr.minimum(mi.UInt32(u), res - 2) for u in (x, y))
+    tx, ty = x - mi.Float(xi), y - mi.Float(yi)
+    base = ((i * res + yi) * res + xi) * 3
+
+    def coefficient(j):
+        at = [gather(table, base + offset + j) for offset in (0, 3, 3 * res, 3 * res + 3)]
+        return dr.lerp(dr.lerp(at[0], at[1], tx), dr.lerp(at[2], at[3], tx), ty)
+
+    grey = (r == g) & (g == b)  # the model's special case: a grey is a flat spectrum (coefficients 0)
+    coefficients = mi.Vector3f(*(dr.select(grey, 0.0, coefficient(j)) for j in range(3)))
+    return dr.select(m > 0, mi.srgb_model_eval(coefficients, wavelengths) * (2.0 * m), 0.0)
+
+
 def make_plugin():
     """The plugin constructor for Mitsuba's current variant (``mi.register_bsdf("brdfx", ...)``)."""
     Knots = mi.Float if dr.is_jit_v(mi.Float) else dr.scalar.ArrayXf
@@ -119,10 +189,14 @@ def make_plugin():
             if self.backend == "onnx":
                 self._init_onnx()
             else:
-                self._init_native(artifact.abc_parameters())
+                self._init_native(artifact)
 
         # -- native ----------------------------------------------------------------------------
-        def _init_native(self, params) -> None:
+        def _init_native(self, artifact: Artifact) -> None:
+            params = artifact.abc_parameters()
+            self.correction = None
+            if artifact.kind == "rgb-hybrid":
+                self.correction = Correction(HybridParameters.from_dict(artifact.document["model"]["parameters"]))
             self.convention = params.convention
             self.B, self.C, self.eta = (mi.Float(float(v)) for v in (params.B, params.C, params.eta))
             kd, A = params.kd, params.A
@@ -136,6 +210,9 @@ def make_plugin():
             else:
                 self.mode = "upsampled" if mi.is_spectral else "rgb"
                 self.kd, self.A = mi.Color3f(*map(float, kd)), mi.Color3f(*map(float, A))
+                if self.correction is not None and mi.is_spectral:
+                    self.srgb_res, table = srgb_model_table()
+                    self.srgb_table = Knots(table.ravel().astype(np.float32))
             self.parameters_changed([])
 
         def _host(self, value) -> np.ndarray:
@@ -147,7 +224,7 @@ def make_plugin():
             if B <= 0 or C <= 0:
                 raise InputError(f"{self.name}: B and C must be positive (B={B:g}, C={C:g})")
             self.sampler = LobeSampler(B, C, eta, float(kd.mean()), float(A.mean()), self.convention)
-            if self.mode == "upsampled":
+            if self.mode == "upsampled" and self.correction is None:
                 self.kd_model, self.A_model = upsampling(kd), upsampling(A)
 
         def traverse(self, callback) -> None:
@@ -173,24 +250,29 @@ def make_plugin():
             for c in range(len(si.wavelengths)):
                 lam = dr.clip(si.wavelengths[c], wl[0], wl[-1])
                 if len(wl) == 1:
-                    kd.append(dr.gather(mi.Float, self.kd, 0) + 0.0 * lam)
-                    A.append(dr.gather(mi.Float, self.A, 0) + 0.0 * lam)
+                    kd.append(gather(self.kd, 0) + 0.0 * lam)
+                    A.append(gather(self.A, 0) + 0.0 * lam)
                     continue
                 j = mi.UInt32(0)
                 for k in range(1, len(wl) - 1):
                     j = dr.select(lam >= wl[k], mi.UInt32(k), j)
-                lo, hi = dr.gather(mi.Float, Knots(wl), j), dr.gather(mi.Float, Knots(wl), j + 1)
+                lo, hi = gather(Knots(wl), j), gather(Knots(wl), j + 1)
                 t = (lam - lo) / (hi - lo)
-                kd.append(dr.lerp(dr.gather(mi.Float, self.kd, j), dr.gather(mi.Float, self.kd, j + 1), t))
-                A.append(dr.lerp(dr.gather(mi.Float, self.A, j), dr.gather(mi.Float, self.A, j + 1), t))
+                kd.append(dr.lerp(gather(self.kd, j), gather(self.kd, j + 1), t))
+                A.append(dr.lerp(gather(self.A, j), gather(self.A, j + 1), t))
             return mi.Spectrum(kd), mi.Spectrum(A)
 
         def _f_native(self, si, wo):
             """f (Spectrum, 1/sr): mi's wo is the light direction, si.wi the view."""
-            kd, A = self._spectral_pair(si)
             s = lobe(wo, si.wi, self.B, self.C, self.eta, self.convention)
             above = (wo.z > 0) & (si.wi.z > 0)
-            return dr.select(above, kd * (1.0 / math.pi) + A * s, 0.0)
+            if self.correction is None:
+                kd, A = self._spectral_pair(si)
+                return dr.select(above, kd * (1.0 / math.pi) + A * s, 0.0)
+            f = (self.kd * (1.0 / math.pi) + self.A * s) * mi.Color3f(*self.correction.gain(wo, si.wi))
+            if self.mode == "upsampled":
+                f = upsampled(f, si.wavelengths, self.srgb_table, self.srgb_res)
+            return dr.select(above, f, 0.0)
 
         # -- onnx ------------------------------------------------------------------------------
         def _init_onnx(self) -> None:
@@ -201,10 +283,10 @@ def make_plugin():
             if self.span is not None and not mi.is_spectral:
                 self.bands = self.artifact.band_wavelengths_nm
                 self.to_rgb = srgb_matrix(self.bands)
-            # sampling: the ABC parameters when the artifact has them, else a broad lobe and cosine
-            if self.artifact.kind in NATIVE_KINDS:
-                p = self.artifact.abc_parameters()
-                self.sampler = LobeSampler.of(p)
+            # sampling: the ABC parameters (of a hybrid: its ABC part) when the artifact has them, else a broad
+            # lobe and cosine
+            if self.artifact.kind in FLOAT64_KINDS:
+                self.sampler = LobeSampler.of(self.artifact.abc_parameters())
             else:
                 self.sampler = LobeSampler(100.0, 1.5, 1.5, 0.5, 0.5, "chitnis2024")
 

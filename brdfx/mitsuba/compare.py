@@ -5,8 +5,9 @@
   the DS1 fit and Löw et al.'s published fit ``loew2012/<name>`` (Fig. 5).
 
 Every fit is evaluated on all of the material's samples (glossy Eq. 5 relative RMSE, as
-:func:`brdfx.fitting.abc.fit_metrics` and the ablation study report it). Panels share one scene, variant
-(spectral for spectral materials), spp and exposure; the figure is one PNG (matplotlib, Agg).
+:func:`brdfx.fitting.abc.fit_metrics` and the ablation study report it; a hybrid with its g,
+:func:`model_metrics`). Panels share one scene, variant (spectral for spectral materials), spp and
+exposure; the figure is one PNG (matplotlib, Agg).
 """
 
 from __future__ import annotations
@@ -18,16 +19,33 @@ from pathlib import Path
 import mitsuba as mi
 import numpy as np
 
+from brdfx.artifact.document import Artifact
+from brdfx.artifact.format import HYBRID_KINDS
 from brdfx.errors import InputError
 from brdfx.fileio import atomic_write_bytes
-from brdfx.fitting.abc import fit_metrics
+from brdfx.fitting.abc import fit_metrics, prediction_metrics
+from brdfx.fitting.hybrid import predict_measurement
 from brdfx.materials import load as load_measurement
+from brdfx.measurement.core import Measurement
+from brdfx.model.hybrid import HybridParameters
+from brdfx.model.hybrid import evaluate_inplane as hybrid_inplane
 from brdfx.mitsuba.plugin import set_variant
 from brdfx.mitsuba.scene import bsdf_dict, build_scene, check_options, encode_srgb, exposure, filmic, pick_variant, \
     render_scene
 from brdfx.pipeline import material_artifact
 
 PLANS = ("DS1", "DS2", "DS3", "DS4")
+
+
+def model_metrics(artifact: Artifact, data: Measurement) -> dict:
+    """The Eq. 4/5 metrics of the model an artifact renders (a hybrid's with its g, not its ABC part alone) on
+    ``data``'s samples."""
+    if artifact.kind not in HYBRID_KINDS:
+        return fit_metrics(artifact.abc_parameters(), data)
+    params = HybridParameters.from_dict(artifact.document["model"]["parameters"])
+    pred = predict_measurement(params, data) if params.is_spectral else hybrid_inplane(params, data.theta_i,
+                                                                                       data.theta_r)
+    return prediction_metrics(pred, data)
 
 
 def panels(material: str) -> tuple[list[tuple[str, dict, float | None]], bool]:
@@ -37,7 +55,7 @@ def panels(material: str) -> tuple[list[tuple[str, dict, float | None]], bool]:
     data = measurement if spectral else measurement.to_rgb()
 
     def fitted(label: str, artifact) -> tuple[str, dict, float | None]:
-        return label, bsdf_dict(artifact.path), fit_metrics(artifact.abc_parameters(), data).get("glossy_rrmse")
+        return label, bsdf_dict(artifact.path), model_metrics(artifact, data).get("glossy_rrmse")
 
     if material.startswith("merl/"):
         name = material.split("/", 1)[1]

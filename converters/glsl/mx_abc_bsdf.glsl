@@ -11,6 +11,11 @@
 // uniforms of MaterialX's FIS and prefiltered methods). The tests compile this file unchanged with a C++
 // harness and compare it with brdfx.model.abc.evaluate and the model's directional albedo.
 
+// Include guard: mx_abc_hybrid_bsdf.glsl includes this file, and a shader with both nodes gets it twice (as the implementation of
+// ND_abc_bsdf and through that include).
+#ifndef MX_ABC_BSDF_GLSL
+#define MX_ABC_BSDF_GLSL
+
 #include "libraries/pbrlib/genglsl/lib/mx_closure_type.glsl"
 #include "libraries/pbrlib/genglsl/lib/mx_microfacet_specular.glsl"
 
@@ -69,12 +74,49 @@ float mx_abc_sample_u(float xi, float B, float C)
     return min((exp(q) - 1.0) / B, 1.0);
 }
 
-// Environment light reflected by the ABC lobe, by filtered importance sampling of the lobe itself: half-vectors
-// h drawn with density (1 + B u)^-C / (2 pi I) (u = 1 - n.h, azimuth uniform), l = reflect(-v, h). The lobe
-// cancels against the density, so each sample weighs k A 8 pi I F G (v.h) / (n.v) times the environment
-// radiance from l, looked up at the mip level of its solid angle (pdf(l) = D / (2 pi I 4 v.h)). Under a
-// uniform environment this is the lobe's directional albedo; it holds for any B (u is formed without 1 - n.h
-// cancellation, so B ~ 1e7 keeps its width in float).
+// One sample of the lobe for the environment integrals (mx_abc_environment here, the hybrid's in
+// mx_abc_hybrid_bsdf.glsl): the half vector h drawn at the point Xi with density (1 + B u)^-C / (2 pi I)
+// (u = 1 - n.h, azimuth uniform; Vt is v in the tangent frame X, Y, N), l = reflect(-v, h) in world space, the
+// mip level of its solid angle (pdf(l) = D / (2 pi I 4 v.h)), h's sin(theta_h) and v.h, and the weight
+// F G (v.h), 0 where l is below the horizon. u is formed without 1 - n.h cancellation, so B ~ 1e7 keeps its
+// width in float.
+struct AbcLobeSample
+{
+    vec3 L;
+    float lod;
+    float sinThetaH;
+    float VdotH;
+    float weight;
+};
+
+AbcLobeSample mx_abc_lobe_sample(vec2 Xi, int samples, vec3 X, vec3 Y, vec3 N, vec3 Vt, float NdotV, float B, float C,
+                                 float eta, float I)
+{
+    AbcLobeSample s;
+    float u = mx_abc_sample_u(Xi.x, B, C);
+    float phi = 2.0 * M_PI * Xi.y;
+    s.sinThetaH = sqrt(u * (2.0 - u));
+    vec3 H = vec3(s.sinThetaH * cos(phi), s.sinThetaH * sin(phi), 1.0 - u);
+    s.VdotH = dot(Vt, H);
+    vec3 L = 2.0 * s.VdotH * H - Vt;
+    s.L = X * L.x + Y * L.y + N * L.z;
+    s.lod = 0.0;
+    s.weight = 0.0;
+    if (L.z > 0.0 && s.VdotH > 0.0)
+    {
+        float g2 = 2.0 * H.z / s.VdotH;
+        float G = min(1.0, min(g2 * NdotV, g2 * L.z));
+        float pdf = pow(1.0 + B * u, -C) / (8.0 * M_PI * I * s.VdotH);
+        s.lod = mx_latlong_compute_lod(s.L, pdf, float($envRadianceMips - 1), samples);
+        s.weight = mx_abc_fresnel(s.VdotH, eta) * G * s.VdotH;
+    }
+    return s;
+}
+
+// Environment light reflected by the ABC lobe, by filtered importance sampling of the lobe itself
+// (mx_abc_lobe_sample): the lobe cancels against the density, so each sample weighs k A 8 pi I F G (v.h) / (n.v)
+// times the environment radiance from l, looked up at the mip level of its solid angle. Under a uniform
+// environment this is the lobe's directional albedo; it holds for any B.
 vec3 mx_abc_environment(vec3 N, vec3 V, vec3 A, float B, float C, float eta, float k)
 {
     vec3 X = normalize(cross(abs(N.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0), N));
@@ -87,22 +129,11 @@ vec3 mx_abc_environment(vec3 N, vec3 V, vec3 A, float B, float C, float eta, flo
     for (int i = 0; i < samples; i++)
     {
         vec2 Xi = mx_spherical_fibonacci(i, samples);
-        float u = mx_abc_sample_u(Xi.x, B, C);
-        float sinTheta = sqrt(u * (2.0 - u));
-        float phi = 2.0 * M_PI * Xi.y;
-        vec3 H = vec3(sinTheta * cos(phi), sinTheta * sin(phi), 1.0 - u);
-        float VdotH = dot(Vt, H);
-        vec3 L = 2.0 * VdotH * H - Vt;
-        if (L.z <= 0.0 || VdotH <= 0.0)
+        AbcLobeSample s = mx_abc_lobe_sample(Xi, samples, X, Y, N, Vt, NdotV, B, C, eta, I);
+        if (s.weight > 0.0)
         {
-            continue;
+            radiance += mx_latlong_map_lookup(s.L, $envMatrix, s.lod, $envRadiance) * s.weight;
         }
-        float g2 = 2.0 * H.z / VdotH;
-        float G = min(1.0, min(g2 * NdotV, g2 * L.z));
-        vec3 Lw = X * L.x + Y * L.y + N * L.z;
-        float pdf = pow(1.0 + B * u, -C) / (8.0 * M_PI * I * VdotH);
-        float lod = mx_latlong_compute_lod(Lw, pdf, float($envRadianceMips - 1), samples);
-        radiance += mx_latlong_map_lookup(Lw, $envMatrix, lod, $envRadiance) * (mx_abc_fresnel(VdotH, eta) * G * VdotH);
     }
     return samples == 0 ? vec3(0.0) : A * (8.0 * M_PI * I * k / (NdotV * float(samples))) * radiance * $envLightIntensity;
 }
@@ -122,3 +153,5 @@ void mx_abc_bsdf(ClosureData closureData, vec3 kd, vec3 A, float B, float C, flo
         bsdf.response = kd * mx_environment_irradiance(N) + mx_abc_environment(N, V, A, B, C, eta, k);
     }
 }
+
+#endif // MX_ABC_BSDF_GLSL
