@@ -3,7 +3,8 @@
 a(v) = int f(l, v) (n.l) d omega_l with f = brdfx.model.abc.evaluate (either convention), integrated over half
 vectors h (l = 2 (v.h) h - v, d omega_l = 4 (v.h) d omega_h) in s = ln(1 - n.h) by Gauss-Legendre and in the
 azimuth by the midpoint rule, so that lobes with B up to 1e7 are resolved. The diffuse term integrates to kd
-exactly. A sphere seen orthographically shows a(mu) at mu = cos(theta_v) = sqrt(1 - r^2), so its mean over
+exactly. ``brdf`` integrates another BRDF over the same half vectors (an RGB hybrid's, whose exp(g) multiplies
+the diffuse term too: all of it then goes through the quadrature). A sphere seen orthographically shows a(mu) at mu = cos(theta_v) = sqrt(1 - r^2), so its mean over
 the disk r < R is int a(mu) 2 mu d mu over mu in [sqrt(1 - R^2), 1], divided by R^2.
 """
 
@@ -11,11 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from collections.abc import Callable
+
 from brdfx.model.abc import ABCParameters, evaluate
 
 
-def directional_albedo(params: ABCParameters, mu: np.ndarray, n_s: int = 160, n_phi: int = 64) -> np.ndarray:
-    """a(mu) [M, C] for views at cos(theta_v) = mu [M]."""
+def directional_albedo(params: ABCParameters, mu: np.ndarray, n_s: int = 160, n_phi: int = 64,
+                       brdf: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+    """a(mu) [M, C] for views at cos(theta_v) = mu [M]: of the ABC ``params``, or of ``brdf(l, v)`` integrated over
+    the half vectors of ``params``' lobe."""
     x, ws = np.polynomial.legendre.leggauss(n_s)
     lo = np.log(1e-4 / params.B)  # the lobe is flat below u = 1e-4 / B: that part is < 1e-4 / B of it
     s, ws = lo * (1.0 - x) / 2.0, ws * (-lo) / 2.0
@@ -31,16 +36,20 @@ def directional_albedo(params: ABCParameters, mu: np.ndarray, n_s: int = 160, n_
         vh = h @ v
         l = 2.0 * vh[:, None] * h - v
         l /= np.linalg.norm(l, axis=1, keepdims=True)
-        lobe = evaluate(params, l, np.broadcast_to(v, l.shape)) - params.kd / np.pi
+        views = np.broadcast_to(v, l.shape)
+        exact = params.kd if brdf is None else np.zeros_like(params.kd)
+        lobe = (evaluate(params, l, views) if brdf is None else brdf(l, views)) - exact / np.pi
         lobe = np.where((l[:, 2] > 0)[:, None], lobe, 0.0)
-        out.append(params.kd + np.sum(lobe * (np.maximum(l[:, 2], 0.0) * 4.0 * vh * weight)[:, None], axis=0))
+        out.append(exact + np.sum(lobe * (np.maximum(l[:, 2], 0.0) * 4.0 * vh * weight)[:, None], axis=0))
     return np.array(out)
 
 
-def disk_mean_albedo(params: ABCParameters, radius: float) -> np.ndarray:
-    """Mean of a(mu) over the disk r < radius of a unit sphere seen orthographically [C]."""
+def disk_mean_albedo(params: ABCParameters, radius: float,
+                     brdf: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+    """Mean of a(mu) over the disk r < radius of a unit sphere seen orthographically [C] (``brdf`` as
+    :func:`directional_albedo`)."""
     mu_c = np.sqrt(1.0 - radius ** 2)
     x, w = np.polynomial.legendre.leggauss(32)
     mu = mu_c + (1.0 - mu_c) * (x + 1.0) / 2.0
     w = w * (1.0 - mu_c) / 2.0
-    return np.sum((w * 2.0 * mu)[:, None] * directional_albedo(params, mu), axis=0) / radius ** 2
+    return np.sum((w * 2.0 * mu)[:, None] * directional_albedo(params, mu, brdf=brdf), axis=0) / radius ** 2

@@ -24,7 +24,6 @@ import json
 import subprocess
 import sys
 import tempfile
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -61,34 +60,21 @@ def pixel_normals(size: int) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([x, y, np.sqrt(np.maximum(1.0 - r2, 0.0))], axis=-1), r2 < 1.0
 
 
-@contextmanager
-def _hybrid_quadrature(params):
-    """tests/abc_albedo.py's quadrature (half vectors of the ABC lobe, in ln(1 - n.h)) with the BRDF of an RGB hybrid
-    (brdfx.model.hybrid.evaluate, float64): yields the ABC stand-in to pass to its functions while they evaluate the
-    hybrid. The stand-in has kd = 0, so abc_albedo adds no exact Lambertian term and subtracts none: the whole of f,
-    its diffuse term times exp(g) too, is integrated over half vectors."""
-    from unittest import mock
-
+def hybrid_directional_albedo(params, mu: np.ndarray) -> np.ndarray:
+    """a(mu) [M, C] of an RGB hybrid (brdfx.model.hybrid.HybridParameters): tests/abc_albedo.py's quadrature over the
+    half vectors of its ABC lobe, of the whole float64 hybrid (its diffuse term times exp(g) too)."""
     import abc_albedo
     from brdfx.model import hybrid
-    from brdfx.model.abc import ABCParameters
 
-    a = params.abc
-    stand_in = ABCParameters(kd=np.zeros_like(a.kd), A=a.A, B=a.B, C=a.C, eta=a.eta, convention=a.convention)
-    with mock.patch.object(abc_albedo, "evaluate", lambda _, l, v: hybrid.evaluate(params, l, v)):
-        yield abc_albedo, stand_in
-
-
-def hybrid_directional_albedo(params, mu: np.ndarray) -> np.ndarray:
-    """a(mu) [M, C] of an RGB hybrid (brdfx.model.hybrid.HybridParameters), as abc_albedo.directional_albedo."""
-    with _hybrid_quadrature(params) as (quadrature, stand_in):
-        return quadrature.directional_albedo(stand_in, mu)
+    return abc_albedo.directional_albedo(params.abc, mu, brdf=lambda l, v: hybrid.evaluate(params, l, v))
 
 
 def hybrid_disk_mean_albedo(params, radius: float = R_DISK) -> np.ndarray:
     """The disk mean [C] of an RGB hybrid's albedo, as abc_albedo.disk_mean_albedo: what a render shows."""
-    with _hybrid_quadrature(params) as (quadrature, stand_in):
-        return quadrature.disk_mean_albedo(stand_in, radius)
+    import abc_albedo
+    from brdfx.model import hybrid
+
+    return abc_albedo.disk_mean_albedo(params.abc, radius, brdf=lambda l, v: hybrid.evaluate(params, l, v))
 
 
 def _directional_lights(stdlib, light):

@@ -15,6 +15,7 @@ from MaterialX import PyMaterialXGenGlsl as mx_glsl
 from MaterialX import PyMaterialXGenMdl as mx_mdl
 from MaterialX import PyMaterialXGenOsl as mx_osl
 from MaterialX import PyMaterialXGenShader as mx_gen
+from mtlx_codegen import generate
 
 from brdfx.model.abc import ABCParameters, evaluate
 from brdfx.converters import lobe_fit
@@ -64,26 +65,10 @@ def test_document_validates_and_holds_both_materials(loaded):
     assert json.loads(mat.getAttribute("brdfx_provenance")) == PROVENANCE  # survives XML escaping
 
 
-def _generate(doc, generator, search_dir: Path, environment=None) -> dict[str, tuple[str, str]]:
-    gen = generator.create()
-    ctx = mx_gen.GenContext(gen)
-    if environment is not None:
-        ctx.getOptions().hwSpecularEnvironmentMethod = environment
-    paths = mx.getDefaultDataSearchPath()
-    paths.append(mx.FilePath(str(search_dir)))
-    ctx.registerSourceCodeSearchPath(paths)
-    out = {}
-    for el in mx_gen.findRenderableElements(doc):
-        shader = gen.generate(el.getName(), el, ctx)
-        vertex = shader.getSourceCode(mx_gen.VERTEX_STAGE) if shader.hasStage(mx_gen.VERTEX_STAGE) else ""
-        out[el.getName()] = (vertex, shader.getSourceCode(mx_gen.PIXEL_STAGE))
-    return out
-
-
 @pytest.mark.parametrize("generator", [mx_osl.OslShaderGenerator, mx_mdl.MdlShaderGenerator],
                          ids=["osl", "mdl"])
 def test_osl_and_mdl_generate_through_the_nodegraph_fallback(loaded, written, generator):
-    code = _generate(loaded, generator, written.parent)
+    code = generate(loaded, generator, written.parent)
     assert set(code) == {"M_gold_metallic_paint_abc", "M_gold_metallic_paint_openpbr"}
     abc = code["M_gold_metallic_paint_abc"][1]
     assert "mx_abc_eval" not in abc  # other targets use NG_abc_bsdf, built from standard pbrlib nodes
@@ -95,7 +80,7 @@ def test_osl_and_mdl_generate_through_the_nodegraph_fallback(loaded, written, ge
 def test_generated_glsl_compiles_with_glslang(loaded, written, tmp_path, environment):
     """Both environment methods whose uniforms the ABC node's image-based lighting samples compile. (The third,
     NONE, does not compile MaterialX 1.39's own mx_surface_transmission either: no u_refractionTwoSided.)"""
-    code = _generate(loaded, mx_glsl.GlslShaderGenerator, written.parent,
+    code = generate(loaded, mx_glsl.GlslShaderGenerator, written.parent,
                      getattr(mx_gen.HwSpecularEnvironmentMethod, environment))
     assert "mx_abc_eval(" in code["M_gold_metallic_paint_abc"][1]
     for name, (vertex, pixel) in code.items():

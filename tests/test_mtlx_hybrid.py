@@ -21,6 +21,7 @@ from MaterialX import PyMaterialXGenGlsl as mx_glsl
 from MaterialX import PyMaterialXGenMdl as mx_mdl
 from MaterialX import PyMaterialXGenOsl as mx_osl
 from MaterialX import PyMaterialXGenShader as mx_gen
+from mtlx_codegen import generate
 
 import brdfx
 from brdfx.converters import export
@@ -110,27 +111,11 @@ def test_export_writes_the_hybrid_node_with_its_coefficients(exported, name):
     assert doc.getNode(f"M_{e.stem}_hybrid").getAttribute("brdfx_artifact").endswith("model.onnx")
 
 
-def _generate(doc, generator, search_dir: Path, environment=None) -> dict[str, tuple[str, str]]:
-    gen = generator.create()
-    ctx = mx_gen.GenContext(gen)
-    if environment is not None:
-        ctx.getOptions().hwSpecularEnvironmentMethod = environment
-    paths = mx.getDefaultDataSearchPath()
-    paths.append(mx.FilePath(str(search_dir)))
-    ctx.registerSourceCodeSearchPath(paths)
-    out = {}
-    for el in mx_gen.findRenderableElements(doc):
-        shader = gen.generate(el.getName(), el, ctx)
-        vertex = shader.getSourceCode(mx_gen.VERTEX_STAGE) if shader.hasStage(mx_gen.VERTEX_STAGE) else ""
-        out[el.getName()] = (vertex, shader.getSourceCode(mx_gen.PIXEL_STAGE))
-    return out
-
-
 @pytest.mark.skipif(shutil.which("glslangValidator") is None, reason="glslangValidator (glslang-tools) not installed")
 @pytest.mark.parametrize("environment", ["SPECULAR_ENVIRONMENT_FIS", "SPECULAR_ENVIRONMENT_PREFILTER"])
 def test_generated_glsl_compiles_with_glslang(exported, tmp_path, environment):
     e = exported["merl/gold-metallic-paint"]
-    code = _generate(_load(e.mtlx), mx_glsl.GlslShaderGenerator, e.mtlx.parent,
+    code = generate(_load(e.mtlx), mx_glsl.GlslShaderGenerator, e.mtlx.parent,
                      getattr(mx_gen.HwSpecularEnvironmentMethod, environment))
     pixel = code[f"M_{e.stem}_hybrid"][1]
     assert "mx_abc_hybrid_eval(" in pixel and pixel.count("float mx_abc_fresnel(") == 1  # included once
@@ -154,7 +139,7 @@ def test_a_shader_with_both_nodes_compiles(exported, tmp_path):
     surface = doc.addNode("surface", "SR_both", "surfaceshader")
     surface.setConnectedNode("bsdf", mix)
     doc.addMaterialNode("M_both", surface)
-    _, pixel = _generate(doc, mx_glsl.GlslShaderGenerator, e.mtlx.parent)["M_both"]
+    _, pixel = generate(doc, mx_glsl.GlslShaderGenerator, e.mtlx.parent)["M_both"]
     assert pixel.count("float mx_abc_fresnel(") == 2 and pixel.count("#ifndef MX_ABC_BSDF_GLSL") == 2
     (tmp_path / "both.frag").write_text(pixel)
     r = subprocess.run(["glslangValidator", str(tmp_path / "both.frag")], capture_output=True, text=True)
@@ -164,7 +149,7 @@ def test_a_shader_with_both_nodes_compiles(exported, tmp_path):
 @pytest.mark.parametrize("generator", [mx_osl.OslShaderGenerator, mx_mdl.MdlShaderGenerator], ids=["osl", "mdl"])
 def test_osl_and_mdl_generate_through_the_abc_nodegraph(exported, generator):
     e = exported["merl/gold-metallic-paint"]
-    code = _generate(_load(e.mtlx), generator, e.mtlx.parent)[f"M_{e.stem}_hybrid"][1]
+    code = generate(_load(e.mtlx), generator, e.mtlx.parent)[f"M_{e.stem}_hybrid"][1]
     assert "mx_abc_hybrid" not in code and "dielectric" in code  # NG_abc_hybrid_bsdf -> abc_bsdf -> NG_abc_bsdf
 
 
