@@ -1,4 +1,5 @@
-"""``brdfx render --compare``: the paper's side-by-side renders, each panel labelled with its Eq. 5 error.
+"""``brdfx render --compare``: the paper's side-by-side renders, each panel labelled with its Eq. 5 error and
+its multi-angle colour (swatches measured vs fit at 45° illumination, aspecular -15..75°, with the mean ΔE00).
 
 * A material with data (``gold``, a measurement file, ...): its DS1-DS4 fits (Figs. 12 and 17).
 * ``merl/<name>``: the reference (the material's Neural-BRDF network, :mod:`brdfx.mitsuba.nbrdf`) beside
@@ -48,14 +49,14 @@ def model_metrics(artifact: Artifact, data: Measurement) -> dict:
     return prediction_metrics(pred, data)
 
 
-def panels(material: str) -> tuple[list[tuple[str, dict, float | None]], bool]:
-    """([(label, bsdf dict, Eq. 5 error or None)], spectral) for ``material``."""
+def panels(material: str) -> tuple[list[tuple[str, dict, dict | None]], bool]:
+    """([(label, bsdf dict, metrics on all samples or None)], spectral) for ``material``."""
     measurement = load_measurement(material)
     spectral = measurement.is_spectral
     data = measurement if spectral else measurement.to_rgb()
 
-    def fitted(label: str, artifact) -> tuple[str, dict, float | None]:
-        return label, bsdf_dict(artifact.path), model_metrics(artifact, data).get("glossy_rrmse")
+    def fitted(label: str, artifact) -> tuple[str, dict, dict | None]:
+        return label, bsdf_dict(artifact.path), model_metrics(artifact, data)
 
     if material.startswith("merl/"):
         name = material.split("/", 1)[1]
@@ -66,20 +67,35 @@ def panels(material: str) -> tuple[list[tuple[str, dict, float | None]], bool]:
     return [fitted(f"{p} fit", material_artifact(material, spectral=spectral, plan=p)) for p in PLANS], spectral
 
 
-def figure(images: list[np.ndarray], labels: list[str], errors: list[float | None], title: str) -> bytes:
-    """PNG bytes of the panels in one row with their labels and Eq. 5 errors."""
+def figure(images: list[np.ndarray], labels: list[str], metrics: list[dict | None], title: str) -> bytes:
+    """PNG bytes of the panels in one row with their labels, Eq. 5 errors and ΔE00, and under each fit its
+    multi-angle swatches (measured above, fit below; :func:`brdfx.studies.figures.swatch_panel`)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(images), figsize=(2.6 * len(images), 3.0), facecolor="white")
-    for ax, image, label, err in zip(np.atleast_1d(axes), images, labels, errors):
+    from brdfx.studies.figures import swatch_panel
+
+    colour = [m.get("appearance") if m else None for m in metrics]
+    rows = 2 if any(colour) else 1
+    fig, axes = plt.subplots(rows, len(images), figsize=(2.8 * len(images), 3.2 + 1.3 * (rows - 1)),
+                             facecolor="white", squeeze=False, gridspec_kw={"height_ratios": [3, 1][:rows]})
+    for k, (image, label, m) in enumerate(zip(images, labels, metrics)):
+        ax = axes[0, k]
         ax.imshow(image)
         ax.set_xticks([])
         ax.set_yticks([])
         ax.set_title(label, fontsize=9)
-        ax.set_xlabel("reference data" if err is None else f"Eq. 5 glossy rel. RMSE {err:.3f}", fontsize=8)
+        text = "reference data" if m is None else f"Eq. 5 glossy rel. RMSE {m['glossy_rrmse']:.3f}"
+        if colour[k]:
+            text += f"\nmulti-angle ΔE00 {colour[k]['delta_e00_mean']:.2f}"
+        ax.set_xlabel(text, fontsize=8)
+        if rows == 2:
+            if colour[k]:
+                swatch_panel(axes[1, k], colour[k], labels=("data", "fit"), compact=True)
+            else:
+                axes[1, k].axis("off")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     buf = io.BytesIO()

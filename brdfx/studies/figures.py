@@ -165,17 +165,22 @@ def plot_reduced_study(rows_by_material: dict[str, list[dict]], path: str | Path
     return _save(fig, path)
 
 
-def swatch_panel(ax, appearance: dict, labels: tuple[str, str] = ("measured", "fit")) -> None:
+def swatch_panel(ax, appearance: dict, labels: tuple[str, str] = ("measured", "fit"), compact: bool = False) -> None:
     """The multi-angle colours of an appearance record (:func:`brdfx.model.appearance.multi_angle_comparison`)
-    as two rows of swatches, one column per aspecular angle, the ΔE00 under each column."""
+    as two rows of swatches, one column per aspecular angle, the ΔE00 under each column (``compact``: the
+    ΔE00 alone under each, the angles in the axis label)."""
     from brdfx.model.appearance import display_srgb
 
     geoms = appearance["geometries"]
     colours = display_srgb(np.array([[g["lab_reference"] for g in geoms], [g["lab_fit"] for g in geoms]]),
                            separate_axis=1)
     ax.imshow(colours, aspect="equal", interpolation="nearest")
-    ax.set_xticks(range(len(geoms)), [f"45as{g['aspecular_deg']:+.0f}\nΔE00 {g['delta_e00']:.2f}" for g in geoms],
-                  fontsize=7)
+    if compact:
+        ax.set_xticks(range(len(geoms)), [f"{g['delta_e00']:.1f}" for g in geoms], fontsize=7)
+        ax.set_xlabel("ΔE00 at 45as " + ", ".join(f"{g['aspecular_deg']:+.0f}" for g in geoms), fontsize=7)
+    else:
+        ax.set_xticks(range(len(geoms)), [f"45as{g['aspecular_deg']:+.0f}\nΔE00 {g['delta_e00']:.2f}" for g in geoms],
+                      fontsize=7)
     ax.set_yticks([0, 1], list(labels), fontsize=8)
     ax.tick_params(length=0)
     for side in ax.spines.values():
