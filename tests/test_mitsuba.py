@@ -193,13 +193,15 @@ def test_compare_merl_writes_the_labelled_figure(tmp_path, capsys):
     from PIL import Image
 
     image = Image.open(out)
-    assert image.format == "PNG" and image.size[0] > 3 * image.size[1] / 1.5
-    # the labels are drawn by matplotlib; the Eq. 5 errors are those of fit_metrics on the DS1 samples
+    assert image.format == "PNG" and image.size[0] > 3 * image.size[1] / 2.0   # three panels over swatches
+    # the labels are drawn by matplotlib; the Eq. 5 errors and ΔE00 are those of the model on the DS1 samples
     from brdfx.mitsuba.compare import panels
 
     entries, spectral = panels("merl/nylon")
     assert [e[0] for e in entries] == ["reference (Neural-BRDF)", "DS1 fit", "Löw et al. 2012"] and not spectral
-    assert entries[0][2] is None and 0 < entries[1][2] < entries[2][2]
+    assert entries[0][2] is None and 0 < entries[1][2]["glossy_rrmse"] < entries[2][2]["glossy_rrmse"]
+    colour = [e[2]["appearance"]["delta_e00_mean"] for e in entries[1:]]
+    assert 0 < colour[0] < colour[1]   # the default DS1 fit holds nylon's colour better than the published one
 
 
 def test_render_writes_a_real_jpeg_and_a_linear_exr(artifacts, tmp_path, capsys):
