@@ -13,7 +13,7 @@ For every material, every plan (DS1-DS4) and every fit:
 * **speed**: the ABC DS1 fit with the appearance cost and with Eq. 4, and the default fit with its
   cross-validation (``--model auto``), timed in the same run.
 
-    .venv/bin/python benchmarks/bench_appearance.py [--materials N] [--size 64] [--no-images]
+    .venv/bin/python benchmarks/bench_appearance.py [--materials N] [--size 64] [--no-images] [--json rows.json]
 """
 
 from __future__ import annotations
@@ -77,6 +77,7 @@ def main() -> None:
     parser.add_argument("--materials", type=int, default=100, help="the first N MERL materials (default all 100)")
     parser.add_argument("--size", type=int, default=64, help="sphere image size for the image metric")
     parser.add_argument("--no-images", action="store_true", help="skip the rendered image metric")
+    parser.add_argument("--json", metavar="FILE", help="also write every material's scores per fit")
     args = parser.parse_args()
     names = material_names()[:args.materials]
     scene = None
@@ -117,6 +118,11 @@ def main() -> None:
         if k % 10 == 0 or k == len(names):
             print(f"  {k}/{len(names)} materials, {time.perf_counter() - started:.0f} s", flush=True)
 
+    if args.json:
+        import json
+        from pathlib import Path
+
+        Path(args.json).write_text(json.dumps({"materials": names, "rows": rows}, indent=1))
     low = rows["loew2012"]
     metrics = ["de_standard", "de_other", "eq5"] + ([] if scene is None else ["flip", "log_rmse"])
     header = "| fit | " + " | ".join(f"{m} median | p90" for m in metrics) + " | ≤ Löw: " + \

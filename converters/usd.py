@@ -7,8 +7,9 @@
   (:mod:`brdfx.converters.lobe_fit`; the fit and its errors are recorded in ``customData`` and reported
   by ``brdfx export``);
 * on the ``mtlx`` render context the MaterialX network as UsdShade prims: ``ND_surface`` fed by the
-  custom ``ND_abc_bsdf`` node with the artifact's ABC parameters (the nodedef is in the sidecar
-  ``.mtlx``; usd-core from PyPI has no usdMtlx, so the ids stay unresolved there);
+  custom ``ND_abc_bsdf`` node with the artifact's ABC parameters, or for an RGB hybrid ``ND_abc_hybrid_bsdf``
+  with its ABC and exp(g) (the nodedefs are in the sidecar ``.mtlx``; usd-core from PyPI has no usdMtlx, so
+  the ids stay unresolved there);
 * custom asset attributes ``brdfx:artifact``, ``brdfx:spectralArtifact``, ``brdfx:mtlx``,
   ``brdfx:exrInplane``, ``brdfx:exrIsotropic`` pointing at the sidecars by relative paths;
 * the provenance, unchanged, in ``customData["brdfx"]["provenance"]`` (and on the default prim's
@@ -30,7 +31,10 @@ import numpy as np
 from brdfx.model.abc import CONVENTIONS
 from brdfx.converters import Written
 
+from brdfx.model.hybrid import HybridParameters
+
 from .lobe_fit import SurfaceFit, openpbr_inputs
+from .mtlx import hybrid_inputs, job_parameters
 
 REQUIRES = ("artifact", "mtlx", "exr")
 SUN_INTENSITY, DOME_RADIANCE = 0.8, 0.2
@@ -78,18 +82,25 @@ def _preview_surface(stage, path, fit: SurfaceFit):
     return shader.CreateOutput("surface", Sdf.ValueTypeNames.Token)
 
 
-def _abc_network(stage, material, params):
+def _abc_network(stage, material, model):
+    """The ``mtlx`` context's ND_surface <- ND_abc_bsdf (ABC parameters) or ND_abc_hybrid_bsdf (an RGB hybrid: its
+    ABC and exp(g)'s inputs, as :func:`converters.mtlx.hybrid_inputs`)."""
     from pxr import Sdf, UsdShade
 
+    hybrid = isinstance(model, HybridParameters)
+    params = model.abc if hybrid else model
     base = material.GetPath()
-    bsdf = UsdShade.Shader.Define(stage, base.AppendChild("abc_bsdf"))
-    bsdf.CreateIdAttr("ND_abc_bsdf")
+    bsdf = UsdShade.Shader.Define(stage, base.AppendChild("abc_hybrid_bsdf" if hybrid else "abc_bsdf"))
+    bsdf.CreateIdAttr("ND_abc_hybrid_bsdf" if hybrid else "ND_abc_bsdf")
     bsdf.CreateInput("kd", Sdf.ValueTypeNames.Color3f).Set(_color(params.kd))
     bsdf.CreateInput("A", Sdf.ValueTypeNames.Color3f).Set(_color(params.A))
     bsdf.CreateInput("B", Sdf.ValueTypeNames.Float).Set(float(params.B))
     bsdf.CreateInput("C", Sdf.ValueTypeNames.Float).Set(float(params.C))
     bsdf.CreateInput("eta", Sdf.ValueTypeNames.Float).Set(float(params.eta))
     bsdf.CreateInput("k", Sdf.ValueTypeNames.Float).Set(float(CONVENTIONS[params.convention]))
+    types = {"float": Sdf.ValueTypeNames.Float, "vector2": Sdf.ValueTypeNames.Float2, "vector3": Sdf.ValueTypeNames.Float3}
+    for name, (kind, value) in (hybrid_inputs(model).items() if hybrid else ()):
+        bsdf.CreateInput(name, types[kind]).Set(float(value) if kind == "float" else tuple(float(x) for x in value))
     out = bsdf.CreateOutput("out", Sdf.ValueTypeNames.Token)
     surface = UsdShade.Shader.Define(stage, base.AppendChild("surface"))
     surface.CreateIdAttr("ND_surface")
@@ -183,7 +194,7 @@ def build_stage(job, path: Path, refs: Mapping[str, str]):
     material = UsdShade.Material.Define(stage, root_path.AppendPath(f"Looks/{ident}"))
     material.CreateSurfaceOutput().ConnectToSource(_preview_surface(stage, material.GetPath().AppendChild(
         "PreviewSurface"), fit))
-    _abc_network(stage, material, params)
+    _abc_network(stage, material, job_parameters(job))
     fallback = UsdShade.Material.Define(stage, root_path.AppendPath(f"Looks/{ident}_openpbr"))
     fallback.CreateSurfaceOutput().ConnectToSource(_preview_surface(stage, fallback.GetPath().AppendChild(
         "PreviewSurface"), fit))

@@ -23,7 +23,7 @@ SPECTRAL = ABCParameters(kd=0.04 + 0.12 * ((WL - 400) / 300) ** 2, A=1.5 + 0.5 *
 ACQUIRED = {"source": "acquired", "operator": "test", "processing": ["Eq. 13"],
             "instrument": {"name": "virtual goniospectrophotometer", "serial_number": "VGS-2024-0042",
                            "vendor_id": 9303, "product_id": 4098}}
-EXPECTED_UNKNOWN = {"ND_abc_bsdf", "ND_surface", "ND_open_pbr_surface_surfaceshader"}
+EXPECTED_UNKNOWN = {"ND_abc_bsdf", "ND_abc_hybrid_bsdf", "ND_surface", "ND_open_pbr_surface_surfaceshader"}
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +64,7 @@ def test_only_the_unknown_materialx_ids_are_reported(request, which):
     for e in errors:
         assert e.GetName() == "MissingShaderIdInRegistry", e.GetMessage()
     flagged = {e.GetMessage().split("'")[1] for e in errors}
-    assert flagged <= EXPECTED_UNKNOWN and "ND_abc_bsdf" in flagged
+    assert flagged <= EXPECTED_UNKNOWN and flagged & {"ND_abc_bsdf", "ND_abc_hybrid_bsdf"}
 
 
 def test_the_validators_can_fail():
@@ -224,3 +224,27 @@ def test_surface_fit_is_bounded_and_matches_the_albedo():
     for scale in (1.03, 0.97):
         other = lobe_fit.LobeFit("lobe", shape.diffuse, shape.specular, shape.roughness * scale, shape.ior, 0, 0)
         assert eq4_cost(ti, tr, lobe_fit.evaluate_preview(other, l, v), ref) > best
+
+
+def test_an_rgb_hybrid_carries_its_correction_on_the_materialx_context(tmp_path):
+    """The default fit of a metallic paint is a hybrid: the mtlx context gets ND_abc_hybrid_bsdf with its ABC and
+    every coefficient of exp(g), as the .mtlx document does."""
+    import brdfx
+    from brdfx.model.hybrid import HybridParameters
+
+    fit = brdfx.fit(brdfx.materials.load("merl/gold-metallic-paint"), "DS1", model="hybrid")
+    art = fit.to_artifact(tmp_path / "gmp.brdfx")
+    files = brdfx.export(art, ["usd"], tmp_path / "out")
+    stage = Usd.Stage.Open(str(next(p for p in files if p.suffix == ".usda")))
+    surface = next(UsdShade.Material(p).ComputeSurfaceSource("mtlx")[0] for p in stage.Traverse()
+                   if p.IsA(UsdShade.Material) and not p.GetName().endswith("_openpbr"))
+    bsdf = UsdShade.Shader(surface.GetInput("bsdf").GetConnectedSources()[0][0].source.GetPrim())
+    assert bsdf.GetIdAttr().Get() == "ND_abc_hybrid_bsdf"
+    p = HybridParameters.from_dict(art.document["model"]["parameters"])
+    assert bsdf.GetInput("B").Get() == pytest.approx(p.abc.B, rel=1e-6)
+    assert bsdf.GetInput("angle_limit").Get() == pytest.approx(60.0)
+    np.testing.assert_allclose(bsdf.GetInput("range_h").Get(), p.ranges[0], rtol=1e-6)
+    got = np.array([[bsdf.GetInput(f"c{a}{b}").Get() for b in range(7)] for a in range(7)])
+    np.testing.assert_allclose(got, p.coefficients, rtol=1e-6, atol=1e-9)
+    errors = _validate(stage)
+    assert {e.GetName() for e in errors} == {"MissingShaderIdInRegistry"}

@@ -125,3 +125,17 @@ def test_fit_cli_reports_the_model_the_cost_and_the_multi_angle_colour(tmp_path,
     doc = json.loads(capsys.readouterr().out)
     assert doc["model"]["name"] == "abc" and doc["fit"]["cost_function"].startswith("Eq. 4")
     assert len(doc["metrics"]["appearance"]["geometries"]) == 5
+
+
+def test_a_hybrid_document_whose_coefficients_do_not_fill_its_degrees_is_refused(tmp_path):
+    import shutil
+
+    fit = brdfx.fit(inplane_measurement("gold-metallic-paint"), "DS1", model="hybrid")
+    art = fit.to_artifact(tmp_path / "gmp.brdfx")
+    bad = tmp_path / "bad.brdfx"
+    shutil.copytree(art.path, bad)
+    doc = json.loads((bad / "artifact.json").read_text())
+    doc["model"]["parameters"]["coefficients"].pop()
+    (bad / "artifact.json").write_text(json.dumps(doc))
+    report = brdfx.validate(bad)
+    assert not report.ok and "coefficients has 146 values, its degrees need 147" in report.error
