@@ -1,4 +1,5 @@
-"""Shader generation from a MaterialX document with brdfx's node sources on the search path (tests' helper)."""
+"""MaterialX documents in the tests: loading one with the standard libraries, and generating its shaders with brdfx's
+node sources on the search path."""
 
 from __future__ import annotations
 
@@ -25,3 +26,13 @@ def generate(doc, generator, search_dir: Path, environment=None) -> dict[str, tu
         vertex = shader.getSourceCode(mx_gen.VERTEX_STAGE) if shader.hasStage(mx_gen.VERTEX_STAGE) else ""
         out[el.getName()] = (vertex, shader.getSourceCode(mx_gen.PIXEL_STAGE))
     return out
+
+
+def load_document(path: Path):
+    """The document at ``path`` with MaterialX's standard libraries imported (for validation and generation)."""
+    doc = mx.createDocument()
+    mx.readFromXmlFile(doc, str(path))
+    stdlib = mx.createDocument()
+    mx.loadLibraries(mx.getDefaultDataLibraryFolders(), mx.getDefaultDataSearchPath(), stdlib)
+    doc.importLibrary(stdlib)
+    return doc

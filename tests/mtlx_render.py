@@ -77,19 +77,28 @@ def hybrid_disk_mean_albedo(params, radius: float = R_DISK) -> np.ndarray:
     return abc_albedo.disk_mean_albedo(params.abc, radius, brdf=lambda l, v: hybrid.evaluate(params, l, v))
 
 
+def _uniform_environment(radiance: float, *, direct: bool):
+    """A LightHandler whose environment (radiance and irradiance maps) is uniform ``radiance``; direct lights on
+    (and the environment off) or the environment alone."""
+    import MaterialX as mx
+    from MaterialX import PyMaterialXRender as mx_render
+
+    handler = mx_render.LightHandler.create()
+    colour = mx.Color4(radiance, radiance, radiance, 1.0)
+    handler.setEnvRadianceMap(mx_render.createUniformImage(64, 32, 4, mx_render.BaseType.FLOAT, colour))
+    handler.setEnvIrradianceMap(mx_render.createUniformImage(64, 32, 4, mx_render.BaseType.FLOAT, colour))
+    handler.setDirectLighting(direct)
+    handler.setIndirectLighting(not direct)
+    return handler
+
+
 def _directional_lights(stdlib, light):
     """A LightHandler with one directional light from direction ``light`` (irradiance 1) and a black environment,
     and the document holding the light node (for ``registerLights``)."""
     import MaterialX as mx
-    from MaterialX import PyMaterialXRender as mx_render
 
     to_light = np.asarray(light, dtype=np.float64) / np.linalg.norm(light)
-    handler = mx_render.LightHandler.create()
-    black = mx.Color4(0.0, 0.0, 0.0, 1.0)
-    handler.setEnvRadianceMap(mx_render.createUniformImage(64, 32, 4, mx_render.BaseType.FLOAT, black))
-    handler.setEnvIrradianceMap(mx_render.createUniformImage(64, 32, 4, mx_render.BaseType.FLOAT, black))
-    handler.setDirectLighting(True)
-    handler.setIndirectLighting(False)
+    handler = _uniform_environment(0.0, direct=True)
     light_doc = mx.createDocument()
     light_doc.importLibrary(stdlib)
     sun = light_doc.addNode("directional_light", "sun", "lightshader")
@@ -121,13 +130,8 @@ def render_documents(paths: list[Path], size: int = 48, samples: int = 64, nodeg
     renderer = mx_rglsl.GlslRenderer.create(size, size, mx_render.BaseType.FLOAT)
     renderer.initialize()
     renderer.setImageHandler(mx_rglsl.GLTextureHandler.create(mx_render.StbImageLoader.create()))
-    lights = mx_render.LightHandler.create()
-    white = mx.Color4(1.0, 1.0, 1.0, 1.0)
-    lights.setEnvRadianceMap(mx_render.createUniformImage(64, 32, 4, mx_render.BaseType.FLOAT, white))
-    lights.setEnvIrradianceMap(mx_render.createUniformImage(64, 32, 4, mx_render.BaseType.FLOAT, white))
+    lights = _uniform_environment(1.0, direct=False)
     lights.setEnvSampleCount(samples)
-    lights.setDirectLighting(False)
-    lights.setIndirectLighting(True)
     renderer.setLightHandler(lights)
     sun = _directional_lights(stdlib, light) if light is not None else None
 

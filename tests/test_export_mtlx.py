@@ -15,7 +15,7 @@ from MaterialX import PyMaterialXGenGlsl as mx_glsl
 from MaterialX import PyMaterialXGenMdl as mx_mdl
 from MaterialX import PyMaterialXGenOsl as mx_osl
 from MaterialX import PyMaterialXGenShader as mx_gen
-from mtlx_codegen import generate
+from mtlx_codegen import generate, load_document
 
 from brdfx.model.abc import ABCParameters, evaluate
 from brdfx.converters import lobe_fit
@@ -40,12 +40,7 @@ def written(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def loaded(written):
-    doc = mx.createDocument()
-    mx.readFromXmlFile(doc, str(written))
-    stdlib = mx.createDocument()
-    mx.loadLibraries(mx.getDefaultDataLibraryFolders(), mx.getDefaultDataSearchPath(), stdlib)
-    doc.importLibrary(stdlib)
-    return doc
+    return load_document(written)
 
 
 def test_document_validates_and_holds_both_materials(loaded):

@@ -21,7 +21,7 @@ from MaterialX import PyMaterialXGenGlsl as mx_glsl
 from MaterialX import PyMaterialXGenMdl as mx_mdl
 from MaterialX import PyMaterialXGenOsl as mx_osl
 from MaterialX import PyMaterialXGenShader as mx_gen
-from mtlx_codegen import generate
+from mtlx_codegen import generate, load_document
 
 import brdfx
 from brdfx.converters import export
@@ -76,15 +76,6 @@ def exported(tmp_path_factory) -> dict[str, Exported]:
     return out
 
 
-def _load(path: Path):
-    doc = mx.createDocument()
-    mx.readFromXmlFile(doc, str(path))
-    stdlib = mx.createDocument()
-    mx.loadLibraries(mx.getDefaultDataLibraryFolders(), mx.getDefaultDataSearchPath(), stdlib)
-    doc.importLibrary(stdlib)
-    return doc
-
-
 # --- the document -------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("name", list(MATERIALS))
@@ -92,7 +83,7 @@ def test_export_writes_the_hybrid_node_with_its_coefficients(exported, name):
     e = exported[name]
     assert sorted(f.name for f in e.files) == sorted(["artifact.json", "model.onnx", e.mtlx.name, conv.GLSL_FILE,
                                                       conv.HYBRID_GLSL_FILE])
-    doc = _load(e.mtlx)
+    doc = load_document(e.mtlx)
     ok, message = doc.validate()
     assert ok, message
     assert sorted(m.getName() for m in doc.getMaterialNodes()) == [f"M_{e.stem}_hybrid", f"M_{e.stem}_openpbr"]
@@ -115,7 +106,7 @@ def test_export_writes_the_hybrid_node_with_its_coefficients(exported, name):
 @pytest.mark.parametrize("environment", ["SPECULAR_ENVIRONMENT_FIS", "SPECULAR_ENVIRONMENT_PREFILTER"])
 def test_generated_glsl_compiles_with_glslang(exported, tmp_path, environment):
     e = exported["merl/gold-metallic-paint"]
-    code = generate(_load(e.mtlx), mx_glsl.GlslShaderGenerator, e.mtlx.parent,
+    code = generate(load_document(e.mtlx), mx_glsl.GlslShaderGenerator, e.mtlx.parent,
                      getattr(mx_gen.HwSpecularEnvironmentMethod, environment))
     pixel = code[f"M_{e.stem}_hybrid"][1]
     assert "mx_abc_hybrid_eval(" in pixel and pixel.count("float mx_abc_fresnel(") == 1  # included once
@@ -132,7 +123,7 @@ def test_a_shader_with_both_nodes_compiles(exported, tmp_path):
     """mx_abc_bsdf.glsl arrives twice in a shader that mixes an abc_bsdf and an abc_hybrid_bsdf node (as ND_abc_bsdf's
     implementation and through the hybrid file's include): its include guard keeps one copy."""
     e = exported["merl/gold-metallic-paint"]
-    doc = _load(e.mtlx)
+    doc = load_document(e.mtlx)
     mix = doc.addNode("mix", "both", "BSDF")
     mix.setConnectedNode("fg", doc.addNode("abc_bsdf", "plain", "BSDF"))
     mix.setConnectedNode("bg", doc.getNode(f"hybrid_{e.stem}"))
@@ -149,7 +140,7 @@ def test_a_shader_with_both_nodes_compiles(exported, tmp_path):
 @pytest.mark.parametrize("generator", [mx_osl.OslShaderGenerator, mx_mdl.MdlShaderGenerator], ids=["osl", "mdl"])
 def test_osl_and_mdl_generate_through_the_abc_nodegraph(exported, generator):
     e = exported["merl/gold-metallic-paint"]
-    code = generate(_load(e.mtlx), generator, e.mtlx.parent)[f"M_{e.stem}_hybrid"][1]
+    code = generate(load_document(e.mtlx), generator, e.mtlx.parent)[f"M_{e.stem}_hybrid"][1]
     assert "mx_abc_hybrid" not in code and "dielectric" in code  # NG_abc_hybrid_bsdf -> abc_bsdf -> NG_abc_bsdf
 
 
@@ -163,7 +154,7 @@ def test_report_and_doc_string_say_the_fallback_omits_exp_g(exported):
         expected = conv.nodegraph_albedo(e.params.abc) / conv.hybrid_disk_albedo(e.params) - 1.0
         np.testing.assert_allclose([float(x) / 100.0 for x in match.groups()], expected, atol=6e-4)
         assert any("OpenPBR fallback (fitted to the ABC part) omits the hybrid's exp(g)" in x for x in e.report)
-        doc = _load(e.mtlx)
+        doc = load_document(e.mtlx)
         assert match.group(0) in doc.getNode(f"M_{e.stem}_hybrid").getDocString()
     big = exported["merl/color-changing-paint1"]
     assert np.all(conv.nodegraph_albedo(big.params.abc) / conv.hybrid_disk_albedo(big.params) - 1.0 < -0.2)

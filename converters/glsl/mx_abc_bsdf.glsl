@@ -80,6 +80,27 @@ float mx_abc_sample_u(float xi, float B, float C)
 // mip level of its solid angle (pdf(l) = D / (2 pi I 4 v.h)), h's sin(theta_h) and v.h, and the weight
 // F G (v.h), 0 where l is below the horizon. u is formed without 1 - n.h cancellation, so B ~ 1e7 keeps its
 // width in float.
+struct AbcFrame
+{
+    vec3 X;
+    vec3 Y;
+    vec3 N;
+    vec3 Vt;      // V in the frame (X, Y, N)
+    float NdotV;  // clamped to [eps, 1]
+};
+
+// A tangent frame around the normal N (any tangent: the model is isotropic) and the view direction in it.
+AbcFrame mx_abc_frame(vec3 N, vec3 V)
+{
+    AbcFrame f;
+    f.N = N;
+    f.X = normalize(cross(abs(N.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0), N));
+    f.Y = cross(N, f.X);
+    f.Vt = vec3(dot(V, f.X), dot(V, f.Y), dot(V, N));
+    f.NdotV = clamp(f.Vt.z, M_FLOAT_EPS, 1.0);
+    return f;
+}
+
 struct AbcLobeSample
 {
     vec3 L;
@@ -89,23 +110,22 @@ struct AbcLobeSample
     float weight;
 };
 
-AbcLobeSample mx_abc_lobe_sample(vec2 Xi, int samples, vec3 X, vec3 Y, vec3 N, vec3 Vt, float NdotV, float B, float C,
-                                 float eta, float I)
+AbcLobeSample mx_abc_lobe_sample(vec2 Xi, int samples, AbcFrame f, float B, float C, float eta, float I)
 {
     AbcLobeSample s;
     float u = mx_abc_sample_u(Xi.x, B, C);
     float phi = 2.0 * M_PI * Xi.y;
     s.sinThetaH = sqrt(u * (2.0 - u));
     vec3 H = vec3(s.sinThetaH * cos(phi), s.sinThetaH * sin(phi), 1.0 - u);
-    s.VdotH = dot(Vt, H);
-    vec3 L = 2.0 * s.VdotH * H - Vt;
-    s.L = X * L.x + Y * L.y + N * L.z;
+    s.VdotH = dot(f.Vt, H);
+    vec3 L = 2.0 * s.VdotH * H - f.Vt;
+    s.L = f.X * L.x + f.Y * L.y + f.N * L.z;
     s.lod = 0.0;
     s.weight = 0.0;
     if (L.z > 0.0 && s.VdotH > 0.0)
     {
         float g2 = 2.0 * H.z / s.VdotH;
-        float G = min(1.0, min(g2 * NdotV, g2 * L.z));
+        float G = min(1.0, min(g2 * f.NdotV, g2 * L.z));
         float pdf = pow(1.0 + B * u, -C) / (8.0 * M_PI * I * s.VdotH);
         s.lod = mx_latlong_compute_lod(s.L, pdf, float($envRadianceMips - 1), samples);
         s.weight = mx_abc_fresnel(s.VdotH, eta) * G * s.VdotH;
@@ -119,23 +139,20 @@ AbcLobeSample mx_abc_lobe_sample(vec2 Xi, int samples, vec3 X, vec3 Y, vec3 N, v
 // environment this is the lobe's directional albedo; it holds for any B.
 vec3 mx_abc_environment(vec3 N, vec3 V, vec3 A, float B, float C, float eta, float k)
 {
-    vec3 X = normalize(cross(abs(N.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0), N));
-    vec3 Y = cross(N, X);
-    vec3 Vt = vec3(dot(V, X), dot(V, Y), dot(V, N));
-    float NdotV = clamp(Vt.z, M_FLOAT_EPS, 1.0);
+    AbcFrame f = mx_abc_frame(N, V);
     float I = mx_abc_lobe_integral(B, C);
     int samples = $envRadianceSamples;
     vec3 radiance = vec3(0.0);
     for (int i = 0; i < samples; i++)
     {
         vec2 Xi = mx_spherical_fibonacci(i, samples);
-        AbcLobeSample s = mx_abc_lobe_sample(Xi, samples, X, Y, N, Vt, NdotV, B, C, eta, I);
+        AbcLobeSample s = mx_abc_lobe_sample(Xi, samples, f, B, C, eta, I);
         if (s.weight > 0.0)
         {
             radiance += mx_latlong_map_lookup(s.L, $envMatrix, s.lod, $envRadiance) * s.weight;
         }
     }
-    return samples == 0 ? vec3(0.0) : A * (8.0 * M_PI * I * k / (NdotV * float(samples))) * radiance * $envLightIntensity;
+    return samples == 0 ? vec3(0.0) : A * (8.0 * M_PI * I * k / (f.NdotV * float(samples))) * radiance * $envLightIntensity;
 }
 
 void mx_abc_bsdf(ClosureData closureData, vec3 kd, vec3 A, float B, float C, float eta, float k, vec3 N, inout BSDF bsdf)

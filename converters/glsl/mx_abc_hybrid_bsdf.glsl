@@ -79,10 +79,7 @@ vec3 mx_abc_hybrid_eval(vec3 N, vec3 L, vec3 V, vec3 kd, vec3 A, float B, float 
 vec3 mx_abc_hybrid_environment(vec3 N, vec3 V, vec3 kd, vec3 A, float B, float C, float eta, float k, vec2 range_h,
                                vec2 range_d, float angle_limit, vec3 c[MX_ABC_HYBRID_TERMS * MX_ABC_HYBRID_TERMS])
 {
-    vec3 X = normalize(cross(abs(N.z) < 0.999 ? vec3(0.0, 0.0, 1.0) : vec3(1.0, 0.0, 0.0), N));
-    vec3 Y = cross(N, X);
-    vec3 Vt = vec3(dot(V, X), dot(V, Y), dot(V, N));
-    float NdotV = clamp(Vt.z, M_FLOAT_EPS, 1.0);
+    AbcFrame f = mx_abc_frame(N, V);
     float I = mx_abc_lobe_integral(B, C);
     int samples = $envRadianceSamples;
     vec3 lobe = vec3(0.0);
@@ -90,7 +87,7 @@ vec3 mx_abc_hybrid_environment(vec3 N, vec3 V, vec3 kd, vec3 A, float B, float C
     for (int i = 0; i < samples; i++)
     {
         vec2 Xi = mx_spherical_fibonacci(i, samples);
-        AbcLobeSample s = mx_abc_lobe_sample(Xi, samples, X, Y, N, Vt, NdotV, B, C, eta, I);
+        AbcLobeSample s = mx_abc_lobe_sample(Xi, samples, f, B, C, eta, I);
         if (s.weight > 0.0)
         {
             lobe += mx_latlong_map_lookup(s.L, $envMatrix, s.lod, $envRadiance) *
@@ -100,19 +97,19 @@ vec3 mx_abc_hybrid_environment(vec3 N, vec3 V, vec3 kd, vec3 A, float B, float C
         float r = sqrt(Xi.x);
         float phi = 2.0 * M_PI * Xi.y;
         vec3 Lt = vec3(r * cos(phi), r * sin(phi), sqrt(max(1.0 - Xi.x, 0.0)));
-        vec3 H = Lt + Vt;
+        vec3 H = Lt + f.Vt;
         float lenH = max(length(H), 1e-30);
-        vec3 Lw = X * Lt.x + Y * Lt.y + N * Lt.z;
+        vec3 Lw = f.X * Lt.x + f.Y * Lt.y + f.N * Lt.z;
         float lod = mx_latlong_compute_lod(Lw, max(Lt.z / M_PI, 1e-6), float($envRadianceMips - 1), samples);
         float sinThetaH = sqrt(H.x * H.x + H.y * H.y) / lenH;
         diffuse += mx_latlong_map_lookup(Lw, $envMatrix, lod, $envRadiance) *
-                   mx_abc_hybrid_factor(sinThetaH, dot(Vt, H) / lenH, range_h, range_d, angle_limit, c);
+                   mx_abc_hybrid_factor(sinThetaH, dot(f.Vt, H) / lenH, range_h, range_d, angle_limit, c);
     }
     if (samples == 0)
     {
         return vec3(0.0);
     }
-    return (kd * diffuse + A * lobe * (8.0 * M_PI * I * k / NdotV)) * ($envLightIntensity / float(samples));
+    return (kd * diffuse + A * lobe * (8.0 * M_PI * I * k / f.NdotV)) * ($envLightIntensity / float(samples));
 }
 
 void mx_abc_hybrid_bsdf(ClosureData closureData, vec3 kd, vec3 A, float B, float C, float eta, float k, vec2 range_h,
