@@ -3,6 +3,7 @@ node sources on the search path."""
 
 from __future__ import annotations
 
+import subprocess
 from pathlib import Path
 
 import MaterialX as mx
@@ -36,3 +37,13 @@ def load_document(path: Path):
     mx.loadLibraries(mx.getDefaultDataLibraryFolders(), mx.getDefaultDataSearchPath(), stdlib)
     doc.importLibrary(stdlib)
     return doc
+
+
+def assert_compiles(code: dict[str, tuple[str, str]], folder: Path) -> None:
+    """Every stage of :func:`generate`'s shaders compiles with glslangValidator (written into ``folder``)."""
+    for name, (vertex, pixel) in code.items():
+        for stage, src in (("vert", vertex), ("frag", pixel)):
+            f = folder / f"{name}.{stage}"
+            f.write_text(src)
+            r = subprocess.run(["glslangValidator", str(f)], capture_output=True, text=True)
+            assert r.returncode == 0, f"{name}.{stage}: {r.stdout[-2000:]}"

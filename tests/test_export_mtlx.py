@@ -15,7 +15,7 @@ from MaterialX import PyMaterialXGenGlsl as mx_glsl
 from MaterialX import PyMaterialXGenMdl as mx_mdl
 from MaterialX import PyMaterialXGenOsl as mx_osl
 from MaterialX import PyMaterialXGenShader as mx_gen
-from mtlx_codegen import generate, load_document
+from mtlx_codegen import assert_compiles, generate, load_document
 
 from brdfx.model.abc import ABCParameters, evaluate
 from brdfx.converters import lobe_fit
@@ -78,12 +78,7 @@ def test_generated_glsl_compiles_with_glslang(loaded, written, tmp_path, environ
     code = generate(loaded, mx_glsl.GlslShaderGenerator, written.parent,
                      getattr(mx_gen.HwSpecularEnvironmentMethod, environment))
     assert "mx_abc_eval(" in code["M_gold_metallic_paint_abc"][1]
-    for name, (vertex, pixel) in code.items():
-        for stage, src in (("vert", vertex), ("frag", pixel)):
-            f = tmp_path / f"{name}.{stage}"
-            f.write_text(src)
-            r = subprocess.run(["glslangValidator", str(f)], capture_output=True, text=True)
-            assert r.returncode == 0, f"{name}.{stage}: {r.stdout[-2000:]}"
+    assert_compiles(code, tmp_path)
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ from MaterialX import PyMaterialXGenGlsl as mx_glsl
 from MaterialX import PyMaterialXGenMdl as mx_mdl
 from MaterialX import PyMaterialXGenOsl as mx_osl
 from MaterialX import PyMaterialXGenShader as mx_gen
-from mtlx_codegen import generate, load_document
+from mtlx_codegen import assert_compiles, generate, load_document
 
 import brdfx
 from brdfx.converters import export
@@ -110,12 +110,7 @@ def test_generated_glsl_compiles_with_glslang(exported, tmp_path, environment):
                      getattr(mx_gen.HwSpecularEnvironmentMethod, environment))
     pixel = code[f"M_{e.stem}_hybrid"][1]
     assert "mx_abc_hybrid_eval(" in pixel and pixel.count("float mx_abc_fresnel(") == 1  # included once
-    for name, (vertex, pixel) in code.items():
-        for stage, src in (("vert", vertex), ("frag", pixel)):
-            f = tmp_path / f"{name}.{stage}"
-            f.write_text(src)
-            r = subprocess.run(["glslangValidator", str(f)], capture_output=True, text=True)
-            assert r.returncode == 0, f"{name}.{stage}: {r.stdout[-2000:]}"
+    assert_compiles(code, tmp_path)
 
 
 @pytest.mark.skipif(shutil.which("glslangValidator") is None, reason="glslangValidator (glslang-tools) not installed")
