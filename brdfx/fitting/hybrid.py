@@ -199,9 +199,11 @@ def fit_rgb_hybrid(train: Measurement, abc: ABCParameters, *, degrees: tuple[int
     y = np.where(ok, np.log(np.where(ok, f, 1.0)) - np.log(np.where(ok, f_abc, 1.0)), 0.0)
     coefficients, loss = [], 0.0
     for k in range(f.shape[1]):
-        A = phi.T @ (w[:, k:k + 1] * phi)
+        # numpy's own loops, not BLAS: a 49 x 909 x 49 product goes multithreaded there, which costs 30x on a
+        # loaded machine (0.1 s instead of 3 ms per fit)
+        A = np.einsum("pa,pb->ab", phi * w[:, k:k + 1], phi)
         A[np.diag_indices_from(A)] += ridge * np.trace(A) / len(A)
-        c = np.linalg.solve(A, phi.T @ (w[:, k] * y[:, k]))
+        c = np.linalg.solve(A, np.einsum("pa,p->a", phi, w[:, k] * y[:, k]))
         coefficients.append(c)
         loss += float(np.sum(w[:, k] * (y[:, k] - phi @ c) ** 2))
     shape = (degrees[0] + 1, degrees[1] + 1, f.shape[1])
