@@ -1,6 +1,7 @@
 """Optimal and adaptive acquisition (brdfx.design, brdfx.acquisition_study, dense virtual samples): the
-linearised algebra against brute force, instrument limits, the prior-exclusion rule, the design against
-random plans, adaptive runs that resume by replay, and the DS1-free acquire -> fit -> export path."""
+linearised algebra against brute force and finite differences (appearance cost and Eq. 4, the ΔE00 target),
+instrument limits, the prior-exclusion rule, the design against random plans, adaptive runs that resume by
+replay, the DS1-free acquire -> fit -> export path, and the study's Eq. 5 and ΔE00 against the truth."""
 
 from __future__ import annotations
 
@@ -14,10 +15,12 @@ from brdfx.model.abc import ABCParameters, evaluate_inplane
 from brdfx.studies.acquisition import study_prior
 from brdfx.cli.main import main
 from brdfx.model.colour import spectral_to_linear_srgb
-from brdfx.fitting.abc import fit_abc, fit_coordinates, fit_metrics
+from brdfx.fitting.abc import _InplaneProblem, appearance_floor, fit_abc, fit_coordinates, fit_metrics
 from brdfx.acquisition.journal import read_journal
 from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement
-from brdfx.materials.merl_nbrdf import inplane_measurement
+from brdfx.materials.merl_nbrdf import inplane_measurement, nbrdf_evaluate
+from brdfx.model.appearance import ciede2000, multi_angle_geometries, rgb_lab
+from brdfx.model.geometry import inplane_directions
 from brdfx.measurement.plan_file import get_plan
 from brdfx.materials.loew2012 import loew2012_parameters
 from brdfx.acquisition.virtual.optics import MIN_ARM_SEPARATION_DEG
@@ -26,19 +29,21 @@ from brdfx.acquisition.virtual.sample import open_sample, rgb_to_spectrum
 TRUTH = ABCParameters(kd=[0.05, 0.04, 0.03], A=[40.0, 35.0, 30.0], B=3000.0, C=0.8, eta=1.6)
 
 
-def _within_limits(pairs: np.ndarray) -> bool:
+def _within_limits(pairs: np.ndarray, cost: str = "appearance") -> bool:
+    """|theta| <= 60°, the arm separation, and theta_r != 0 where Eq. 4 (weight 0 there) is the cost."""
     pairs = np.asarray(pairs).reshape(-1, 2)
     return bool(np.all(np.abs(pairs) <= 60) and np.all(np.abs(pairs.sum(1)) >= MIN_ARM_SEPARATION_DEG)
-                and np.all(pairs[:, 1] != 0))
+                and (cost != "paper" or np.all(pairs[:, 1] != 0)))
 
 
 def test_woodbury_gain_equals_the_explicit_posterior_and_rows_match_finite_differences():
+    """Eq. 4 mode (cost="paper"): the gains against explicit inversion, the rows against differences of g."""
     rng = np.random.default_rng(1)
     x = fit_coordinates(TRUTH)
-    cands = design.candidate_pairs(step_deg=5.0, glossy_only=False)
-    lin = design.Linearisation(cands)
+    cands = design.candidate_pairs(step_deg=5.0, region="all", cost="paper")
+    lin = design.Linearisation(cands, cost="paper")
     rows = lin.information_rows(x) / 0.05
-    M = design.Linearisation(design.glossy_targets()).target_matrix(x)
+    M = design.Target().matrix(x)      # the glossy and the ΔE00 target
     A = rng.standard_normal((9, 9))
     sigma = A @ A.T + np.eye(9)
     g = design.gains(rows, sigma, M)
@@ -61,11 +66,67 @@ def test_woodbury_gain_equals_the_explicit_posterior_and_rows_match_finite_diffe
         assert np.allclose(J[:, :, j], fd, rtol=1e-5, atol=1e-9)
 
 
+def test_appearance_rows_are_finite_differences_of_the_appearance_residuals():
+    """The default linearisation is the default fit's: its rows are d/dx of the appearance cost's residuals
+    sqrt(N C) r = ln(1 + f_pred/floor) - ln(1 + f_mea/floor) (weight 1, theta_r = 0 included) at the floor of
+    the readings, and without a floor given, at the floor of the model's own values."""
+    rng = np.random.default_rng(3)
+    x = fit_coordinates(TRUTH)
+    cands = design.candidate_pairs(step_deg=5.0, region="all")
+    assert np.any(cands[:, 1] == 0)
+    lin = design.Linearisation(cands)
+    f = lin.prediction(x)
+    values = f * np.exp(rng.normal(0, 0.1, f.shape))
+    problem = _InplaneProblem(cands[:, 0], cands[:, 1], values, "chitnis2024", "appearance")
+    floor = appearance_floor(values)
+    J = lin.information_rows(x, floor)
+    nc = problem.n * problem.nc
+
+    def r(xx):
+        return problem.residuals(xx)[:nc].reshape(problem.n, problem.nc) * np.sqrt(nc)
+    for j in range(9):
+        h = 1e-6 * max(abs(x[j]), 1.0)
+        e = np.zeros(9)
+        e[j] = h
+        fd = (r(x + e) - r(x - e)) / (2 * h)
+        assert np.allclose(J[:, :, j], fd, rtol=1e-5, atol=1e-8 * np.abs(J[:, :, j]).max())
+    own = _InplaneProblem(cands[:, 0], cands[:, 1], f, "chitnis2024", "appearance")
+    assert np.array_equal(lin.information_rows(x), lin.information_rows(x, appearance_floor(f)))
+    assert own.k[0, 0] == pytest.approx(1.0 / appearance_floor(f), rel=1e-12)
+    assert not np.allclose(lin.information_rows(x), design.Linearisation(cands, cost="paper").information_rows(x))
+
+
+def test_the_colour_target_is_the_first_order_ciede2000_at_the_multi_angle_geometries():
+    """x^T M_colour x is the mean ΔE00^2 of a small parameter change at the five geometries (to first order)."""
+    rng = np.random.default_rng(5)
+    x = fit_coordinates(TRUTH)
+    target = design.Target()
+    lin = design.Linearisation(design.colour_targets())
+    assert design.colour_targets().tolist() == np.stack(multi_angle_geometries(), 1).tolist()
+    M = target.colour(x)
+    for _ in range(3):
+        dx = rng.normal(0, 1, 9) * np.concatenate([np.full(6, 1e-3), np.full(3, 1e-3)])
+        de2 = ciede2000(rgb_lab(lin.prediction(x)), rgb_lab(lin.prediction(x + dx))) ** 2
+        assert dx @ M @ dx == pytest.approx(de2.mean(), rel=0.05)
+    assert np.allclose(target.matrix(x), target.glossy(x) + design.COLOUR_WEIGHT * M, rtol=1e-12)
+    assert np.array_equal(design.Target(0.0).matrix(x), target.glossy(x))
+
+
 def test_designs_honour_the_instrument_limits_and_travel_order(tmp_path, capsys):
     cands = design.candidate_pairs()
     assert _within_limits(cands) and len(np.unique(design.orbit_keys(cands))) > 400
+    # where the targets are: the glossy region and around the multi-angle geometries (45°, 0° included)
+    glossy = np.abs(cands[:, 1] - cands[:, 0]) <= 7
+    assert np.all(glossy | (design.colour_distance(cands) <= design.NEAR_COLOUR_DEG))
+    assert set(design.orbit_keys(design.colour_targets())) <= set(design.orbit_keys(cands))
+    paper = design.candidate_pairs(cost="paper")     # Eq. 4: the glossy region, theta_r != 0
+    assert _within_limits(paper, "paper") and np.all(np.abs(paper[:, 1] - paper[:, 0]) <= 7)
     assert design.orbit_keys([[20, 30]])[0] == design.orbit_keys([[-30, -20]])[0]  # reciprocity + isotropy
-    assert not design.allowed([[0, 0], [-30, 32], [30, 0], [61, 61]]).any()
+    pairs = [[0, 0], [-30, 32], [30, 0], [61, 61]]
+    assert not design.allowed(pairs, cost="paper").any()
+    assert design.allowed(pairs).tolist() == [False, False, True, False]   # theta_r = 0 counts in the appearance cost
+    with pytest.raises(Exception, match="unknown candidate region"):
+        design.candidate_pairs(region="everywhere")
     prior = design.load_prior()
     plan = design.static_design(prior, 10)
     assert _within_limits(plan.pairs()) and len(set(design.orbit_keys(plan.pairs()))) == 10
@@ -184,13 +245,14 @@ def test_ds1_free_adaptive_acquire_fit_export_usd(tmp_path, capsys):
     assert main(["fit", str(tmp_path / "ny.meas"), "-o", str(tmp_path / "fit")]) == 0
     capsys.readouterr()
     fit = fit_abc(m)
-    assert fit_metrics(fit.parameters, inplane_measurement("nylon"))["glossy_rrmse"] < 0.2  # DS2 fit: 0.110
+    assert fit_metrics(fit.parameters, inplane_measurement("nylon"))["glossy_rrmse"] < 0.2  # DS2 fit: about 0.09
     assert main(["export", str(tmp_path / "fit" / "ny.brdfx"), "--format", "usd", "-o", str(tmp_path / "usd")]) == 0
     usda = next((tmp_path / "usd").glob("*.usda")).read_text()
     assert "adaptive:12" in usda and "GSP1-DENSE" in usda
 
 
 def test_acquisition_study_writes_curves_and_scores_on_the_dense_data(tmp_path, capsys):
+    """Eq. 5 and the multi-angle ΔE00 of every design, scored on the dense DS1 data (for MERL: the truth)."""
     out = tmp_path / "study"
     assert main(["study", "acquisition", "merl/nylon", "--budgets", "6,12", "--random-plans", "1",
                  "-o", str(out), "--json"]) == 0
@@ -203,6 +265,20 @@ def test_acquisition_study_writes_curves_and_scores_on_the_dense_data(tmp_path, 
     methods = {(c["method"], c["readings"]) for c in doc["curves"]}
     assert {("adaptive", 6), ("adaptive", 12), ("static", 12), ("random", 12), ("DS2", 169)} <= methods
     assert doc["goals"]["median_12_vs_DS2"]["DS2"] == pytest.approx(row["errors"]["DS2"]["169"])
+    # every design's multi-angle ΔE00 beside its Eq. 5, against the Neural-BRDF truth
+    de = row["delta_e00"]
+    assert {m: set(v) for m, v in de.items()} == {m: set(v) for m, v in row["errors"].items()}
+    assert all(0 < v < 50 for per in de.values() for v in per.values())
+    fit = fit_abc(inplane_measurement("nylon"))
+    l, v = inplane_directions(*multi_angle_geometries())
+    truth = ciede2000(rgb_lab(nbrdf_evaluate("nylon", l, v)), rgb_lab(fit.predict(*multi_angle_geometries())))
+    assert de["DS1"]["909"] == pytest.approx(float(truth.mean()), rel=1e-9)
+    curve = next(c for c in doc["curves"] if c["method"] == "adaptive" and c["readings"] == 12)
+    assert curve["delta_e00_median"] == pytest.approx(de["adaptive"]["12"])
+    assert doc["goals"]["delta_e00_median_12_vs_DS2"]["DS2"] == pytest.approx(de["DS2"]["169"])
+    assert doc["goals"]["DS4_delta_e00_median"]["DS4"] == pytest.approx(de["DS4"]["6"])
+    assert "ΔE00" in (out / "acquisition.md").read_text(encoding="utf-8")
+    assert "delta_e00_median" in (out / "acquisition.csv").read_text(encoding="utf-8").splitlines()[0]
 
 
 def test_acquisition_study_on_a_dask_cluster_gives_the_rows_of_one_process(tmp_path, capsys):
