@@ -518,7 +518,8 @@ def _well_conditioned(H: np.ndarray, limit: float = CONDITION_LIMIT) -> bool:
     return bool(np.linalg.cond(H / np.outer(d, d)) < limit)
 
 
-def _resolve_plan(plan: str | Plan | None) -> Plan | None:
+def resolve_plan(plan: str | Plan | None) -> Plan | None:
+    """A plan name (built-in or a plan CSV) as its :class:`~brdfx.model.plans.Plan`; a Plan or None as given."""
     return get_plan(plan) if isinstance(plan, str) else plan
 
 
@@ -567,7 +568,7 @@ def fit_abc(measurement: Measurement, plan: str | Plan | None = None, *, convent
     if spectral and not measurement.is_spectral:
         raise InputError(f"measurement {measurement.name!r}: a spectral fit needs a spectral measurement (it is RGB)")
     full = measurement if spectral else measurement.to_rgb()
-    plan_obj = _resolve_plan(plan)
+    plan_obj = resolve_plan(plan)
     data = plan_obj.select(full) if plan_obj is not None else full
     t0 = time.perf_counter()                 # fit time: geometry, starts, optimisation, metrics
     prob = _InplaneProblem(data.theta_i, data.theta_r, data.values, convention, cost)

@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 
 from brdfx.errors import InputError
-from brdfx.fitting.abc import COSTS, DEFAULT_STARTS, FitResult, appearance_floor, fit_abc, prediction_metrics
+from brdfx.fitting.abc import (COSTS, DEFAULT_STARTS, FitResult, appearance_floor, fit_abc, prediction_metrics,
+                               resolve_plan)
 from brdfx.measurement.core import Measurement
 from brdfx.model.abc import ABCParameters
 from brdfx.model.abc import evaluate as abc_evaluate
@@ -173,8 +174,6 @@ def fit(measurement: Measurement, plan=None, *, model: str = DEFAULT_MODEL, cost
     >>> result.model, result.kind
     ('hybrid', 'rgb-hybrid')
     """
-    from brdfx.fitting.abc import _resolve_plan
-
     if model not in MODELS:
         raise InputError(f"unknown model {model!r} (known: {', '.join(MODELS)})")
     if cost not in COSTS:
@@ -182,7 +181,7 @@ def fit(measurement: Measurement, plan=None, *, model: str = DEFAULT_MODEL, cost
     started = time.perf_counter()
     abc_fit = fit_abc(measurement, plan, spectral=spectral, n_starts=n_starts, cost=cost, convention=convention)
     full = measurement if spectral else measurement.to_rgb()
-    plan_obj = _resolve_plan(plan)
+    plan_obj = resolve_plan(plan)
     data = plan_obj.select(full) if plan_obj is not None else full
     chosen, selection = model, {"requested": model}
     if model == "auto":

@@ -197,17 +197,22 @@ def fit_figure(fit, measurement: Measurement, path: str | Path, incident_deg: tu
     fig = plt.figure(figsize=(11.0, 5.6 if appearance else 3.8))
     grid = fig.add_gridspec(2 if appearance else 1, len(angles), height_ratios=[3, 1.4] if appearance else [1],
                             hspace=0.45)
-    colours = ("tab:red", "tab:green", "tab:blue") if measurement.values.shape[1] == 3 else None
+    rgb = not measurement.is_spectral
+    shown = range(3) if rgb else np.linspace(0, measurement.values.shape[1] - 1, 4).astype(int)
+    colours = ({0: "tab:red", 1: "tab:green", 2: "tab:blue"} if rgb else
+               {c: plt.get_cmap("turbo")(k / 3) for k, c in enumerate(shown)})
     for k, a in enumerate(angles):
         ax = fig.add_subplot(grid[0, k])
         rows = np.isclose(measurement.theta_i, a)
         fine = np.arange(-60.0, 60.25, 0.25)
         pred = fit.predict(np.full(len(fine), a), fine)
-        channels = range(pred.shape[1]) if colours else np.linspace(0, pred.shape[1] - 1, 4).astype(int)
-        for c in channels:
-            colour = colours[c] if colours else None
-            ax.semilogy(fine, np.maximum(pred[:, c], 1e-6), color=colour, lw=1.2)
-            ax.semilogy(measurement.theta_r[rows], np.maximum(measurement.values[rows, c], 1e-6), ".", color=colour, ms=3)
+        for c in shown:
+            ax.semilogy(fine, np.maximum(pred[:, c], 1e-6), color=colours[c], lw=1.2,
+                        label=None if rgb else measurement.channels[c])
+            ax.semilogy(measurement.theta_r[rows], np.maximum(measurement.values[rows, c], 1e-6), ".",
+                        color=colours[c], ms=3)
+        if not rgb and k == 0:
+            ax.legend(fontsize=7)
         ax.set_title(f"θi = {a:g}°", fontsize=9)
         ax.set_xlabel("θr (°)", fontsize=8)
         if k == 0:
