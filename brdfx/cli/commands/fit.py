@@ -37,7 +37,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON document")
     parser.add_argument("--plot", metavar="FILE", help="also write a PNG of the in-plane fit and the multi-angle colours")
     parser.add_argument("-o", "--output", metavar="DIR",
-                        help="also write the fit as an ABC artifact DIR/NAME[-PLAN][-loew2012][-spectral].brdfx")
+                        help="also write the fit as an artifact "
+                             "DIR/NAME[-PLAN][-loew2012][-spectral][-MODEL][-COST].brdfx")
     add_force_option(parser)
 
 
