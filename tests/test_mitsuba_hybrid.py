@@ -61,7 +61,7 @@ def test_native_eval_matches_the_float64_hybrid_in_and_out_of_the_trained_range(
     l, v = random_directions(np.random.default_rng(7), n)
     sin_h, cos_d = angular_features(l, v)
     (h_lo, h_hi), (d_lo, d_hi) = params.ranges
-    limited = within_domain(sin_h, cos_d, params.angle_limit_deg) < sin_h
+    limited = within_domain(sin_h, cos_d, params.angle_limit_deg)[1] > cos_d
     clamped = (sin_h > h_hi) | (cos_d < d_lo) | limited
     inside = ~clamped & (sin_h >= h_lo) & (cos_d <= d_hi)
     assert np.count_nonzero(clamped) > n // 10 and np.count_nonzero(inside) > n // 10

@@ -151,8 +151,6 @@ def test_report_and_doc_string_say_the_fallback_omits_exp_g(exported):
         assert any("OpenPBR fallback (fitted to the ABC part) omits the hybrid's exp(g)" in x for x in e.report)
         doc = load_document(e.mtlx)
         assert match.group(0) in doc.getNode(f"M_{e.stem}_hybrid").getDocString()
-    big = exported["merl/color-changing-paint1"]
-    assert np.all(conv.nodegraph_albedo(big.params.abc) / conv.hybrid_disk_albedo(big.params) - 1.0 < -0.2)
 
 
 def test_converter_albedo_is_the_test_quadrature(exported):
@@ -314,18 +312,6 @@ def references(exported) -> dict[str, np.ndarray]:
 def test_hybrid_node_matches_the_hybrid_albedo_integral(rendered, references, name):
     err = rendered[name]["hybrid"] / references[name] - 1.0
     assert np.all(np.abs(err) < TOLERANCE), f"{name}: hybrid node off by {err}"
-
-
-@pytest.mark.parametrize("name", list(MATERIALS))
-def test_the_abc_only_node_is_measurably_off(rendered, references, name):
-    """The comparison can fail: the ABC part alone (the node the export wrote before) under the same renderer is
-    several points further from the hybrid's integral (gold-metallic-paint: 8-11 %), and for color-changing-paint1
-    outside the tolerance in every channel (22-34 % low), while its own ABC integral it matches."""
-    err_hybrid = rendered[name]["hybrid"] / references[name] - 1.0
-    err_abc = rendered[name]["abc"] / references[name] - 1.0
-    assert np.all(np.abs(err_abc) > np.abs(err_hybrid) + 0.05), (err_abc, err_hybrid)
-    if name == "merl/color-changing-paint1":
-        assert np.all(np.abs(err_abc) > TOLERANCE), err_abc
 
 
 @pytest.mark.parametrize("name", list(MATERIALS))

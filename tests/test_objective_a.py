@@ -73,8 +73,8 @@ def test_the_correction_holds_the_measured_edge_outside_the_measured_domain():
     from brdfx.model.geometry import inplane_directions
 
     s, d = angular_features(*inplane_directions(ti.ravel(), tr.ravel()))
-    np.testing.assert_allclose(within_domain(s, d, 60.0), s, atol=1e-12)
-    # out of it (theta_h = 50°, theta_d = 30°) g equals g on the edge theta_h = 30°
+    np.testing.assert_allclose(np.stack(within_domain(s, d, 60.0)), np.stack([s, d]), atol=1e-12)
+    # out of it g equals g on the edge at the same half angle: (theta_h 40°, theta_d 30°) as (40°, 20°)
     def pair(th, td):
         h = np.array([np.sin(np.radians(th)), 0.0, np.cos(np.radians(th))])
         t = np.array([np.cos(np.radians(th)), 0.0, -np.sin(np.radians(th))])
@@ -85,8 +85,10 @@ def test_the_correction_holds_the_measured_edge_outside_the_measured_domain():
         l, v = pair(th, td)
         return hybrid_evaluate(params, l, v) / brdfx.model.abc.evaluate(params.abc, l, v)
 
-    np.testing.assert_allclose(gain(40.0, 30.0), gain(30.0, 30.0), rtol=1e-9)
-    np.testing.assert_allclose(gain(55.0, 30.0), gain(30.0, 30.0), rtol=1e-9)
+    np.testing.assert_allclose(gain(40.0, 30.0), gain(40.0, 20.0), rtol=1e-9)
+    np.testing.assert_allclose(gain(55.0, 30.0), gain(55.0, 5.0), rtol=1e-9)
+    np.testing.assert_allclose(gain(70.0, 10.0), gain(60.0, 0.0), rtol=1e-9)   # beyond the limit in theta_h too
+    assert not np.allclose(gain(40.0, 30.0), gain(30.0, 30.0), rtol=1e-3)
     bound = np.abs(params.coefficients).sum(axis=(0, 1))
     rng = np.random.default_rng(3)
     l, v = (rng.normal(size=(5000, 3)) for _ in range(2))

@@ -10,8 +10,8 @@ An RGB hybrid takes ``wi``, ``wo`` and gives ``f`` [N, C]: the RGB ABC as channe
 * g runs in float64 (the inputs cast; exp(g) cast back to float32): with float32 features the rounding
   of v.H alone, times dg/dx (tens on interference fringes), moved f by 1.5e-5 relative;
 * features: sin theta_h = sqrt(Hx^2 + Hy^2) / |H|, cos theta_d = wo.H / |H| (H = wi + wo) and the
-  wavelength; sin theta_h limited to the measured domain theta_h + theta_d <= T_max when the model has one
-  (``Min``/``Max``, :func:`brdfx.model.hybrid.within_domain`); each clamped (``Clip``) to its trained range
+  wavelength; limited to the measured domain theta_h + theta_d <= T_max when the model has one (theta_h to
+  T_max, then theta_d to T_max - theta_h: ``Min``/``Max``, :func:`brdfx.model.hybrid.within_domain`); each clamped (``Clip``) to its trained range
   and mapped affinely to [-1, 1];
 * Chebyshev rows T_0 = 1, T_1 = x, T_k+1 = 2 x T_k - T_k-1, stacked to [D+1, N] per feature;
 * g = sum_c T_c(x_l) sum_b T_b(x_d) sum_a c_abc T_a(x_h): one MatMul of the coefficients [(Dd+1)(Dl+1),
@@ -57,17 +57,19 @@ def _angular_features(g: _Graph) -> tuple[str, str]:
     return g.op("Div", g.op("Sqrt", hxy2), norm), g.op("Div", v_dot_H, norm)
 
 
-def _within_domain(g: _Graph, sin_h: str, cos_d: str, angle_limit_deg: float | None) -> str:
-    """sin theta_h limited to theta_h + theta_d <= T_max (:func:`brdfx.model.hybrid.within_domain`), float64 rows."""
+def _within_domain(g: _Graph, sin_h: str, cos_d: str, angle_limit_deg: float | None) -> tuple[str, str]:
+    """(sin theta_h, cos theta_d) limited to theta_h + theta_d <= T_max (:func:`brdfx.model.hybrid.within_domain`),
+    float64 rows."""
     if angle_limit_deg is None:
-        return sin_h
+        return sin_h, cos_d
     t = np.radians(angle_limit_deg)
     d = np.float64
-    sin_d = g.op("Sqrt", g.op("Max", g.op("Sub", g.const(1.0, "one", dtype=d), g.op("Mul", cos_d, cos_d)),
+    s = g.op("Min", sin_h, g.const(np.sin(t), "sin_t", dtype=d))
+    cos_h = g.op("Sqrt", g.op("Max", g.op("Sub", g.const(1.0, "one", dtype=d), g.op("Mul", s, s)),
                               g.const(0.0, "zero", dtype=d)))
-    edge = g.op("Sub", g.op("Mul", cos_d, g.const(np.sin(t), "sin_t", dtype=d)),
-                g.op("Mul", sin_d, g.const(np.cos(t), "cos_t", dtype=d)))
-    return g.op("Min", sin_h, g.op("Max", edge, g.const(0.0, "zero", dtype=d)))
+    edge = g.op("Add", g.op("Mul", cos_h, g.const(np.cos(t), "cos_t", dtype=d)),
+                g.op("Mul", s, g.const(np.sin(t), "sin_t", dtype=d)))
+    return s, g.op("Max", cos_d, edge)
 
 
 def build_hybrid_graph(params: HybridParameters) -> onnx.ModelProto:
@@ -75,7 +77,7 @@ def build_hybrid_graph(params: HybridParameters) -> onnx.ModelProto:
     g = _Graph()
     f_abc, above = spectral_abc_row(g, params.abc)
     sin_h, cos_d = _angular_features(g)
-    sin_h = _within_domain(g, sin_h, cos_d, params.angle_limit_deg)
+    sin_h, cos_d = _within_domain(g, sin_h, cos_d, params.angle_limit_deg)
     dh, dd, dl = params.degrees
     axis0 = g.const([0], "axis0", dtype=np.int64)
     th = _chebyshev_rows(g, sin_h, params.ranges[0], dh)          # [Dh+1, N]
@@ -103,7 +105,7 @@ def build_rgb_hybrid_graph(params: HybridParameters) -> onnx.ModelProto:
     g = _Graph()
     f_abc, above = abc_rows(g, params.abc)                      # [C, N], [1, N]
     sin_h, cos_d = _angular_features(g)
-    sin_h = _within_domain(g, sin_h, cos_d, params.angle_limit_deg)
+    sin_h, cos_d = _within_domain(g, sin_h, cos_d, params.angle_limit_deg)
     dh, dd = params.degrees
     nc = params.abc.n_channels
     th = _chebyshev_rows(g, sin_h, params.ranges[0], dh)          # [Dh+1, N]

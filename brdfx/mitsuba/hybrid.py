@@ -5,10 +5,9 @@
 
 for the features u = sin theta_h = sqrt((1 - n.h)(1 + n.h)) (1 - n.h without cancellation, from
 :func:`brdfx.mitsuba.abc.half_vector_terms`, as the float64 model forms it) and u = cos theta_d = v.h. With
-the model's ``angle_limit_deg`` T_max, sin theta_h is first limited to the measured domain
-theta_h + theta_d <= T_max, min(s, max(sin T_max cos theta_d - cos T_max sin theta_d, 0))
-(:func:`brdfx.model.hybrid.within_domain`), sin theta_d = |v x l| / |l + v| formed without the cancellation
-of sqrt(1 - cos^2). Each feature is then clamped to its trained range and mapped; T_a, T_b follow the
+the model's ``angle_limit_deg`` T_max, the features are first limited to the measured domain
+theta_h + theta_d <= T_max: s' = min(s, sin T_max), then cos theta_d' = max(cos theta_d, cos T_max cos theta_h'
++ sin T_max s') (:func:`brdfx.model.hybrid.within_domain`). Each feature is then clamped to its trained range and mapped; T_a, T_b follow the
 recurrence T_0 = 1, T_1 = x, T_k+1 = 2 x T_k - T_k-1. The coefficients are Python floats baked into the
 kernel: one fused multiply-add each (147 for degrees 6, 6 and three channels). The kernel runs in the
 variant's precision (float32 in the shipped variants): on the DS1 hybrid of MERL gold metallic paint f stays
@@ -53,14 +52,13 @@ class Correction:
         self.limit = None if limit is None else (math.sin(math.radians(limit)), math.cos(math.radians(limit)))
 
     def features(self, wi, wo):
-        """(sin theta_h within the measured domain, cos theta_d) at light wi and view wo (local frame)."""
+        """(sin theta_h, cos theta_d) within the measured domain at light wi and view wo (local frame)."""
         nh, one_minus_nh, vh = half_vector_terms(wi, wo)
         sin_h = dr.sqrt(dr.maximum(one_minus_nh * (1.0 + nh), 0.0))
         if self.limit is not None:
             sin_t, cos_t = self.limit
-            H = dr.norm(wi + wo)
-            sin_d = dr.norm(dr.cross(wo, wi)) / dr.select(H > 0, H, 1.0)
-            sin_h = dr.minimum(sin_h, dr.maximum(sin_t * vh - cos_t * sin_d, 0.0))
+            sin_h = dr.minimum(sin_h, sin_t)
+            vh = dr.maximum(vh, cos_t * dr.sqrt(dr.maximum(1.0 - sin_h * sin_h, 0.0)) + sin_t * sin_h)
         return sin_h, vh
 
     def g(self, wi, wo) -> list:

@@ -11,13 +11,15 @@ mapped to [-1, 1] (x = 2 (u - lo)/(hi - lo) - 1), so g never extrapolates a poly
 measured angles (out of the plane, grazing) it holds its edge value, and |g| is bounded by the sum of
 |c| (every T is bounded by 1 there). In-plane readings within ±T_max (the instrument's ±60°) reach only
 theta_h + theta_d <= T_max (max(|theta_i|, |theta_r|) = theta_h + theta_d), half of the (theta_h, theta_d)
-box: with ``angle_limit_deg`` = T_max, theta_h is first limited to T_max - theta_d,
+box: with ``angle_limit_deg`` = T_max, theta_h is first limited to T_max and then theta_d to T_max - theta_h,
 
-    s' = min(s, max(sin T_max d - cos T_max sqrt(1 - d^2), 0))      (= sin(min(theta_h, T_max - theta_d)))
+    s' = min(s, sin T_max),   d' = max(d, cos T_max sqrt(1 - s'^2) + sin T_max s')   (= cos(T_max - theta_h'))
 
-so g holds its value on the measured edge there too (a sphere lit from the side or grazing sees those
-pairs on most of its pixels; without this limit the polynomial's values off the data made the rendered
-log-radiance error of the MERL fits worse than the ABC alone). The model is isotropic and reciprocal. A spectral f_ABC interpolates
+so g holds its value on the measured edge there too, at the same half angle (the lobe's coordinate). A sphere
+lit from the side or grazing sees those pairs on most of its pixels: without the limit the polynomial's values
+off the data made the rendered log-radiance error of the MERL fits worse than the ABC alone (median 0.25);
+limiting theta_h at fixed theta_d gave 0.167 (83 of 100 at or below Löw's fits), theta_d at fixed theta_h 0.149
+(91 of 100; exact images at 48², three lights). The model is isotropic and reciprocal. A spectral f_ABC interpolates
 kd, A linearly in wavelength as the spectral ABC graph does (:func:`brdfx.model.abc.evaluate_tabulated`);
 an RGB one has a g per channel (the last axis of the coefficients is the channel). This float64
 evaluation is the reference of the ONNX graphs (:mod:`brdfx.artifact.onnx_hybrid`); :mod:`brdfx.fitting.hybrid`
@@ -102,13 +104,15 @@ def angular_features(l: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return np.sqrt(np.maximum(one_minus_nh * (1.0 + nh), 0.0)), vh
 
 
-def within_domain(sin_h: np.ndarray, cos_d: np.ndarray, angle_limit_deg: float | None) -> np.ndarray:
-    """sin theta_h limited to the measured domain theta_h + theta_d <= angle_limit_deg (see the module doc)."""
+def within_domain(sin_h: np.ndarray, cos_d: np.ndarray, angle_limit_deg: float | None
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(sin theta_h, cos theta_d) limited to the measured domain theta_h + theta_d <= angle_limit_deg: theta_h to
+    the limit, then theta_d to the limit minus theta_h (see the module doc)."""
     if angle_limit_deg is None:
-        return sin_h
+        return sin_h, cos_d
     t = np.radians(angle_limit_deg)
-    edge = np.sin(t) * cos_d - np.cos(t) * np.sqrt(np.maximum(1.0 - cos_d * cos_d, 0.0))
-    return np.minimum(sin_h, np.maximum(edge, 0.0))
+    s = np.minimum(sin_h, np.sin(t))
+    return s, np.maximum(cos_d, np.cos(t) * np.sqrt(np.maximum(1.0 - s * s, 0.0)) + np.sin(t) * s)
 
 
 def basis(ranges, degrees, *features: np.ndarray) -> list[np.ndarray]:
@@ -123,7 +127,7 @@ def basis(ranges, degrees, *features: np.ndarray) -> list[np.ndarray]:
 def correction(params: HybridParameters, sin_h: np.ndarray, cos_d: np.ndarray,
                wavelength_nm: np.ndarray | None = None) -> np.ndarray:
     """g at flat feature arrays: [N] for a spectral hybrid (at per-row wavelengths), [N, C] for an RGB one."""
-    sin_h = within_domain(sin_h, cos_d, params.angle_limit_deg)
+    sin_h, cos_d = within_domain(sin_h, cos_d, params.angle_limit_deg)
     if not params.is_spectral:
         Vh, Vd = basis(params.ranges, params.degrees, sin_h, cos_d)
         return np.einsum("na,nb,abc->nc", Vh, Vd, params.coefficients, optimize=True)

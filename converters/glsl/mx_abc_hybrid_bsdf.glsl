@@ -5,8 +5,9 @@
 //
 // T_a the Chebyshev polynomials; x_h, x_d the features s = sin(theta_h) = |n x H| / |H| and d = cos(theta_d) =
 // v.H / |H| (H = l + v), each clamped to its trained range (lo, hi) and mapped to 2 (u - lo) / (hi - lo) - 1;
-// with an angle limit T (degrees, > 0) s is first limited to the measured domain theta_h + theta_d <= T,
-// s' = min(s, max(sin T d - cos T sqrt(1 - d^2), 0)) (brdfx.model.hybrid.within_domain).
+// with an angle limit T (degrees, > 0) the features are first limited to the measured domain
+// theta_h + theta_d <= T: s' = min(s, sin T), d' = max(d, cos T sqrt(1 - s'^2) + sin T s')
+// (brdfx.model.hybrid.within_domain).
 // c_ab is the vector3 input c<a><b> (R, G, B: one coefficient per channel); a hybrid of lower degrees has zeros
 // in the rest, so every degree up to 6 in each feature is exact. Direct light evaluates f exactly
 // (mx_abc_eval times exp(g)); the environment is integrated by two estimators over the same Fibonacci points:
@@ -40,9 +41,10 @@ vec3 mx_abc_hybrid_factor(float sinThetaH, float cosThetaD, vec2 range_h, vec2 r
 {
     if (angle_limit > 0.0)
     {
+        // the measured domain theta_h + theta_d <= angle_limit: theta_h to the limit, then theta_d to the rest
         float t = angle_limit * (M_PI / 180.0);
-        float edge = sin(t) * cosThetaD - cos(t) * sqrt(max(1.0 - cosThetaD * cosThetaD, 0.0));
-        sinThetaH = min(sinThetaH, max(edge, 0.0));
+        sinThetaH = min(sinThetaH, sin(t));
+        cosThetaD = max(cosThetaD, cos(t) * sqrt(max(1.0 - sinThetaH * sinThetaH, 0.0)) + sin(t) * sinThetaH);
     }
     float Th[MX_ABC_HYBRID_TERMS];
     float Td[MX_ABC_HYBRID_TERMS];
