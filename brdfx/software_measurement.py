@@ -37,14 +37,15 @@ from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM, Measurement, spectral
 from brdfx.model.plans import Plan
 from brdfx.measurement.plan_file import get_plan
 from brdfx import __version__
+from brdfx.artifact.format import RGB_KINDS
 from brdfx.artifact.runtime import load
 from brdfx.measurement.readers import GCMS_STEP_NM, GCMS_WAVELENGTH_RANGE_NM, REFERENCE_WHITE_ID, REFERENCE_WHITE_REFLECTANCE
 
 
 def _spectral_grid(artifact, wavelengths_nm: np.ndarray | None) -> np.ndarray | None:
-    if artifact.kind == "abc":
+    if artifact.kind in RGB_KINDS:
         if wavelengths_nm is not None:
-            raise InputError(f"{artifact.path}: an RGB ABC artifact has no wavelengths to evaluate")
+            raise InputError(f"{artifact.path}: an RGB {artifact.kind} artifact has no wavelengths to evaluate")
         return None
     if wavelengths_nm is not None:
         return np.asarray(wavelengths_nm, dtype=np.float64).reshape(-1)

@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from brdfx.artifact.format import RGB_KINDS
 from brdfx.errors import BrdfxError, InputError
 from brdfx.model.abc import ABCParameters
 from brdfx.model.colour import spectral_to_linear_srgb
@@ -20,9 +21,6 @@ import brdfx.pipeline as pipeline
 from brdfx.pipeline import memo
 
 
-RGB_KINDS = ("abc", "rgb-hybrid")
-"""RGB kinds with an ABC (an RGB hybrid's is its ABC part: USD and MaterialX get that lobe, without the
-hybrid's exp(g), which the ONNX graph carries)."""
 SPECTRAL_ABC_KINDS = ("spectral-abc", "hybrid")
 """Spectral kinds with a spectral ABC (a hybrid's is its physics part: USD and MaterialX get its lobe,
 without the hybrid's angle-dependent hue, which only the ONNX graph and the EXR tables carry)."""

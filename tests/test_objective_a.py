@@ -141,3 +141,15 @@ def test_a_hybrid_document_whose_coefficients_do_not_fill_its_degrees_is_refused
     (bad / "artifact.json").write_text(json.dumps(doc))
     report = brdfx.validate(bad)
     assert not report.ok and "coefficients has 146 values, its degrees need 147" in report.error
+
+
+def test_commands_that_take_an_artifact_take_an_rgb_hybrid(tmp_path, capsys):
+    from brdfx.cli.main import main
+
+    fit = brdfx.fit(inplane_measurement("gold-metallic-paint"), "DS1", model="hybrid")
+    art = fit.to_artifact(tmp_path / "gmp.brdfx")
+    assert main(["measure", str(art.path), "-o", str(tmp_path / "m.meas")]) == 0
+    m = brdfx.read_measurement(tmp_path / "m.meas")
+    np.testing.assert_allclose(m.values, fit.predict(m.theta_i, m.theta_r), rtol=2e-4, atol=1e-7)
+    assert main(["info", str(art.path)]) == 0
+    assert "x exp(g): Chebyshev degrees 6, 6 in sin_theta_h, cos_theta_d per channel" in capsys.readouterr().out

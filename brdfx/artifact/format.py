@@ -21,6 +21,8 @@ FLOAT64_KINDS = ("abc", "spectral-abc", "hybrid", "rgb-hybrid")
 """Kinds with a float64 reference model that the graph must match (``check_against_float64``)."""
 SPECTRAL_DIRECTION_KINDS = ("spectral-abc", "hybrid")
 """Spectral kinds with the direction signature (wi, wo, wavelength_nm)."""
+RGB_KINDS = ("abc", "rgb-hybrid")
+"""RGB kinds with the direction signature (wi, wo -> f [N, 3])."""
 HYBRID_KINDS = ("hybrid", "rgb-hybrid")
 """Kinds whose model is an ABC times exp(g) (:mod:`brdfx.model.hybrid`): parameters ``abc`` and g's."""
 MAX_DOCUMENT_BYTES = 4 * 1024 * 1024
