@@ -78,3 +78,18 @@ def test_multi_angle_comparison_reports_each_geometry():
     assert [g["aspecular_deg"] for g in out["geometries"]] == list(ASPECULAR_DEG)
     assert out["delta_e00_max"] == pytest.approx(out["delta_e00_mean"]) and out["delta_e00_mean"] > 0.5
     assert multi_angle_comparison(ref, ref, rgb_lab)["delta_e00_max"] == 0.0
+
+
+@pytest.mark.filterwarnings("ignore::colour.utilities.ColourRuntimeWarning")
+def test_cached_lab_weights_are_the_bits_colour_science_gives(tmp_path, monkeypatch):
+    """A spectral fit's colour needs colour-science's D65 and 10° tables once per grid; after that the cache (JSON,
+    every float64 bit) serves them: the same bits as a fresh computation on this machine."""
+    from brdfx import cache
+    from brdfx.measurement.core import DEFAULT_WAVELENGTHS_NM
+
+    monkeypatch.setenv("BRDFX_CACHE", str(tmp_path))
+    first = cache.spectral_lab_weights(DEFAULT_WAVELENGTHS_NM)
+    assert list((tmp_path / "derived").glob("lab-weights-d65-10-*.json"))
+    again = cache.spectral_lab_weights(DEFAULT_WAVELENGTHS_NM)
+    exact = spectral_lab_weights(DEFAULT_WAVELENGTHS_NM)
+    assert np.array_equal(first, exact) and np.array_equal(again, exact)
