@@ -50,6 +50,18 @@ def abc_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def rgb_hybrid_dir(tmp_path_factory):
+    """An RGB hybrid artifact (gold metallic paint's ABC fit times a degree-2 correction); tests copy it first."""
+    import brdfx
+    import brdfx.artifact.document as artifact
+    from brdfx.fitting.hybrid import fit_rgb_hybrid
+
+    m = brdfx.materials.load("merl/gold-metallic-paint")
+    hybrid = fit_rgb_hybrid(m, brdfx.fit_abc(m).parameters, degrees=(2, 2))
+    return artifact.write_rgb_hybrid_artifact(hybrid, tmp_path_factory.mktemp("h") / "gmp.brdfx", name="gmp")
+
+
+@pytest.fixture(scope="session")
 def spectral_dir(tmp_path_factory):
     """A spectral ABC artifact, 31 wavelengths 400-700 nm."""
     import numpy as np

@@ -56,9 +56,9 @@ def test_journals(folder, data):
 
 
 @settings(FUZZ, max_examples=EXAMPLES // 2)
-@given(data=st.data())
-def test_artifact_documents(folder, abc_dir, data):
-    targets.check_artifact_document(folder, abc_dir, data.draw)
+@given(data=st.data(), kind=st.sampled_from(["abc", "rgb-hybrid"]))
+def test_artifact_documents(folder, abc_dir, rgb_hybrid_dir, data, kind):
+    targets.check_artifact_document(folder, abc_dir if kind == "abc" else rgb_hybrid_dir, data.draw)
 
 
 @settings(FUZZ, max_examples=EXAMPLES // 2)
