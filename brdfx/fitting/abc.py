@@ -125,7 +125,7 @@ COSTS = {"appearance": _appearance_cost, "paper": _paper_cost}
 """The fit's costs by name: each gives the per-sample weight and k of g = ln(1 + k f) (see the module doc)."""
 COST_DESCRIPTIONS = {
     "appearance": "appearance: mean of (ln(f_pred + floor) - ln(f_mea + floor))^2 over samples and channels, "
-                  "floor = 0.02 x median channel-mean f + 1e-4 1/sr",
+                  f"floor = {FLOOR_RELATIVE:g} x median channel-mean f + {FLOOR_ABSOLUTE:g} 1/sr",
     "paper": "Eq. 4, weight |sin theta_r|, mean over samples and channels",
 }
 

@@ -30,8 +30,10 @@ from brdfx.fitting.abc import (COSTS, DEFAULT_STARTS, FitResult, appearance_floo
 from brdfx.measurement.core import Measurement
 from brdfx.model.abc import ABCParameters
 from brdfx.model.abc import evaluate as abc_evaluate
+from brdfx.model.abc import evaluate_inplane as abc_inplane
 from brdfx.model.hybrid import HybridParameters
 from brdfx.model.hybrid import evaluate as hybrid_evaluate
+from brdfx.model.hybrid import evaluate_inplane as hybrid_inplane
 
 MODELS = ("auto", "abc", "hybrid")
 DEFAULT_MODEL = "auto"
@@ -104,9 +106,6 @@ class InplaneFit:
 
 def _predict(params: ABCParameters | HybridParameters, ti: np.ndarray, tr: np.ndarray) -> np.ndarray:
     """f [N, C] of either model at in-plane pairs (a spectral hybrid evaluated at every band)."""
-    from brdfx.model.abc import evaluate_inplane as abc_inplane
-    from brdfx.model.hybrid import evaluate_inplane as hybrid_inplane
-
     if isinstance(params, ABCParameters):
         return abc_inplane(params, ti, tr)
     if not params.is_spectral:
